@@ -1,0 +1,56 @@
+# Sourced by every user command: make sure the project venv (.venv) exists and matches the
+# requirements, then leave $HELI_PY pointing at its python.
+#   HELI_REQS: the requirements file this command needs (default requirements.txt)
+set -euo pipefail
+HELI_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+HELI_VENV="$HELI_ROOT/.venv"
+HELI_REQS="${HELI_REQS:-requirements.txt}"
+PYTHON="${PYTHON:-python3}"
+
+if ! command -v "$PYTHON" >/dev/null 2>&1; then
+    echo "heli: no '$PYTHON' on PATH; install Python 3.10 or newer (or set PYTHON=...)" >&2
+    exit 2
+fi
+if ! "$PYTHON" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else 1)'; then
+    echo "heli: Python 3.10 or newer is needed, '$PYTHON' is $("$PYTHON" -V 2>&1)" >&2
+    exit 2
+fi
+
+# A sourced ROS 2 Jazzy install provides rclpy: use it (system site packages) instead of the wheels.
+HELI_SYSTEM_ROS=0
+if [ "${ROS_DISTRO:-}" = "jazzy" ] && "$PYTHON" -c 'import rclpy' >/dev/null 2>&1; then
+    HELI_SYSTEM_ROS=1
+fi
+
+_heli_stamp() {
+    {
+        echo "system_ros=$HELI_SYSTEM_ROS python=$("$PYTHON" -V 2>&1)"
+        cat "$HELI_ROOT/requirements.txt" "$HELI_ROOT/$HELI_REQS"
+        cat "$HELI_ROOT"/src/*/setup.py
+    } | sha256sum | cut -d' ' -f1
+}
+HELI_STAMP_WANT="$(_heli_stamp)"
+HELI_STAMP_FILE="$HELI_VENV/.heli-stamp-$(basename "$HELI_REQS" .txt)"
+
+if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)" != "$HELI_STAMP_WANT" ]; then
+    echo "heli: setting up $HELI_VENV from $HELI_REQS (first run or requirements changed; takes a minute)..." >&2
+    if [ ! -x "$HELI_VENV/bin/python" ]; then
+        if [ "$HELI_SYSTEM_ROS" = 1 ]; then
+            "$PYTHON" -m venv --system-site-packages "$HELI_VENV"
+        else
+            "$PYTHON" -m venv "$HELI_VENV"
+        fi
+    fi
+    reqs="$HELI_ROOT/$HELI_REQS"
+    if [ "$HELI_SYSTEM_ROS" = 1 ]; then  # drop the ROS wheels: the sourced install has them
+        reqs="$HELI_VENV/.reqs-no-ros.txt"
+        grep -hv '^ros-jazzy-' "$HELI_ROOT/requirements.txt" "$HELI_ROOT/$HELI_REQS" | grep -v '^-r ' > "$reqs"
+    fi
+    (cd "$HELI_ROOT" && "$HELI_VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+        -r "$reqs" \
+        -e src/heli_msgs_py -e src/heli_sim -e src/heli_control -e src/heli_driver) 2>&1 \
+        | { grep -v "^WARNING: Location '.*' is ignored" || true; } >&2
+    echo "$HELI_STAMP_WANT" > "$HELI_STAMP_FILE"
+    echo "heli: environment ready" >&2
+fi
+HELI_PY="$HELI_VENV/bin/python"

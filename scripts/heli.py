@@ -1,0 +1,108 @@
+"""scripts/heli: the project's user commands (bootstrapped by scripts/heli).
+
+    heli demo                      case 2, every controller, batch; metrics and figures
+    heli batch [options]           batch reproduction of Section IV (no ROS)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from heli_control.controllers import CONTROLLERS
+from heli_control.experiment import METRIC_WINDOWS, Scenario, metrics, run
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _voltage(text: str) -> float:
+    v = float(text)
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"voltage limit must be > 0 (or inf), got {text}")
+    return v
+
+
+def _duration(text: str) -> float:
+    v = float(text)
+    if not (0.0 < v <= 3600.0):
+        raise argparse.ArgumentTypeError(f"duration must be in (0, 3600] s, got {text}")
+    return v
+
+
+def format_table(rows: list[dict]) -> str:
+    """The metrics table printed by batch (one row per controller)."""
+    cols = [("controller", "ctrl", "{}")]
+    for a, b in METRIC_WINDOWS:
+        tag = f"{a:g}_{b:g}"
+        cols += [(f"rms_z1_pitch_{tag}", f"rms p [{a:g},{b:g}]", "{:.5f}"),
+                 (f"rms_z1_yaw_{tag}", f"rms y [{a:g},{b:g}]", "{:.5f}"),
+                 (f"max_z1_pitch_{tag}", f"max p [{a:g},{b:g}]", "{:.5f}"),
+                 (f"max_z1_yaw_{tag}", f"max y [{a:g},{b:g}]", "{:.5f}")]
+    cols += [("constraint_held", "|x1|<Kc", "{}"), ("min_margin_pitch", "margin p", "{:.4f}"),
+             ("min_margin_yaw", "margin y", "{:.4f}"), ("max_abs_u", "max|u|", "{:.2f}"),
+             ("max_abs_h", "max|H|", "{:.2f}"), ("quantizer_changes_per_s_pitch", "chg/s p", "{:.1f}"),
+             ("quantizer_changes_per_s_yaw", "chg/s y", "{:.1f}"), ("saturated_fraction", "sat", "{:.3f}"),
+             ("controller_us_median", "us/step", "{:.1f}")]
+    cells = [[h for _, h, _ in cols]] + [[fmt.format(r[k]) for k, _, fmt in cols] for r in rows]
+    widths = [max(len(row[i]) for row in cells) for i in range(len(cols))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def cmd_batch(args) -> int:
+    from heli_control.figures import write_figures
+
+    names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration,
+                        voltage_limit=args.voltage_limit)
+    out = Path(args.out) if args.out else ROOT / "runs" / time.strftime(f"batch-case{args.case}-%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    runs, rows = [], []
+    for name in names:
+        t0 = time.perf_counter()
+        tr = run(name, scenario)
+        m = metrics(tr)
+        m["wall_s"] = time.perf_counter() - t0
+        runs.append(tr)
+        rows.append(m)
+    limit = "none" if math.isinf(args.voltage_limit) else f"{args.voltage_limit:g} V"
+    print(f"case {args.case}, preset {args.preset}, {args.duration:g} s, voltage limit {limit}")
+    print(format_table(rows))
+    scen = asdict(scenario)
+    scen["reference"] = {"amplitude": list(scenario.reference.amplitude), "frequency": scenario.reference.frequency}
+    (out / "metrics.json").write_text(json.dumps({"scenario": scen, "runs": rows}, indent=2, default=str) + "\n")
+    paths = write_figures(runs, out, title=f"(case {args.case}, {args.preset}, limit {limit})")
+    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
+    ok = all(r["finite"] for r in rows)
+    return 0 if ok else 1
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="heli", description="IRLC control of the Quanser Aero 2 (ROS 2 graph).")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    b = sub.add_parser("batch", help="batch reproduction of the paper's Section IV (no ROS)")
+    b.add_argument("--case", type=int, choices=(1, 2), default=2)
+    b.add_argument("--controller", choices=(*CONTROLLERS, "all"), default="all")
+    b.add_argument("--duration", type=_duration, default=30.0, help="simulated seconds (default 30)")
+    b.add_argument("--voltage-limit", type=_voltage, default=24.0, help="V before the quantizer; inf for none")
+    b.add_argument("--preset", choices=("paper", "aero2"), default="paper")
+    b.add_argument("--out", help="output directory (default runs/batch-case<N>-<time>)")
+    b.set_defaults(func=cmd_batch)
+
+    d = sub.add_parser("demo", help="the main job: case 2, all controllers, metrics and figures")
+    d.set_defaults(func=lambda a: cmd_batch(argparse.Namespace(
+        case=2, controller="all", duration=30.0, voltage_limit=24.0, preset="paper", out=None)))
+
+    args = ap.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""The controllers behind one interface: ``reset()`` and ``update(t, dt, y, ref) -> u``."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from heli_sim.model import PlantParams
+
+from .irlc import ANNC_OVERRIDES, RLC_OVERRIDES, INTERNAL_LABELS, ControllerConfigError, IRLCController, IRLCParams
+from .pd import LABELS as PD_LABELS
+from .pd import PDController, PDParams
+
+__all__ = ["CONTROLLERS", "make_controller", "make_params", "internal_labels"]
+
+CONTROLLERS = ("irlc", "annc", "rlc", "pd")
+
+
+def make_params(name: str, **overrides):
+    """The parameter snapshot of controller ``name`` with ``overrides`` applied."""
+    if name == "pd":
+        cls, base = PDParams, {}
+    elif name in ("irlc", "annc", "rlc"):
+        cls = IRLCParams
+        base = {"annc": ANNC_OVERRIDES, "rlc": RLC_OVERRIDES}.get(name, {})
+    else:
+        raise ControllerConfigError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ControllerConfigError(f"unknown parameter(s) for {name}: {', '.join(unknown)}")
+    return cls(**{**base, **overrides}).validate()
+
+
+def make_controller(name: str, plant: PlantParams, **overrides):
+    """A fresh controller ``name`` (irlc | annc | rlc | pd) on the nominal ``plant``."""
+    params = make_params(name, **overrides)
+    if name == "pd":
+        return PDController(params, plant)
+    return IRLCController(params, plant, name=name)
+
+
+def internal_labels(name: str) -> tuple[str, ...]:
+    return PD_LABELS if name == "pd" else INTERNAL_LABELS

@@ -1,0 +1,123 @@
+"""Batch closed loop of Section IV and its metrics (no ROS).
+
+Every control period ``T`` (2 ms): the controller reads the state, the
+quantizer turns ``u`` into ``H(u)``, and the plant integrates one RK4 step
+with ``H(u)`` held (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from heli_sim.model import TruePlant, make_plant, rk4_step
+
+from .controllers import internal_labels, make_controller
+from .quantizer import HysteresisQuantizer
+from .reference import SineReference
+
+__all__ = ["Scenario", "Trajectory", "run", "metrics", "METRIC_WINDOWS"]
+
+#: Windows (s) over which tracking errors are reported.
+METRIC_WINDOWS = ((5.0, 30.0), (10.0, 30.0))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What one batch run simulates."""
+
+    case: int = 2
+    preset: str = "paper"
+    duration: float = 30.0
+    period: float = 0.002  # control period T = plant RK4 step
+    voltage_limit: float = 24.0
+    delta: float = 0.025
+    u_min: float = 0.6
+    quantizer_mode: str = "relay"
+    disturbance_amplitude: float | None = None  # None: the preset's default
+    reference: SineReference = field(default_factory=SineReference)
+
+    def plant(self) -> TruePlant:
+        return make_plant(self.preset, self.case, self.disturbance_amplitude)
+
+
+@dataclass
+class Trajectory:
+    """Samples of one run; row ``k`` is time ``t[k] = k T`` before the step."""
+
+    controller: str
+    scenario: Scenario
+    kc: tuple[float, float]
+    t: np.ndarray
+    x: np.ndarray  # (n, 4)
+    xd: np.ndarray  # (n, 2)
+    u: np.ndarray  # (n, 2) controller output
+    h: np.ndarray  # (n, 2) quantized, applied
+    internals: np.ndarray  # (n, k), columns named by ``labels``
+    labels: tuple[str, ...]
+    step_ns: np.ndarray  # controller wall time per step
+    quantizer_changes: tuple[int, int]
+
+
+def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajectory:
+    """Run ``controller`` (irlc | annc | rlc | pd) through ``scenario``."""
+    plant = scenario.plant()
+    overrides.setdefault("voltage_limit", scenario.voltage_limit)
+    ctrl = make_controller(controller, plant.params, **overrides)
+    quant = HysteresisQuantizer(scenario.delta, scenario.u_min, mode=scenario.quantizer_mode,
+                                limit=ctrl.params.voltage_limit)
+    T = scenario.period
+    n = int(round(scenario.duration / T)) + 1
+    t = np.arange(n) * T
+    x = np.zeros((n, 4))
+    xd = np.zeros((n, 2))
+    u = np.zeros((n, 2))
+    h = np.zeros((n, 2))
+    internals = np.zeros((n, len(ctrl.internals())))
+    step_ns = np.zeros(n, dtype=np.int64)
+    state = np.zeros(4)  # x(0) = 0 (Section IV)
+    clock = time.perf_counter_ns
+    for k in range(n):
+        tk = t[k]
+        ref = scenario.reference(tk)
+        t0 = clock()
+        uk = ctrl.update(tk, T if k else 0.0, state, ref)
+        step_ns[k] = clock() - t0
+        hk = quant(uk)
+        x[k], xd[k], u[k], h[k] = state, ref.xd, uk, hk
+        internals[k] = ctrl.internals()
+        if not np.all(np.isfinite(state)):
+            break
+        state = rk4_step(tk, state, hk, T, plant)
+    kc = getattr(ctrl.params, "kc", (0.368, 0.281))
+    return Trajectory(controller, scenario, tuple(kc), t, x, xd, u, h, internals,
+                      internal_labels(controller), step_ns, tuple(quant.changes))
+
+
+def metrics(tr: Trajectory, kc: tuple[float, float] | None = None) -> dict:
+    """The batch metrics of one run (see README, "Batch reproduction")."""
+    kc = np.asarray(kc if kc is not None else tr.kc)
+    z1 = tr.x[:, :2] - tr.xd
+    out: dict = {"controller": tr.controller}
+    for a, b in METRIC_WINDOWS:
+        w = (tr.t >= a - 1e-9) & (tr.t <= b + 1e-9)
+        tag = f"{a:g}_{b:g}"
+        for i, axis in enumerate(("pitch", "yaw")):
+            out[f"rms_z1_{axis}_{tag}"] = float(np.sqrt(np.mean(z1[w, i] ** 2)))
+            out[f"max_z1_{axis}_{tag}"] = float(np.max(np.abs(z1[w, i])))
+    margin = kc - np.abs(tr.x[:, :2])
+    out["constraint_held"] = bool(np.all(margin > 0.0) and np.all(np.isfinite(tr.x)))
+    out["min_margin_pitch"] = float(np.min(margin[:, 0]))
+    out["min_margin_yaw"] = float(np.min(margin[:, 1]))
+    out["max_abs_u"] = float(np.max(np.abs(tr.u)))
+    out["max_abs_h"] = float(np.max(np.abs(tr.h)))
+    duration = max(tr.t[-1] - tr.t[0], tr.scenario.period)
+    out["quantizer_changes_per_s_pitch"] = tr.quantizer_changes[0] / duration
+    out["quantizer_changes_per_s_yaw"] = tr.quantizer_changes[1] / duration
+    out["saturated_fraction"] = float(np.mean(tr.internals[:, tr.labels.index("saturated")]))
+    out["controller_us_median"] = float(np.median(tr.step_ns[1:]) / 1000.0)
+    out["finite"] = bool(np.all(np.isfinite(tr.x)) and math.isfinite(out["max_abs_u"]))
+    return out

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>heli_control</name>
+  <version>0.1.0</version>
+  <description>IRLC controller (critic and actor RBF networks, IBLF), hysteresis quantizer, baselines, and their thin rclpy nodes.</description>
+  <maintainer email="heli-lab@example.org">heli_irlc maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>heli_msgs_py</exec_depend>
+  <exec_depend>heli_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Quanser Aero 2 driver: board interface (real HIL and emulated), safety functions, driver node."""

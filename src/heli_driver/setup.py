@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = "heli_driver"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools", 'numpy', 'heli_sim'],
+    zip_safe=True,
+    maintainer="heli_irlc maintainers",
+    maintainer_email="heli-lab@example.org",
+    description="Quanser Aero 2 hardware driver (HIL API) with safety layer and an emulated board.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            # nodes are added here as they land (see README, "Topics")
+        ],
+    },
+)

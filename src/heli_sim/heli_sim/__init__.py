@@ -1,0 +1,1 @@
+"""Plant model of the 2-DOF helicopter (no ROS in model.py)."""
