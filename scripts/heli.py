@@ -76,7 +76,8 @@ def cmd_batch(args) -> int:
     print(format_table(rows))
     scen = asdict(scenario)
     scen["reference"] = {"amplitude": list(scenario.reference.amplitude), "frequency": scenario.reference.frequency}
-    (out / "metrics.json").write_text(json.dumps({"scenario": scen, "runs": rows}, indent=2, default=str) + "\n")
+    clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()} for r in rows]
+    (out / "metrics.json").write_text(json.dumps({"scenario": scen, "runs": clean}, indent=2, default=str) + "\n")
     paths = write_figures(runs, out, title=f"(case {args.case}, {args.preset}, limit {limit})")
     print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
     ok = all(r["finite"] for r in rows)

@@ -105,9 +105,10 @@ def metrics(tr: Trajectory, kc: tuple[float, float] | None = None) -> dict:
     for a, b in METRIC_WINDOWS:
         w = (tr.t >= a - 1e-9) & (tr.t <= b + 1e-9)
         tag = f"{a:g}_{b:g}"
-        for i, axis in enumerate(("pitch", "yaw")):
-            out[f"rms_z1_{axis}_{tag}"] = float(np.sqrt(np.mean(z1[w, i] ** 2)))
-            out[f"max_z1_{axis}_{tag}"] = float(np.max(np.abs(z1[w, i])))
+        for i, axis in enumerate(("pitch", "yaw")):  # NaN when the run is shorter than the window
+            e = z1[w, i]
+            out[f"rms_z1_{axis}_{tag}"] = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+            out[f"max_z1_{axis}_{tag}"] = float(np.max(np.abs(e))) if e.size else math.nan
     margin = kc - np.abs(tr.x[:, :2])
     out["constraint_held"] = bool(np.all(margin > 0.0) and np.all(np.isfinite(tr.x)))
     out["min_margin_pitch"] = float(np.min(margin[:, 0]))
