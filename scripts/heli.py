@@ -75,7 +75,9 @@ def cmd_batch(args) -> int:
     print(f"case {args.case}, preset {args.preset}, {args.duration:g} s, voltage limit {limit}")
     print(format_table(rows))
     scen = asdict(scenario)
-    scen["reference"] = {"amplitude": list(scenario.reference.amplitude), "frequency": scenario.reference.frequency}
+    ref = scenario.ref()
+    scen["reference"] = {"amplitude": list(ref.amplitude), "frequency": ref.frequency, "ramp": ref.ramp}
+    scen["disturbance_amplitude"] = scenario.plant().disturbance.amplitude
     clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()} for r in rows]
     (out / "metrics.json").write_text(json.dumps({"scenario": scen, "runs": clean}, indent=2, default=str) + "\n")
     paths = write_figures(runs, out, title=f"(case {args.case}, {args.preset}, limit {limit})")

@@ -132,10 +132,12 @@ def test_baselines_are_the_documented_variants():
     assert rlc.cost == "quadratic" and rlc.barrier is False
 
 
-def test_reference_derivatives():
-    r = SineReference()
+@pytest.mark.parametrize("ramp", [0.0, 2.0])
+def test_reference_derivatives(ramp):
+    r = SineReference(ramp=ramp)
     h = 1e-5
-    for t in (0.3, 2.0, 11.0):
+    assert ramp == 0.0 or np.all(r(0.0).xd_dot == 0.0)
+    for t in (0.3, 1.2, 2.0 + 1e-4, 11.0):
         np.testing.assert_allclose(r(t).xd_dot, (r(t + h).xd - r(t - h).xd) / (2 * h), atol=1e-8)
         np.testing.assert_allclose(r(t).xd_ddot, (r(t + h).xd_dot - r(t - h).xd_dot) / (2 * h), atol=1e-8)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from heli_sim.model import TruePlant, make_plant, rk4_step
 from .controllers import internal_labels, make_controller
 from .quantizer import HysteresisQuantizer
 from .reference import SineReference
+
+#: Reference ramp-in (s) on the aero2 preset.
+AERO2_RAMP = 2.0
 
 __all__ = ["Scenario", "Trajectory", "run", "metrics", "METRIC_WINDOWS"]
 
@@ -38,10 +41,18 @@ class Scenario:
     u_min: float = 0.6
     quantizer_mode: str = "relay"
     disturbance_amplitude: float | None = None  # None: the preset's default
-    reference: SineReference = field(default_factory=SineReference)
+    reference: SineReference | None = None  # None: the preset's default (ref())
 
     def plant(self) -> TruePlant:
         return make_plant(self.preset, self.case, self.disturbance_amplitude)
+
+    def ref(self) -> SineReference:
+        """The reference: Section IV's on the paper preset; on aero2 with a 2 s ramp-in,
+        because the real Aero 2 torque constants cannot follow the paper's velocity step
+        at t = 0 within 24 V without overshooting the constraint (docs/algorithm.md)."""
+        if self.reference is not None:
+            return self.reference
+        return SineReference(ramp=AERO2_RAMP if self.preset == "aero2" else 0.0)
 
 
 @dataclass
@@ -78,11 +89,12 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
     h = np.zeros((n, 2))
     internals = np.zeros((n, len(ctrl.internals())))
     step_ns = np.zeros(n, dtype=np.int64)
+    reference = scenario.ref()
     state = np.zeros(4)  # x(0) = 0 (Section IV)
     clock = time.perf_counter_ns
     for k in range(n):
         tk = t[k]
-        ref = scenario.reference(tk)
+        ref = reference(tk)
         t0 = clock()
         uk = ctrl.update(tk, T if k else 0.0, state, ref)
         step_ns[k] = clock() - t0

@@ -21,16 +21,24 @@ class Reference:
 
 @dataclass(frozen=True)
 class SineReference:
-    """``x_d = amplitude * sin(frequency * t)`` per axis (Section IV: pi/9, pi/12, 1 rad/s).
+    """``x_d = e(t) * amplitude * sin(frequency * t)`` per axis (Section IV: pi/9, pi/12, 1 rad/s).
 
+    ``e(t)`` is a smooth ramp-in ``(1 - cos(pi t / ramp)) / 2`` over the first ``ramp``
+    seconds (0: none, the paper's reference, whose velocity jumps at t = 0).
     Its analytic derivatives feed ``alpha_1`` and ``alpha_1_dot`` (paper-notes 9).
     """
 
     amplitude: tuple[float, float] = (math.pi / 9.0, math.pi / 12.0)
     frequency: float = 1.0
+    ramp: float = 0.0
 
     def __call__(self, t: float) -> Reference:
         w = self.frequency
         a = np.asarray(self.amplitude, dtype=float)
         s, c = math.sin(w * t), math.cos(w * t)
+        if 0.0 <= t < self.ramp:  # product rule with the envelope e(t)
+            k = math.pi / self.ramp
+            e, e1, e2 = 0.5 * (1.0 - math.cos(k * t)), 0.5 * k * math.sin(k * t), 0.5 * k * k * math.cos(k * t)
+            return Reference(xd=a * (e * s), xd_dot=a * (e1 * s + e * w * c),
+                             xd_ddot=a * (e2 * s + 2.0 * e1 * w * c - e * w * w * s))
         return Reference(xd=a * s, xd_dot=a * (w * c), xd_ddot=a * (-w * w * s))

@@ -178,7 +178,7 @@ def make_plant(preset: str = "paper", case: int = 2, disturbance_amplitude: floa
 
 
 #: Disturbance amplitude (rad/s^2) used with the aero2 preset by default.
-AERO2_DISTURBANCE = 0.5
+AERO2_DISTURBANCE = 0.2
 
 
 def with_params(plant: TruePlant, **changes) -> TruePlant:
