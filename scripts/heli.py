@@ -18,6 +18,7 @@ from heli_control.controllers import CONTROLLERS
 from heli_control.experiment import METRIC_WINDOWS, Scenario, metrics, run
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # orchestrate.py
 
 
 def _voltage(text: str) -> float:
@@ -86,6 +87,43 @@ def cmd_batch(args) -> int:
     return 0 if ok else 1
 
 
+def cmd_run_sim(args) -> int:
+    from orchestrate import RunOptions, run_graph
+
+    opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
+                     lockstep=args.lockstep, composed=args.composed, params=args.params, sets=args.sets,
+                     collect=args.report, wait_for_subscribers=2 if args.report else 1)
+    mode = "lockstep" if opt.lockstep else "real time"
+    print(f"heli: sim graph, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
+          f"{', composed' if opt.composed else ''}", flush=True)
+    result: dict = {}
+    try:
+        code = run_graph(opt, result)
+    except ValueError as e:
+        print(f"heli: {e}", file=sys.stderr)
+        return 2
+    if code != 0 or not args.report:
+        return code
+    from heli_control.experiment import Scenario
+    from heli_control.figures import write_figures
+    from heli_control.from_messages import trajectory_from_messages
+
+    tr = trajectory_from_messages(result["collected"], opt.controller, Scenario(case=opt.case, duration=opt.duration))
+    m = metrics(tr)
+    m.pop("saturated_fraction")
+    m["saturated_fraction"] = float("nan")  # not on the loop topics (see /heli/controller/state)
+    m["controller_us_median"] = float("nan")
+    print(f"{len(tr.t)} steps from the graph ({mode})")
+    print(format_table([m]))
+    out = Path(args.out) if args.out else ROOT / "runs" / time.strftime(f"graph-case{opt.case}-%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(
+        {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}, indent=2) + "\n")
+    paths = write_figures([tr], out, title=f"(graph, case {opt.case}, {mode})")
+    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="heli", description="IRLC control of the Quanser Aero 2 (ROS 2 graph).")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -99,9 +137,27 @@ def main(argv=None) -> int:
     b.add_argument("--out", help="output directory (default runs/batch-case<N>-<time>)")
     b.set_defaults(func=cmd_batch)
 
-    d = sub.add_parser("demo", help="the main job: case 2, all controllers, metrics and figures")
-    d.set_defaults(func=lambda a: cmd_batch(argparse.Namespace(
-        case=2, controller="all", duration=30.0, voltage_limit=24.0, preset="paper", out=None)))
+    r = sub.add_parser("run", help="run the ROS 2 graph")
+    rs = r.add_subparsers(dest="target", required=True)
+    sim = rs.add_parser("sim", help="the simulated graph: heli_sim, heli_controller, heli_quantizer")
+    sim.add_argument("--case", type=int, choices=(1, 2), default=2)
+    sim.add_argument("--controller", choices=CONTROLLERS, default="irlc")
+    sim.add_argument("--duration", type=_duration, default=30.0, help="seconds of plant time (default 30)")
+    mode = sim.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", help="the plant waits for each command (deterministic)")
+    mode.add_argument("--realtime", action="store_true", help="the plant's timer paces the graph (default)")
+    sim.add_argument("--composed", action="store_true", help="all nodes in one process")
+    sim.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
+    sim.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
+                     help="parameter overrides, e.g. heli_controller.k1=[12.0,12.0]")
+    sim.add_argument("--out", help="with --report: directory for metrics and figures")
+    sim.add_argument("--report", action="store_true", help="collect the loop's messages: metrics and figures")
+    sim.set_defaults(func=cmd_run_sim)
+
+    d = sub.add_parser("demo", help="the main job: case 2 IRLC through the graph in lockstep, metrics, figures")
+    d.set_defaults(func=lambda a: cmd_run_sim(argparse.Namespace(
+        case=2, controller="irlc", duration=30.0, lockstep=True, realtime=False, composed=False, params=[],
+        sets=[], out=None, report=True)))
 
     args = ap.parse_args(argv)
     return args.func(args)

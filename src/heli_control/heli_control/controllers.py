@@ -10,9 +10,12 @@ from .irlc import ANNC_OVERRIDES, RLC_OVERRIDES, INTERNAL_LABELS, ControllerConf
 from .pd import LABELS as PD_LABELS
 from .pd import PDController, PDParams
 
-__all__ = ["CONTROLLERS", "make_controller", "make_params", "internal_labels"]
+__all__ = ["CONTROLLERS", "BASELINE_OVERRIDES", "make_controller", "make_params", "controller_from_params",
+           "internal_labels"]
 
 CONTROLLERS = ("irlc", "annc", "rlc", "pd")
+#: The IRLCParams switches that define each baseline (paper-notes 14).
+BASELINE_OVERRIDES = {"annc": ANNC_OVERRIDES, "rlc": RLC_OVERRIDES}
 
 
 def make_params(name: str, **overrides):
@@ -21,7 +24,7 @@ def make_params(name: str, **overrides):
         cls, base = PDParams, {}
     elif name in ("irlc", "annc", "rlc"):
         cls = IRLCParams
-        base = {"annc": ANNC_OVERRIDES, "rlc": RLC_OVERRIDES}.get(name, {})
+        base = BASELINE_OVERRIDES.get(name, {})
     else:
         raise ControllerConfigError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
     known = {f.name for f in fields(cls)}
@@ -33,7 +36,11 @@ def make_params(name: str, **overrides):
 
 def make_controller(name: str, plant: PlantParams, **overrides):
     """A fresh controller ``name`` (irlc | annc | rlc | pd) on the nominal ``plant``."""
-    params = make_params(name, **overrides)
+    return controller_from_params(name, make_params(name, **overrides), plant)
+
+
+def controller_from_params(name: str, params, plant: PlantParams):
+    """A fresh controller ``name`` from a validated parameter snapshot."""
     if name == "pd":
         return PDController(params, plant)
     return IRLCController(params, plant, name=name)

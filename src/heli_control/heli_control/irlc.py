@@ -299,3 +299,54 @@ def params_with(params: IRLCParams, **changes) -> IRLCParams:
 
 def params_dict(params: IRLCParams) -> dict:
     return asdict(params)
+
+
+#: Description of every IRLCParams field (the parameter spec's text) and the read-only set.
+PARAM_DOCS: dict[str, str] = {
+    "k1": "K1 of alpha_1 = -K1 z1 + xd_dot (32), [pitch, yaw]",
+    "k2": "K2 of xi in the control law (37), [pitch, yaw]",
+    "kc": "state bounds Kc of the IBLF (26), |x1i| < Kci, rad [pitch, yaw]",
+    "cost": "instantaneous cost: threshold (16) or quadratic (RLC baseline)",
+    "cost_threshold": "e of the threshold cost (16), rad",
+    "integration_interval": "T of (15)-(18), s",
+    "discount": "varsigma of (15), per interval T",
+    "critic_form": "critic residual: standard Bellman or printed (22)",
+    "lambda_c": "critic learning rate lambda_c (25)",
+    "width_c": "critic RBF width (13)",
+    "sigma_c": "critic leakage sigma_c (25)",
+    "critic_counts": "critic centre grid points per input [x1p, x1y, z1p, z1y]",
+    "critic_half_ranges": "critic centre grid half-ranges [x1p, x1y, z1p, z1y]",
+    "use_critic": "critic on (IRLC) or off (ANNC)",
+    "lambda_a": "actor learning rate lambda_a (41)",
+    "width_a": "actor RBF width (13)",
+    "sigma_a": "actor leakage sigma_a (41)",
+    "actor_counts": "actor centre grid points per input [x1p, x1y, x2p, x2y, a1p, a1y]",
+    "actor_half_ranges": "actor centre grid half-ranges [x1p, x1y, x2p, x2y, a1p, a1y]",
+    "lambda_1": "kappa_hat rate lambda_1 (38)",
+    "lambda_2": "zeta_hat rate lambda_2 (39)",
+    "sigma_1": "kappa_hat leakage sigma_1 (38)",
+    "sigma_2": "zeta_hat leakage sigma_2 (39)",
+    "b1": "tanh width b1 of (37), (39)",
+    "delta_bar": "small constant delta_bar of (37)",
+    "kappa_0": "initial kappa_hat",
+    "zeta_0": "initial zeta_hat",
+    "barrier": "IBLF barrier term (True) or quadratic cross term z1 (False, RLC)",
+    "barrier_ratio_max": "|x1i|/Kci is saturated here inside the barrier term",
+    "voltage_limit": "input limit applied before the quantizer, V (inf: none)",
+    "anti_windup": "freeze growth of adaptive estimates while saturated",
+}
+#: Fields fixed after start (network sizes, centres, widths, structural switches).
+READ_ONLY = frozenset({"critic_counts", "critic_half_ranges", "actor_counts", "actor_half_ranges",
+                       "width_c", "width_a", "cost", "critic_form", "use_critic", "barrier"})
+#: Allowed values of the string fields.
+CHOICES = {"cost": ("threshold", "quadratic"), "critic_form": ("standard", "printed")}
+
+
+def param_range(name: str) -> tuple[float | None, float | None]:
+    """Inclusive bounds of a numeric field for the parameter spec (validate() is exact)."""
+    if name in _RANGES:
+        lo, hi, _ = _RANGES[name]
+        return lo, hi
+    if name in ("critic_counts", "actor_counts"):
+        return 1, 64
+    return None, None

@@ -1,0 +1,40 @@
+# heli_controller: IRLC and baselines. Defaults are the paper's Section IV values where it gives them;
+# the rest are explained in docs/algorithm.md. Read-only entries are fixed after start.
+heli_controller:
+  ros__parameters:
+    controller: "irlc"
+    preset: "paper"  # read-only
+    reference_amplitude: [0.3490658503988659, 0.2617993877991494]
+    reference_frequency: 1.0
+    reference_ramp: 0.0
+    k1: [10.0, 10.0]
+    k2: [8.0, 8.0]
+    kc: [0.368, 0.281]
+    cost: "threshold"  # read-only
+    cost_threshold: 0.004
+    integration_interval: 0.002
+    discount: 0.9
+    critic_form: "standard"  # read-only
+    lambda_c: 4.0
+    width_c: 1.0  # read-only
+    sigma_c: 0.1
+    critic_counts: [4, 4, 2, 2]  # read-only
+    critic_half_ranges: [0.368, 0.281, 0.02, 0.02]  # read-only
+    use_critic: true  # read-only
+    lambda_a: 20.0
+    width_a: 1.0  # read-only
+    sigma_a: 0.1
+    actor_counts: [4, 4, 2, 2, 2, 2]  # read-only
+    actor_half_ranges: [0.368, 0.281, 0.5, 0.5, 0.5, 0.5]  # read-only
+    lambda_1: 10.0
+    lambda_2: 10.0
+    sigma_1: 0.1
+    sigma_2: 0.1
+    b1: 0.25
+    delta_bar: 0.01
+    kappa_0: 1.0
+    zeta_0: 0.0
+    barrier: true  # read-only
+    barrier_ratio_max: 0.995
+    voltage_limit: 24.0
+    anti_windup: true

@@ -1,0 +1,11 @@
+# heli_sim: the simulated plant (Section IV). Floats are written as floats.
+heli_sim:
+  ros__parameters:
+    rate_hz: 500.0
+    case: 2
+    preset: "paper"
+    disturbance_amplitude: -1.0   # negative: the preset's default (paper: 2.0 rad/s^2)
+    lockstep: false
+    duration: 0.0
+    wait_for_subscribers: 1
+    resend_timeout: 0.5

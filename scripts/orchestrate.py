@@ -1,0 +1,333 @@
+"""The graph orchestrator (`ros2 launch` is not available): start, watch and stop the nodes.
+
+Each node runs as its own process (or all in one with --composed), with its
+YAML from config/ and the command line's overrides.  The orchestrator waits
+until the graph is discovered, shows a status line from /diagnostics, and
+stops the nodes in order — plant first, so its input goes to 0 before the
+controller disappears — on the end of the run, Ctrl-C or SIGTERM.  If a node
+dies it stops the others and exits non-zero, naming the node and its code.
+It never leaves a process behind (children also get PR_SET_PDEATHSIG).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "config"
+
+#: node name -> (module, config file); the stop order is this order (plant first).
+SIM_GRAPH = [
+    ("heli_sim", "heli_sim.sim_node", "sim.yaml"),
+    ("heli_controller", "heli_control.controller_node", "controller.yaml"),
+    ("heli_quantizer", "heli_control.quantizer_node", "quantizer.yaml"),
+]
+COMPOSED_MODULE = "heli_control.composed"
+
+
+def _die_with_parent() -> None:
+    """Child pre-exec: get SIGTERM if the orchestrator dies, whatever the cause."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+    os.setpgrp()  # Ctrl-C in the terminal reaches only the orchestrator, which stops the nodes in order
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    proc: subprocess.Popen | None = None
+    reader: threading.Thread | None = None
+    nodes: tuple[str, ...] = ()
+
+    def start(self, env) -> None:
+        self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
+                                     preexec_fn=_die_with_parent, text=True, bufsize=1)
+        self.reader = threading.Thread(target=self._pump, daemon=True)
+        self.reader.start()
+
+    def _pump(self) -> None:
+        for line in self.proc.stdout:
+            sys.stdout.write(f"[{self.name}] {line}" if line.endswith("\n") else f"[{self.name}] {line}\n")
+            sys.stdout.flush()
+
+    def stop(self, grace: float = 5.0) -> int | None:
+        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
+        p = self.proc
+        if p is None:
+            return None
+        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 5.0)):
+            if p.poll() is not None:
+                break
+            try:
+                p.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                p.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        code = p.wait()
+        if self.reader is not None:
+            self.reader.join(timeout=2.0)
+        return code
+
+
+@dataclass
+class RunOptions:
+    case: int = 2
+    controller: str = "irlc"
+    duration: float = 30.0
+    lockstep: bool = True
+    composed: bool = False
+    params: list[str] = field(default_factory=list)
+    sets: list[str] = field(default_factory=list)  # node.param=value
+    wait_for_subscribers: int = 1
+    discovery_timeout: float = 30.0
+    extra_children: list = field(default_factory=list)  # (name, argv) started after the graph
+    collect: bool = False  # keep the loop's messages (RunResult.collected)
+
+
+def parse_sets(sets: list[str]) -> dict[str, list[str]]:
+    """``node.param=value`` -> ``{node: ["param:=value", ...]}`` (ROS -p syntax)."""
+    out: dict[str, list[str]] = {}
+    for s in sets:
+        key, sep, value = s.partition("=")
+        node, dot, param = key.partition(".")
+        if not sep or not dot or not node or not param:
+            raise ValueError(f"--set wants node.param=value, got {s!r}")
+        if node not in {n for n, _, _ in SIM_GRAPH}:
+            raise ValueError(f"--set: unknown node {node!r} (known: {', '.join(n for n, _, _ in SIM_GRAPH)})")
+        out.setdefault(node, []).append(f"{param}:={value}")
+    return out
+
+
+def build_children(opt: RunOptions) -> list[Child]:
+    sets = parse_sets(opt.sets)
+    base = {
+        "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
+                     f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={opt.wait_for_subscribers}"],
+        "heli_controller": [f"controller:={opt.controller}"],
+        "heli_quantizer": [],
+    }
+    extra_files = []
+    for f in opt.params:
+        path = Path(f)
+        if not path.is_file():
+            raise ValueError(f"--params: no such file {f}")
+        extra_files += ["--params-file", str(path.resolve())]
+    if opt.lockstep:  # every node but the plant (the time source) runs on /clock
+        base["heli_controller"].append("use_sim_time:=true")
+        base["heli_quantizer"].append("use_sim_time:=true")
+    per_node = {name: base[name] + sets.get(name, []) for name, _, _ in SIM_GRAPH}
+    py = sys.executable
+    if opt.composed:  # one process: node-scoped overrides go through a generated params file
+        argv = [py, "-m", COMPOSED_MODULE, "--ros-args"]
+        for _, _, cfg in SIM_GRAPH:
+            argv += ["--params-file", str(CONFIG / cfg)]
+        argv += extra_files + ["--params-file", str(_override_file(per_node))]
+        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in SIM_GRAPH))]
+    children = []
+    for name, module, cfg in SIM_GRAPH:
+        argv = [py, "-m", module, "--ros-args", "--params-file", str(CONFIG / cfg)] + extra_files
+        for item in per_node[name]:
+            argv += ["-p", item]
+        children.append(Child(name, argv, nodes=(name,)))
+    return children
+
+
+def _override_file(per_node: dict[str, list[str]]) -> Path:
+    """A params file with each node's overrides (composed mode runs all nodes in one process)."""
+    import tempfile
+
+    import yaml
+
+    doc = {}
+    for node, items in per_node.items():
+        params = {}
+        for item in items:
+            k, _, v = item.partition(":=")
+            params[k] = yaml.safe_load(v)
+        doc[node] = {"ros__parameters": params}
+    fd, path = tempfile.mkstemp(prefix="heli-overrides-", suffix=".yaml")
+    with os.fdopen(fd, "w") as f:
+        yaml.safe_dump(doc, f)
+    return Path(path)
+
+
+class Monitor:
+    """The orchestrator's own node: discovery, /diagnostics for the status line and, when asked,
+    the loop's topics as serialized messages (decoded after the run, not on the hot path)."""
+
+    def __init__(self, collect: bool = False):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.signals import SignalHandlerOptions
+
+        from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        self.rclpy = rclpy
+        self.node = rclpy.create_node("heli_orchestrator")
+        self.status: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
+        self.collected: dict[str, list[bytes]] = {}
+        if collect:
+            from sensor_msgs.msg import JointState
+            from std_msgs.msg import Float64MultiArray
+
+            from heli_msgs_py.interface import MONITOR_QOS
+
+            self._collect_subs = []
+            for key, typ in (("reference", JointState), ("voltage_command", Float64MultiArray),
+                             ("voltage_quantized", Float64MultiArray), ("joint_states", JointState)):
+                self.collected[key] = []
+                self._collect_subs.append((key, typ))
+            self._qos = MONITOR_QOS
+        from rclpy.experimental import EventsExecutor
+
+        self.ex = EventsExecutor()
+        self.ex.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.rclpy.ok():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def _on_diag(self, msg) -> None:
+        for s in msg.status:
+            self.status[s.name] = {kv.key: kv.value for kv in s.values}
+
+    def spin(self, seconds: float) -> None:
+        time.sleep(seconds)  # callbacks run on the monitor's own thread
+
+    def arm_collector(self, timeout: float) -> bool:
+        """Subscribe to the loop's topics, /heli/joint_states last: the plant waits for that
+        subscriber, so by then the others are matched and no step is missed."""
+        from heli_msgs_py.interface import TOPICS
+
+        for key, typ in self._collect_subs:
+            sub = self.node.create_subscription(typ, TOPICS[key], self.collected[key].append, self._qos, raw=True)
+            end = time.monotonic() + timeout
+            while key != "joint_states" and sub.get_publisher_count() < 1:
+                if time.monotonic() > end:
+                    return False
+                time.sleep(0.02)
+        return True
+
+    def discovered(self, names) -> bool:
+        have = set(self.node.get_node_names())
+        return all(n in have for n in names)
+
+    def line(self) -> str:
+        sim = self.status.get("heli_sim", {})
+        ctl = self.status.get("heli_controller", {})
+        if not sim:
+            return "waiting for the plant's diagnostics..."
+        stale = float(sim.get("stale_fraction", "0")) * 100
+        return (f"t = {float(sim.get('sim_time', '0')):7.2f} s  {float(sim.get('steps_per_s', '0')):7.0f} steps/s  "
+                f"|z1| = {ctl.get('abs_z1_pitch', '?')} / {ctl.get('abs_z1_yaw', '?')} rad  "
+                f"stale {stale:.2f} %  rejected {sum(int(s.get('rejected_total', '0')) for s in self.status.values())}")
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def run_graph(opt: RunOptions, result: dict | None = None) -> int:
+    """Run the graph until the plant finishes, a node dies, or a signal; returns the exit code.
+
+    With ``opt.collect`` the loop's serialized messages are left in ``result["collected"]``."""
+    children = build_children(opt)
+    for name, argv in opt.extra_children:
+        children.append(Child(name, argv, nodes=(name,)))
+    stop_requested = []
+
+    def on_signal(signum, _frame):
+        stop_requested.append(signum)
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main_thread else {}
+    monitor = None
+    code = 0
+    failed: tuple[str, int] | None = None
+    try:
+        monitor = Monitor(collect=opt.collect)
+        env = dict(os.environ)
+        for c in children:
+            c.start(env)
+        expected = [n for c in children for n in c.nodes]
+        t0 = time.monotonic()
+        while not monitor.discovered(expected):
+            monitor.spin(0.1)
+            dead = [c for c in children if c.proc.poll() is not None]
+            if dead or stop_requested:
+                break
+            if time.monotonic() - t0 > opt.discovery_timeout:
+                print(f"heli: graph not discovered after {opt.discovery_timeout:g} s "
+                      f"(have {sorted(monitor.node.get_node_names())})", file=sys.stderr)
+                code = 1
+                break
+        else:
+            if opt.collect and not monitor.arm_collector(opt.discovery_timeout):
+                print("heli: the loop's topics have no publishers", file=sys.stderr)
+                code = 1
+            print(f"heli: graph up ({', '.join(expected)}) in {time.monotonic() - t0:.1f} s", flush=True)
+        tty = sys.stdout.isatty()
+        last_line = 0.0
+        plant = children[0]
+        while code == 0 and not stop_requested:
+            monitor.spin(0.1)
+            for c in children:
+                rc = c.proc.poll()
+                if rc is None:
+                    continue
+                if c is plant and rc == 0:
+                    failed = None
+                else:
+                    failed = (c.name, rc)
+                break
+            else:
+                if time.monotonic() - last_line > (0.5 if tty else 2.0):
+                    last_line = time.monotonic()
+                    print(("\r" if tty else "") + "heli: " + monitor.line(), end="" if tty else "\n", flush=True)
+                continue
+            break
+        if tty:
+            print()
+        if failed is not None:
+            print(f"heli: node {failed[0]} exited with code {failed[1]}; stopping the graph", file=sys.stderr)
+            code = 1
+        elif stop_requested:
+            print(f"heli: {signal.Signals(stop_requested[0]).name} received, stopping the graph", file=sys.stderr)
+            code = 130 if stop_requested[0] == signal.SIGINT else 143
+        if monitor is not None and code == 0:
+            print("heli: " + monitor.line(), flush=True)
+    finally:
+        for c in children:  # plant first: its input goes to 0 before the controller stops
+            rc = c.stop()
+            if rc not in (0, None, -signal.SIGINT) and failed is None and code == 0:
+                print(f"heli: node {c.name} stopped with code {rc}", file=sys.stderr)
+        if monitor is not None:
+            monitor.spin(0.2)  # let the last messages in
+            if result is not None:
+                result["collected"] = monitor.collected
+                result["status"] = monitor.status
+            monitor.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return code

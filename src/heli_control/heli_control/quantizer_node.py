@@ -1,0 +1,67 @@
+"""heli_quantizer: H(u) of every /heli/voltage_command, published on /heli/voltage_quantized."""
+
+from __future__ import annotations
+
+import math
+
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from heli_msgs_py.health import Health
+from heli_msgs_py.interface import COMMAND, CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, InvalidMessage
+from heli_msgs_py.params import LiveParams, ParamSpec
+from heli_msgs_py.runner import main_for
+
+from .quantizer import HysteresisQuantizer
+
+__all__ = ["QuantizerNode", "quantizer_specs", "main"]
+
+
+def quantizer_specs() -> list[ParamSpec]:
+    return [
+        ParamSpec("delta", 0.025, "delta of (6), in (0, 1)", lo=1e-6, hi=0.999),
+        ParamSpec("u_min", 0.6, "dead zone u_min of (6), V", lo=1e-6, hi=100.0),
+        ParamSpec("mode", "relay", "reading of (6) for sampled inputs: relay | literal",
+                  choices=("relay", "literal"), read_only=True),
+        ParamSpec("limit", 24.0, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6, hi=math.inf),
+    ]
+
+
+def _build(v: dict) -> HysteresisQuantizer:
+    return HysteresisQuantizer(v["delta"], v["u_min"], mode=v["mode"], limit=v["limit"])
+
+
+class QuantizerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAMES["quantizer"], **kwargs)
+        self.live = LiveParams(self, quantizer_specs(), _build)
+        self.quantizer = self.live.snapshot
+        self.health = Health(self)
+        self.steps = 0
+        self._out = QUANTIZED.make()
+        self._pub = self.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
+        self.create_subscription(Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS)
+        self.create_timer(1.0, self._diagnostics)
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            u, ns = COMMAND.read(msg)
+        except InvalidMessage as e:
+            self.health.reject(TOPICS["voltage_command"], e)
+            return
+        new = self.live.take()  # a new delta/u_min starts a fresh quantizer at this step
+        if new is not None:
+            self.quantizer = new
+        self._pub.publish(QUANTIZED.fill(self._out, self.quantizer(u), ns))
+        self.steps += 1
+
+    def _diagnostics(self) -> None:
+        q = self.quantizer
+        self.health.publish({"steps": self.steps, "delta": q.delta, "u_min": q.u_min,
+                             "output_changes_pitch": q.changes[0], "output_changes_yaw": q.changes[1]})
+
+
+main = main_for(QuantizerNode)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,51 @@
+"""Per-node health: rejected-message counters (logged with throttling) and /diagnostics."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from .interface import DIAGNOSTICS_QOS, TOPICS, InvalidMessage
+
+__all__ = ["Health"]
+
+
+class Health:
+    """Counts rejected messages by reason and publishes a DiagnosticStatus for the node."""
+
+    def __init__(self, node, hardware_id: str = "heli"):
+        self._node = node
+        self._hw = hardware_id
+        self.rejected: Counter[str] = Counter()
+        self._pub = node.create_publisher(DiagnosticArray, TOPICS["diagnostics"], DIAGNOSTICS_QOS)
+
+    def reject(self, topic: str, err: InvalidMessage) -> None:
+        self.rejected[f"{topic}:{err.reason}"] += 1
+        self._node.get_logger().warning(f"rejected a message on {topic}: {err}", throttle_duration_sec=1.0)
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    def publish(self, values: dict, level: bytes | None = None, message: str = "ok") -> None:
+        """Publish one status with ``values`` plus the rejection counters."""
+        status = DiagnosticStatus()
+        status.name = self._node.get_name()
+        status.hardware_id = self._hw
+        if level is None:
+            level = DiagnosticStatus.WARN if self.rejected_total else DiagnosticStatus.OK
+        status.level = level  # DiagnosticStatus.OK etc. are already bytes
+        status.message = message if level == DiagnosticStatus.OK or message != "ok" else "rejected messages"
+        kv = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+        kv.append(KeyValue(key="rejected_total", value=str(self.rejected_total)))
+        kv += [KeyValue(key=f"rejected[{k}]", value=str(n)) for k, n in sorted(self.rejected.items())]
+        status.values = kv
+        arr = DiagnosticArray()
+        arr.header.stamp = self._node.get_clock().now().to_msg()
+        arr.status = [status]
+        self._pub.publish(arr)
+
+
+def _fmt(v) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else str(v)

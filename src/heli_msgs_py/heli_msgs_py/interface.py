@@ -1,0 +1,158 @@
+"""Topic names, QoS, joint names and array layouts of the graph: their one home.
+
+How a command identifies the measurement it answers
+----------------------------------------------------
+Every ``std_msgs/Float64MultiArray`` on the loop ends with the stamp of the
+``/heli/joint_states`` message it answers, as two elements
+``[..., stamp_sec, stamp_nanosec]`` (exact in float64).  The plant compares
+that stamp with its latest measurement's to tell a fresh command from a stale
+or missing one, and lockstep advances when the answer to the current step has
+arrived.  ``layout.dim[0]`` labels the elements: its ``label`` is the
+comma-separated element names, ``size`` and ``stride`` the element count.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from . import JOINT_NAMES
+
+__all__ = [
+    "TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
+    "ArrayLayout", "COMMAND", "QUANTIZED", "stamp_ns", "stamp_from_ns", "make_joint_state",
+    "read_joint_state", "NODE_NAMES",
+]
+
+#: Default topic names (remappable with --ros-args -r).
+TOPICS = {
+    "joint_states": "/heli/joint_states",
+    "reference": "/heli/reference",
+    "voltage_command": "/heli/voltage_command",
+    "voltage_quantized": "/heli/voltage_quantized",
+    "controller_state": "/heli/controller/state",
+    "diagnostics": "/diagnostics",
+    "clock": "/clock",
+}
+
+#: Node names of the graph.
+NODE_NAMES = {"sim": "heli_sim", "controller": "heli_controller", "quantizer": "heli_quantizer",
+              "driver": "heli_driver", "recorder": "heli_recorder"}
+
+#: The control loop: every message matters (lockstep waits for each), so reliable; a short
+#: history because a late measurement is worth nothing to a controller.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: Observers (recorder, tests, status line): reliable with a deep queue so nothing is dropped.
+MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class InvalidMessage(ValueError):
+    """A message that must be rejected; ``reason`` is a short key for the diagnostics counters."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+def stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def stamp_from_ns(ns: int, out=None):
+    """Fill (or make) a builtin_interfaces/Time from integer nanoseconds."""
+    if out is None:
+        from builtin_interfaces.msg import Time
+
+        out = Time()
+    out.sec, out.nanosec = divmod(int(ns), 1_000_000_000)
+    return out
+
+
+@dataclass(frozen=True)
+class ArrayLayout:
+    """A labelled Float64MultiArray layout: ``names`` then the answered stamp (sec, nanosec)."""
+
+    names: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.names) + 2
+
+    @property
+    def label(self) -> str:
+        return ",".join(self.names + ("stamp_sec", "stamp_nanosec"))
+
+    def make(self) -> Float64MultiArray:
+        """A preallocated message with this layout (fill with :meth:`fill`)."""
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label=self.label, size=self.size, stride=self.size)]
+        msg.layout.data_offset = 0
+        msg.data = [0.0] * self.size
+        return msg
+
+    def fill(self, msg: Float64MultiArray, values, answered_ns: int) -> Float64MultiArray:
+        sec, nsec = divmod(int(answered_ns), 1_000_000_000)
+        msg.data = [float(v) for v in values] + [float(sec), float(nsec)]
+        return msg
+
+    def read(self, msg: Float64MultiArray) -> tuple[np.ndarray, int]:
+        """``(values, answered_stamp_ns)``; raises :class:`InvalidMessage` if malformed."""
+        data = msg.data
+        if len(data) != self.size:
+            raise InvalidMessage("wrong_length", f"expected {self.size} elements ({self.label}), got {len(data)}")
+        values = np.asarray(data[: self.size - 2], dtype=float)
+        if not np.all(np.isfinite(values)):
+            raise InvalidMessage("non_finite", f"non-finite value in {list(values)}")
+        sec, nsec = data[-2], data[-1]
+        if not (math.isfinite(sec) and math.isfinite(nsec) and sec >= 0 and 0 <= nsec < 1e9
+                and sec == int(sec) and nsec == int(nsec)):
+            raise InvalidMessage("bad_stamp", f"answered stamp ({sec}, {nsec}) is not a valid time")
+        return values, int(sec) * 1_000_000_000 + int(nsec)
+
+
+#: /heli/voltage_command: u = [V_p, V_y] before quantization.
+COMMAND = ArrayLayout(("V_p", "V_y"))
+#: /heli/voltage_quantized: H(u), what the plant applies.
+QUANTIZED = ArrayLayout(("H_p", "H_y"))
+
+
+def make_joint_state() -> JointState:
+    msg = JointState()
+    msg.name = list(JOINT_NAMES)
+    msg.position = [0.0, 0.0]
+    msg.velocity = [0.0, 0.0]
+    return msg
+
+
+def fill_joint_state(msg: JointState, ns: int, position, velocity) -> JointState:
+    stamp_from_ns(ns, msg.header.stamp)
+    msg.position = [float(position[0]), float(position[1])]
+    msg.velocity = [float(velocity[0]), float(velocity[1])]
+    return msg
+
+
+def read_joint_state(msg: JointState) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(stamp_ns, position[pitch, yaw], velocity[pitch, yaw])``; joints may come in any order.
+
+    Raises :class:`InvalidMessage` for unknown or missing joints, wrong lengths and NaN/Inf.
+    """
+    names = list(msg.name)
+    if sorted(names) != sorted(JOINT_NAMES) or len(names) != 2:
+        raise InvalidMessage("unknown_joints", f"expected joints {list(JOINT_NAMES)}, got {names}")
+    if len(msg.position) != 2 or len(msg.velocity) != 2:
+        raise InvalidMessage("wrong_length", f"position/velocity need 2 entries, got "
+                                             f"{len(msg.position)}/{len(msg.velocity)}")
+    order = [names.index(j) for j in JOINT_NAMES]
+    pos = np.array([msg.position[i] for i in order], dtype=float)
+    vel = np.array([msg.velocity[i] for i in order], dtype=float)
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+        raise InvalidMessage("non_finite", f"non-finite joint state {list(pos)} {list(vel)}")
+    return stamp_ns(msg.header.stamp), pos, vel

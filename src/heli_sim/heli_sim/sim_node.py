@@ -1,0 +1,196 @@
+"""heli_sim: the simulated plant as a node (the maths is in model.py).
+
+Real time (``lockstep: false``): a wall-clock timer at ``rate_hz`` integrates one
+RK4 step with the latest quantized command held (ZOH) and publishes the new
+measurement; a step whose answer to the previous measurement had not arrived
+is counted as stale.
+
+Lockstep (``lockstep: true``): the node publishes /clock and the measurement,
+then advances only when the quantized command answering that measurement has
+arrived; the trajectory equals ``scripts/heli batch``'s.  A measurement left
+unanswered for ``resend_timeout`` s of wall time is sent again (nodes answer a
+repeated stamp without learning twice).
+
+Both modes start once ``wait_for_subscribers`` nodes subscribe to the
+measurements and a quantizer publishes commands, and stop after ``duration``
+seconds of plant time (0: run until stopped).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from heli_msgs_py.health import Health
+from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, InvalidMessage, fill_joint_state,
+                                    make_joint_state, stamp_from_ns)
+from heli_msgs_py.params import ParamSpec, declare
+from heli_msgs_py.runner import main_for
+
+from .model import CASE_UNCERTAINTY, PRESETS, make_plant, rk4_step
+
+__all__ = ["SimNode", "sim_specs", "main"]
+
+
+def sim_specs() -> list[ParamSpec]:
+    return [
+        ParamSpec("rate_hz", 500.0, "plant step rate, Hz (step T = 1/rate_hz)", lo=1.0, hi=10000.0, read_only=True),
+        ParamSpec("case", 2, "Section IV case: 1 (dL = -0.1 L) or 2 (dL = -0.6 L)",
+                  choices=tuple(CASE_UNCERTAINTY), read_only=True),
+        ParamSpec("preset", "paper", "plant parameter preset", choices=tuple(PRESETS), read_only=True),
+        ParamSpec("disturbance_amplitude", -1.0, "amplitude of (49), rad/s^2 (negative: the preset's default)",
+                  lo=-1.0, hi=100.0, read_only=True),
+        ParamSpec("lockstep", False, "advance only when the command for the current step has arrived",
+                  read_only=True),
+        ParamSpec("duration", 0.0, "stop after this much plant time, s (0: never)", lo=0.0, hi=1e6,
+                  read_only=True),
+        ParamSpec("wait_for_subscribers", 1, "start once this many nodes subscribe to the measurements",
+                  lo=0, hi=100, read_only=True),
+        ParamSpec("resend_timeout", 0.5, "lockstep: resend an unanswered measurement after this wall time, s",
+                  lo=0.01, hi=60.0, read_only=True),
+    ]
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAMES["sim"], **kwargs)
+        p = declare(self, sim_specs())
+        amp = p["disturbance_amplitude"]
+        self.plant = make_plant(p["preset"], p["case"], None if amp < 0 else amp)
+        self.period_ns = int(round(1e9 / p["rate_hz"]))
+        self.T = self.period_ns * 1e-9
+        self.lockstep = p["lockstep"]
+        self.duration = p["duration"]
+        self.wait_for = p["wait_for_subscribers"]
+        self.resend_timeout = p["resend_timeout"]
+        self.health = Health(self)
+
+        self.k = -1  # step index of the published measurement; -1: not started
+        self.x = np.zeros(4)  # x(0) = 0 (Section IV)
+        self.h = np.zeros(2)  # quantized command held (ZOH)
+        self.h_ns = -1  # stamp the held command answered
+        self.fresh = 0
+        self.stale = 0
+        self.resends = 0
+        self.unexpected = 0
+        self.finished = False
+        self.exit_code = 0
+        self._periods: list[float] = []
+        self._last_tick = None
+        self._sent_at = 0.0
+        self._started_wall = None
+
+        self._js = make_joint_state()
+        self._clock_msg = ClockMsg()
+        self._pub_js = self.create_publisher(JointState, TOPICS["joint_states"], CONTROL_QOS)
+        self._pub_clock = self.create_publisher(ClockMsg, TOPICS["clock"], CONTROL_QOS) if self.lockstep else None
+        self._sub = self.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
+                                             CONTROL_QOS)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)  # the plant is the time source: never sim time
+        if self.lockstep:
+            self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
+        else:
+            self.create_timer(self.T, self._tick, clock=wall)
+        self.create_timer(1.0, self._diagnostics, clock=wall)
+
+    # -- both modes ---------------------------------------------------------------------
+    def _ready(self) -> bool:
+        return self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1
+
+    def _publish(self) -> None:
+        ns = self.k * self.period_ns
+        if self._pub_clock is not None:
+            stamp_from_ns(ns, self._clock_msg.clock)
+            self._pub_clock.publish(self._clock_msg)
+        self._pub_js.publish(fill_joint_state(self._js, ns, self.x[:2], self.x[2:]))
+        self._sent_at = time.monotonic()
+
+    def _advance(self) -> None:
+        """Integrate [t_k, t_k+1] with the held command, then publish x_{k+1} (or finish)."""
+        self.x = rk4_step(self.k * self.T, self.x, self.h, self.T, self.plant)
+        self.k += 1
+        if not np.all(np.isfinite(self.x)):
+            self.get_logger().error(f"plant state diverged at t = {self.k * self.T:.3f} s: {self.x}")
+            self.finished, self.exit_code = True, 3
+            return
+        if self.duration > 0.0 and self.k * self.T >= self.duration - 1e-12:
+            self.get_logger().info(f"finished {self.duration:g} s of plant time ({self.k} steps)")
+            self.finished = True
+        self._publish()
+
+    def _start(self) -> bool:
+        if self.k >= 0:
+            return True
+        if not self._ready():
+            return False
+        self.k = 0
+        self._started_wall = time.monotonic()
+        self.get_logger().info(f"starting ({'lockstep' if self.lockstep else 'real time'}, T = {self.T * 1e3:g} ms)")
+        self._publish()
+        return False  # the first step is integrated on the next tick / answer
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            h, ns = QUANTIZED.read(msg)
+        except InvalidMessage as e:
+            self.health.reject(TOPICS["voltage_quantized"], e)
+            return
+        current = self.k * self.period_ns
+        if self.k < 0 or ns != current or ns == self.h_ns:
+            self.unexpected += 1  # late, early or repeated: the held command stays
+            return
+        self.h, self.h_ns = h, ns
+        if self.lockstep and not self.finished:
+            self.fresh += 1
+            self._advance()
+
+    # -- real time ------------------------------------------------------------------------
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if self._last_tick is not None and len(self._periods) < 1_000_000:
+            self._periods.append(now - self._last_tick)
+        self._last_tick = now
+        if self.finished or not self._start():
+            return
+        if self.h_ns == self.k * self.period_ns:
+            self.fresh += 1
+        else:
+            self.stale += 1  # the answer to the previous measurement had not arrived: hold
+        self._advance()
+
+    # -- lockstep -------------------------------------------------------------------------
+    def _lockstep_watchdog(self) -> None:
+        if self.finished or not self._start():
+            return
+        if time.monotonic() - self._sent_at > self.resend_timeout:
+            self.resends += 1
+            self._publish()
+
+    def _diagnostics(self) -> None:
+        steps = max(self.k, 0)
+        wall = time.monotonic() - self._started_wall if self._started_wall else 0.0
+        values = {"sim_time": steps * self.T, "steps": steps, "steps_per_s": steps / wall if wall > 0 else 0.0,
+                  "fresh": self.fresh, "stale": self.stale,
+                  "stale_fraction": self.stale / max(self.fresh + self.stale, 1),
+                  "resends": self.resends, "unexpected_commands": self.unexpected,
+                  "mode": "lockstep" if self.lockstep else "realtime"}
+        if self._periods:
+            d = np.asarray(self._periods[-5000:]) * 1e3
+            values["period_ms_p50"] = float(np.percentile(d, 50))
+            values["period_ms_p99"] = float(np.percentile(d, 99))
+        self.health.publish(values)
+
+    def on_shutdown(self) -> None:
+        self._diagnostics()  # a final report
+
+
+main = main_for(SimNode)
+
+if __name__ == "__main__":
+    main()

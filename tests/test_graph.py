@@ -1,0 +1,152 @@
+"""The ROS 2 graph through the orchestrator: lockstep = batch, live parameters, failures, bad input."""
+
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+
+from heli_control.experiment import Scenario, run
+from heli_control.from_messages import trajectory_from_messages
+from rosutil import Graph, RosProbe
+
+
+def test_lockstep_graph_equals_batch():
+    """Separate processes in lockstep give the batch trajectory (states equal within 1e-9)."""
+    from orchestrate import RunOptions, run_graph
+
+    result = {}
+    code = run_graph(RunOptions(case=2, controller="irlc", duration=2.0, lockstep=True, collect=True,
+                                wait_for_subscribers=2), result)
+    assert code == 0
+    graph = trajectory_from_messages(result["collected"], "irlc", Scenario(case=2, duration=2.0))
+    batch = run("irlc", Scenario(case=2, duration=2.0))
+    assert len(graph.t) == len(batch.t) == 1001
+    np.testing.assert_allclose(graph.t, batch.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(graph.u, batch.u, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(graph.h, batch.h)
+
+
+def _double_array(name, values):
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                                     double_array_value=list(values)))
+
+
+def _double(name, value):
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+
+
+def _integer_array(name, values):
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_INTEGER_ARRAY,
+                                                     integer_array_value=list(values)))
+
+
+@pytest.fixture(scope="module")
+def realtime_graph():
+    g = Graph("--realtime", "--duration", "120")
+    try:
+        g.wait_for("starting (real time", timeout=60)
+        yield g
+    finally:
+        g.stop()
+
+
+def _set(t, node, *params):
+    client = t.node.create_client(SetParameters, f"/{node}/set_parameters")
+    return t.call(client, SetParameters.Request(parameters=list(params))).results
+
+
+def _get(t, node, *names):
+    client = t.node.create_client(GetParameters, f"/{node}/get_parameters")
+    return t.call(client, GetParameters.Request(names=list(names))).values
+
+
+def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
+    """ros2 param set heli_controller k1 / heli_quantizer delta: the next steps use the new values."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import MONITOR_QOS, QUANTIZED, TOPICS, ArrayLayout, read_joint_state
+    from heli_control.controllers import internal_labels
+
+    t = RosProbe("test_live_params")
+    try:
+        state_layout = ArrayLayout(internal_labels("irlc"))
+        js, ref, states, quant = {}, {}, [], []
+        t.node.create_subscription(JointState, TOPICS["joint_states"],
+                                   lambda m: js.__setitem__(*_js(m, read_joint_state)), MONITOR_QOS)
+        t.node.create_subscription(JointState, TOPICS["reference"],
+                                   lambda m: ref.__setitem__(*_js(m, read_joint_state)), MONITOR_QOS)
+        t.node.create_subscription(Float64MultiArray, TOPICS["controller_state"],
+                                   lambda m: states.append(state_layout.read(m)), MONITOR_QOS)
+        t.node.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"],
+                                   lambda m: quant.append(QUANTIZED.read(m)), MONITOR_QOS)
+        time.sleep(1.0)
+        n_before = len(states)
+        res = _set(t, "heli_controller", _double_array("k1", [20.0, 20.0]))
+        assert res[0].successful, res[0].reason
+        n_changed = len(states)
+        n_quant_before = len(quant)
+        res = _set(t, "heli_quantizer", _double("delta", 0.2))
+        assert res[0].successful, res[0].reason
+        n_quant = len(quant)
+        time.sleep(1.0)
+
+        def z2_matches(k1, values, ns):
+            (pos, vel), (xd, xd_dot) = js[ns], ref[ns]
+            z1 = pos - xd
+            z2 = vel - (-k1 * z1 + xd_dot)
+            return np.allclose(values[2:4], z2, atol=1e-9)
+
+        before = [s for s in states[:n_before] if s[1] in js and s[1] in ref][-50:]
+        after = [s for s in states[n_changed + 5:] if s[1] in js and s[1] in ref][:50]
+        assert len(before) == 50 and len(after) == 50
+        assert all(z2_matches(10.0, v, ns) for v, ns in before)
+        assert all(z2_matches(20.0, v, ns) for v, ns in after)
+        # with delta = 0.2 the levels are u_min * (1.2/0.8)^(i-1) and their (1+delta) multiples
+        rho = 0.8 / 1.2
+        def in_new_set(y):
+            if y == 0.0:
+                return True
+            for base in (abs(y), abs(y) / 1.2):
+                i = 1 + math.log(base / 0.6) / math.log(1 / rho)
+                if abs(i - round(i)) < 1e-6:
+                    return True
+            return False
+        later = [h for h, _ in quant[n_quant + 5:]]
+        assert len(later) > 100 and all(in_new_set(v) for h in later for v in h)
+        assert not all(in_new_set(v) for h, _ in quant[:n_quant_before] for v in h)
+    finally:
+        t.close()
+
+
+def _js(msg, reader):
+    """(stamp, value) for a JointState: [position, velocity] as two 2-vectors."""
+    ns, pos, vel = reader(msg)
+    return ns, (pos, vel)
+
+
+@pytest.mark.parametrize("node, param, reason", [
+    ("heli_controller", _double_array("k1", [-1.0, 10.0]), "k1"),
+    ("heli_controller", _double_array("kc", [0.368]), "kc"),
+    ("heli_controller", _double("discount", 1.5), "discount"),
+    ("heli_controller", _integer_array("actor_counts", [2, 2, 2, 2, 2, 2]), "read-only"),
+    ("heli_quantizer", _double("delta", 1.5), "delta"),
+    ("heli_quantizer", _double("u_min", -0.1), "u_min"),
+])
+def test_bad_values_refused_with_reason_node_unchanged(realtime_graph, node, param, reason):
+    t = RosProbe("test_bad_params")
+    try:
+        before = _get(t, node, param.name)[0]
+        res = _set(t, node, param)
+        assert not res[0].successful
+        assert reason in res[0].reason
+        after = _get(t, node, param.name)[0]
+        assert after == before
+    finally:
+        t.close()
