@@ -95,7 +95,8 @@ class RunOptions:
     wait_for_subscribers: int = 1
     discovery_timeout: float = 30.0
     extra_children: list = field(default_factory=list)  # (name, argv) started after the graph
-    collect: bool = False  # keep the loop's messages (RunResult.collected)
+    collect: bool = False  # keep the loop's messages (result["collected"])
+    timeout: float | None = None  # wall seconds before the run is aborted as failed
 
 
 def parse_sets(sets: list[str]) -> dict[str, list[str]]:
@@ -237,13 +238,18 @@ class Monitor:
         if not sim:
             return "waiting for the plant's diagnostics..."
         stale = float(sim.get("stale_fraction", "0")) * 100
+        period = (f"  period p50/p99 {sim['period_ms_p50']}/{sim['period_ms_p99']} ms"
+                  if "period_ms_p99" in sim else "")
         return (f"t = {float(sim.get('sim_time', '0')):7.2f} s  {float(sim.get('steps_per_s', '0')):7.0f} steps/s  "
                 f"|z1| = {ctl.get('abs_z1_pitch', '?')} / {ctl.get('abs_z1_yaw', '?')} rad  "
-                f"stale {stale:.2f} %  rejected {sum(int(s.get('rejected_total', '0')) for s in self.status.values())}")
+                f"stale {stale:.2f} %{period}  "
+                f"rejected {sum(int(s.get('rejected_total', '0')) for s in self.status.values())}")
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
+        self.ex.remove_node(self.node)
+        self.ex.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown()
 
@@ -292,6 +298,10 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
         plant = children[0]
         while code == 0 and not stop_requested:
             monitor.spin(0.1)
+            if opt.timeout is not None and time.monotonic() - t0 > opt.timeout:
+                print(f"heli: run not finished after {opt.timeout:g} s of wall time", file=sys.stderr)
+                code = 1
+                break
             for c in children:
                 rc = c.proc.poll()
                 if rc is None:

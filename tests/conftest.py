@@ -7,7 +7,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "scripts"))  # orchestrate.py
 
-# One domain per pytest process (0..101 usable with Fast DDS; keep clear of 0, the default).
-os.environ["ROS_DOMAIN_ID"] = str(10 + os.getpid() % 90)
+# Three domains per pytest process (Fast DDS allows 0..232; keep clear of 0, the default):
+# BASE for in-process graphs, BASE + 1 for the shared real-time graph, BASE + 2 for graphs a test kills.
+BASE_DOMAIN = 20 + (os.getpid() % 60) * 3
+os.environ["ROS_DOMAIN_ID"] = str(BASE_DOMAIN)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
@@ -17,9 +18,9 @@ ROOT = Path(__file__).resolve().parent.parent
 class RosProbe:
     """A node in its own Context, spun on a background thread; always call close()."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, domain: int | None = None):
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
+        rclpy.init(context=self.ctx, domain_id=domain)
         self.node = rclpy.create_node(name, context=self.ctx)
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -52,9 +53,14 @@ class RosProbe:
 class Graph:
     """``scripts/heli.py run sim ...`` as a subprocess with its output collected."""
 
-    def __init__(self, *args: str):
+    def __init__(self, *args: str, domain: int | None = None):
+        env = dict(os.environ)
+        if domain is not None:
+            env["ROS_DOMAIN_ID"] = str(domain)
+        self.domain = domain
         self.proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "heli.py"), "run", "sim", *args],
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                     env=env)
         self.lines: list[str] = []
         self._t = threading.Thread(target=self._read, daemon=True)
         self._t.start()

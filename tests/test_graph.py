@@ -12,6 +12,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 
 from heli_control.experiment import Scenario, run
 from heli_control.from_messages import trajectory_from_messages
+from conftest import BASE_DOMAIN
 from rosutil import Graph, RosProbe
 
 
@@ -21,7 +22,7 @@ def test_lockstep_graph_equals_batch():
 
     result = {}
     code = run_graph(RunOptions(case=2, controller="irlc", duration=2.0, lockstep=True, collect=True,
-                                wait_for_subscribers=2), result)
+                                wait_for_subscribers=2, timeout=120.0), result)
     assert code == 0
     graph = trajectory_from_messages(result["collected"], "irlc", Scenario(case=2, duration=2.0))
     batch = run("irlc", Scenario(case=2, duration=2.0))
@@ -48,7 +49,7 @@ def _integer_array(name, values):
 
 @pytest.fixture(scope="module")
 def realtime_graph():
-    g = Graph("--realtime", "--duration", "120")
+    g = Graph("--realtime", "--duration", "120", domain=BASE_DOMAIN + 1)
     try:
         g.wait_for("starting (real time", timeout=60)
         yield g
@@ -74,7 +75,7 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
     from heli_msgs_py.interface import MONITOR_QOS, QUANTIZED, TOPICS, ArrayLayout, read_joint_state
     from heli_control.controllers import internal_labels
 
-    t = RosProbe("test_live_params")
+    t = RosProbe("test_live_params", domain=realtime_graph.domain)
     try:
         state_layout = ArrayLayout(internal_labels("irlc"))
         js, ref, states, quant = {}, {}, [], []
@@ -140,7 +141,7 @@ def _js(msg, reader):
     ("heli_quantizer", _double("u_min", -0.1), "u_min"),
 ])
 def test_bad_values_refused_with_reason_node_unchanged(realtime_graph, node, param, reason):
-    t = RosProbe("test_bad_params")
+    t = RosProbe("test_bad_params", domain=realtime_graph.domain)
     try:
         before = _get(t, node, param.name)[0]
         res = _set(t, node, param)
@@ -150,3 +151,119 @@ def test_bad_values_refused_with_reason_node_unchanged(realtime_graph, node, par
         assert after == before
     finally:
         t.close()
+
+
+def test_killed_node_stops_the_graph_nonzero_and_nothing_left():
+    g = Graph("--realtime", "--duration", "120", domain=BASE_DOMAIN + 2)
+    try:
+        g.wait_for("starting (real time", timeout=60)
+        kids = g.children()
+        assert len(kids) == 3
+        ctrl = [pid for pid in kids if "controller_node" in open(f"/proc/{pid}/cmdline").read()]
+        assert len(ctrl) == 1
+        os.kill(ctrl[0], signal.SIGKILL)
+        code = g.proc.wait(60)
+    finally:
+        g.stop()
+    assert code != 0
+    assert "node heli_controller exited with code -9" in g.output()
+    for pid in kids:
+        assert not os.path.exists(f"/proc/{pid}") or "zombie" in open(f"/proc/{pid}/status").read().lower()
+
+
+def test_sigterm_stops_in_order_and_exits_cleanly():
+    g = Graph("--realtime", "--duration", "120", domain=BASE_DOMAIN + 2)
+    try:
+        g.wait_for("starting (real time", timeout=60)
+        kids = g.children()
+        g.proc.send_signal(signal.SIGTERM)
+        code = g.proc.wait(60)
+    finally:
+        g.stop()
+    assert code == 143 and "SIGTERM received" in g.output()
+    assert all(not os.path.exists(f"/proc/{pid}") for pid in kids)
+
+
+def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph):
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import CONTROL_QOS, DIAGNOSTICS_QOS, TOPICS
+
+    t = RosProbe("test_malformed", domain=realtime_graph.domain)
+    try:
+        diag = {}
+        t.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"],
+                                   lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values}
+                                                          for s in m.status}), DIAGNOSTICS_QOS)
+        pub_js = t.node.create_publisher(JointState, TOPICS["joint_states"], CONTROL_QOS)
+        pub_cmd = t.node.create_publisher(Float64MultiArray, TOPICS["voltage_command"], CONTROL_QOS)
+        pub_q = t.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
+        end = time.monotonic() + 10
+        while not all(k in diag for k in ("heli_sim", "heli_controller", "heli_quantizer")):
+            assert time.monotonic() < end, diag.keys()
+            time.sleep(0.1)
+        while min(p.get_subscription_count() for p in (pub_js, pub_cmd, pub_q)) < 1:
+            time.sleep(0.05)
+        time.sleep(1.0)  # matched on our side; give the readers time to match us too
+        steps0 = int(diag["heli_sim"]["steps"])
+        bad_js = [JointState(name=["pitch", "roll"], position=[0.0, 0.0], velocity=[0.0, 0.0]),
+                  JointState(name=["pitch", "yaw"], position=[math.nan, 0.0], velocity=[0.0, 0.0]),
+                  JointState(name=["pitch", "yaw"], position=[0.0], velocity=[0.0, 0.0]),
+                  JointState(name=["pitch", "yaw"], position=[0.0, 0.0], velocity=[0.0, 0.0])]  # stamp 0: backwards
+        bad_arrays = [Float64MultiArray(data=[1.0, 2.0]), Float64MultiArray(data=[math.inf, 0.0, 0.0, 0.0]),
+                      Float64MultiArray(data=[1.0, 1.0, -5.0, 0.5])]
+        for m in bad_js:
+            pub_js.publish(m)
+            time.sleep(0.05)
+        for m in bad_arrays:
+            pub_cmd.publish(m)
+            pub_q.publish(m)
+            time.sleep(0.05)
+        time.sleep(2.5)  # two diagnostics periods
+        ctrl, quant, sim = diag["heli_controller"], diag["heli_quantizer"], diag["heli_sim"]
+        assert int(ctrl["rejected_total"]) == 4, str(ctrl)
+        for reason in ("unknown_joints", "non_finite", "wrong_length", "stamp_backwards"):
+            assert int(ctrl[f"rejected[/heli/joint_states:{reason}]"]) == 1
+        assert int(quant["rejected_total"]) == 3
+        assert int(sim["rejected_total"]) == 3
+        assert int(sim["steps"]) > steps0 + 500  # still stepping, the loop still closes
+        assert float(sim["stale_fraction"]) < 0.5
+        assert _get(t, "heli_controller", "controller")[0].string_value == "irlc"  # services answer
+    finally:
+        t.close()
+
+
+def test_composed_lockstep_equals_batch():
+    from orchestrate import RunOptions, run_graph
+
+    result = {}
+    code = run_graph(RunOptions(case=1, duration=1.0, lockstep=True, composed=True, collect=True,
+                                wait_for_subscribers=2, timeout=120.0), result)
+    assert code == 0
+    graph = trajectory_from_messages(result["collected"], "irlc", Scenario(case=1, duration=1.0))
+    batch = run("irlc", Scenario(case=1, duration=1.0))
+    assert len(graph.t) == len(batch.t) == 501
+    np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
+
+
+def test_config_yaml_matches_the_parameter_specs():
+    """config/*.yaml carries every declared parameter with the spec's default (batch = graph)."""
+    import yaml
+
+    from heli_control.controller_node import controller_specs
+    from heli_control.quantizer_node import quantizer_specs
+    from heli_sim.sim_node import sim_specs
+
+    root = os.path.join(os.path.dirname(__file__), "..", "config")
+    for node, fname, specs in (("heli_controller", "controller.yaml", controller_specs()),
+                               ("heli_quantizer", "quantizer.yaml", quantizer_specs()),
+                               ("heli_sim", "sim.yaml", sim_specs())):
+        with open(os.path.join(root, fname)) as f:
+            params = yaml.safe_load(f)[node]["ros__parameters"]
+        assert set(params) == {s.name for s in specs}
+        for s in specs:
+            value = tuple(params[s.name]) if isinstance(s.default, tuple) else params[s.name]
+            assert value == s.default and type(value) is type(s.default), s.name

@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", 'numpy', 'heli_sim'],
+    install_requires=["setuptools", 'numpy', 'heli_msgs_py', 'heli_sim'],
     zip_safe=True,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",
@@ -18,7 +18,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            # nodes are added here as they land (see README, "Topics")
+            "heli_controller = heli_control.controller_node:main",
+            "heli_quantizer = heli_control.quantizer_node:main",
+            "heli_composed = heli_control.composed:main",
         ],
     },
 )

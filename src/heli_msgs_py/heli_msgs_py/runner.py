@@ -8,6 +8,7 @@ a 500 Hz timer fires 0 times in 4 s and SIGINT does not stop it), while
 from __future__ import annotations
 
 import sys
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -37,6 +38,9 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
             ex.add_node(n)
         while rclpy.ok() and not any(getattr(n, "finished", False) for n in nodes):
             ex.spin_once(timeout_sec=0.1)
+        end = time.monotonic() + 0.3  # composed: let the other nodes answer the last measurement
+        while len(nodes) > 1 and rclpy.ok() and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
         code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
