@@ -49,7 +49,10 @@ def format_table(rows: list[dict]) -> str:
              ("max_abs_h", "max|H|", "{:.2f}"), ("quantizer_changes_per_s_pitch", "chg/s p", "{:.1f}"),
              ("quantizer_changes_per_s_yaw", "chg/s y", "{:.1f}"), ("saturated_fraction", "sat", "{:.3f}"),
              ("controller_us_median", "us/step", "{:.1f}")]
-    cells = [[h for _, h, _ in cols]] + [[fmt.format(r[k]) for k, _, fmt in cols] for r in rows]
+    def cell(v, fmt):
+        return "n/a" if isinstance(v, float) and math.isnan(v) else fmt.format(v)
+
+    cells = [[h for _, h, _ in cols]] + [[cell(r[k], fmt) for k, _, fmt in cols] for r in rows]
     widths = [max(len(row[i]) for row in cells) for i in range(len(cols))]
     lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
@@ -110,9 +113,8 @@ def cmd_run_sim(args) -> int:
 
     tr = trajectory_from_messages(result["collected"], opt.controller, Scenario(case=opt.case, duration=opt.duration))
     m = metrics(tr)
-    m.pop("saturated_fraction")
-    m["saturated_fraction"] = float("nan")  # not on the loop topics (see /heli/controller/state)
-    m["controller_us_median"] = float("nan")
+    m["saturated_fraction"] = float("nan")  # on /heli/controller/state, not collected here
+    m["controller_us_median"] = float("nan")  # wall time is not measured through the graph
     print(f"{len(tr.t)} steps from the graph ({mode})")
     print(format_table([m]))
     out = Path(args.out) if args.out else ROOT / "runs" / time.strftime(f"graph-case{opt.case}-%Y%m%d-%H%M%S")

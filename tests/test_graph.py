@@ -267,3 +267,30 @@ def test_config_yaml_matches_the_parameter_specs():
         for s in specs:
             value = tuple(params[s.name]) if isinstance(s.default, tuple) else params[s.name]
             assert value == s.default and type(value) is type(s.default), s.name
+
+
+def test_switch_controller_live(realtime_graph):
+    """controller := pd starts a PD controller at the next step (its state layout is z1, z2, saturated)."""
+    from rcl_interfaces.msg import Parameter as P
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import MONITOR_QOS, TOPICS
+
+    t = RosProbe("test_switch", domain=realtime_graph.domain)
+    try:
+        sizes = []
+        t.node.create_subscription(Float64MultiArray, TOPICS["controller_state"],
+                                   lambda m: sizes.append(len(m.data)), MONITOR_QOS)
+        string = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="pd")
+        assert _set(t, "heli_controller", P(name="controller", value=string))[0].successful
+        time.sleep(0.5)
+        n = len(sizes)
+        time.sleep(0.5)
+        assert len(sizes) > n + 50 and set(sizes[n:]) == {5 + 2}
+        string.string_value = "lqr"
+        res = _set(t, "heli_controller", P(name="controller", value=string))[0]
+        assert not res.successful and "controller" in res.reason
+        string.string_value = "irlc"
+        assert _set(t, "heli_controller", P(name="controller", value=string))[0].successful
+    finally:
+        t.close()
