@@ -49,6 +49,7 @@ class Child:
     proc: subprocess.Popen | None = None
     reader: threading.Thread | None = None
     nodes: tuple[str, ...] = ()
+    temp_files: list[Path] = field(default_factory=list)  # removed when the child has stopped
 
     def start(self, env) -> None:
         self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
@@ -80,6 +81,8 @@ class Child:
         code = p.wait()
         if self.reader is not None:
             self.reader.join(timeout=2.0)
+        for f in self.temp_files:
+            f.unlink(missing_ok=True)
         return code
 
 
@@ -136,8 +139,9 @@ def build_children(opt: RunOptions) -> list[Child]:
         argv = [py, "-m", COMPOSED_MODULE, "--ros-args"]
         for _, _, cfg in SIM_GRAPH:
             argv += ["--params-file", str(CONFIG / cfg)]
-        argv += extra_files + ["--params-file", str(_override_file(per_node))]
-        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in SIM_GRAPH))]
+        overrides = _override_file(per_node)
+        argv += extra_files + ["--params-file", str(overrides)]
+        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in SIM_GRAPH), temp_files=[overrides])]
     children = []
     for name, module, cfg in SIM_GRAPH:
         argv = [py, "-m", module, "--ros-args", "--params-file", str(CONFIG / cfg)] + extra_files
