@@ -97,7 +97,6 @@ class RunOptions:
     sets: list[str] = field(default_factory=list)  # node.param=value
     wait_for_subscribers: int = 1
     discovery_timeout: float = 30.0
-    extra_children: list = field(default_factory=list)  # (name, argv) started after the graph
     collect: bool = False  # keep the loop's messages (result["collected"])
     timeout: float | None = None  # wall seconds before the run is aborted as failed
 
@@ -263,8 +262,6 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
 
     With ``opt.collect`` the loop's serialized messages are left in ``result["collected"]``."""
     children = build_children(opt)
-    for name, argv in opt.extra_children:
-        children.append(Child(name, argv, nodes=(name,)))
     stop_requested = []
 
     def on_signal(signum, _frame):

@@ -16,16 +16,21 @@ from conftest import BASE_DOMAIN
 from rosutil import Graph, RosProbe
 
 
-def test_lockstep_graph_equals_batch():
-    """Separate processes in lockstep give the batch trajectory (states equal within 1e-9)."""
+def _graph_vs_batch(case, duration, composed):
+    """Run the graph in lockstep through the orchestrator and the batch; return both trajectories."""
     from orchestrate import RunOptions, run_graph
 
     result = {}
-    code = run_graph(RunOptions(case=2, controller="irlc", duration=2.0, lockstep=True, collect=True,
-                                wait_for_subscribers=2, timeout=120.0), result)
+    code = run_graph(RunOptions(case=case, controller="irlc", duration=duration, lockstep=True, composed=composed,
+                                collect=True, wait_for_subscribers=2, timeout=120.0), result)
     assert code == 0
-    graph = trajectory_from_messages(result["collected"], "irlc", Scenario(case=2, duration=2.0))
-    batch = run("irlc", Scenario(case=2, duration=2.0))
+    graph = trajectory_from_messages(result["collected"], "irlc", Scenario(case=case, duration=duration))
+    return graph, run("irlc", Scenario(case=case, duration=duration))
+
+
+def test_lockstep_graph_equals_batch():
+    """Separate processes in lockstep give the batch trajectory (states equal within 1e-9)."""
+    graph, batch = _graph_vs_batch(2, 2.0, composed=False)
     assert len(graph.t) == len(batch.t) == 1001
     np.testing.assert_allclose(graph.t, batch.t, rtol=0, atol=1e-12)
     np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
@@ -72,17 +77,15 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from heli_msgs_py.interface import MONITOR_QOS, QUANTIZED, TOPICS, ArrayLayout, read_joint_state
+    from heli_msgs_py.interface import MONITOR_QOS, QUANTIZED, TOPICS, ArrayLayout
     from heli_control.controllers import internal_labels
 
     t = RosProbe("test_live_params", domain=realtime_graph.domain)
     try:
         state_layout = ArrayLayout(internal_labels("irlc"))
         js, ref, states, quant = {}, {}, [], []
-        t.node.create_subscription(JointState, TOPICS["joint_states"],
-                                   lambda m: js.__setitem__(*_js(m, read_joint_state)), MONITOR_QOS)
-        t.node.create_subscription(JointState, TOPICS["reference"],
-                                   lambda m: ref.__setitem__(*_js(m, read_joint_state)), MONITOR_QOS)
+        t.node.create_subscription(JointState, TOPICS["joint_states"], _store_by_stamp(js), MONITOR_QOS)
+        t.node.create_subscription(JointState, TOPICS["reference"], _store_by_stamp(ref), MONITOR_QOS)
         t.node.create_subscription(Float64MultiArray, TOPICS["controller_state"],
                                    lambda m: states.append(state_layout.read(m)), MONITOR_QOS)
         t.node.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"],
@@ -126,10 +129,15 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
         t.close()
 
 
-def _js(msg, reader):
-    """(stamp, value) for a JointState: [position, velocity] as two 2-vectors."""
-    ns, pos, vel = reader(msg)
-    return ns, (pos, vel)
+def _store_by_stamp(store):
+    """A JointState callback keeping ``store[stamp] = (position, velocity)``."""
+    from heli_msgs_py.interface import read_joint_state
+
+    def cb(msg):
+        ns, pos, vel = read_joint_state(msg)
+        store[ns] = (pos, vel)
+
+    return cb
 
 
 @pytest.mark.parametrize("node, param, reason", [
@@ -185,7 +193,6 @@ def test_sigterm_stops_in_order_and_exits_cleanly():
 
 
 def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph):
-    from builtin_interfaces.msg import Time
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -237,14 +244,7 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
 
 
 def test_composed_lockstep_equals_batch():
-    from orchestrate import RunOptions, run_graph
-
-    result = {}
-    code = run_graph(RunOptions(case=1, duration=1.0, lockstep=True, composed=True, collect=True,
-                                wait_for_subscribers=2, timeout=120.0), result)
-    assert code == 0
-    graph = trajectory_from_messages(result["collected"], "irlc", Scenario(case=1, duration=1.0))
-    batch = run("irlc", Scenario(case=1, duration=1.0))
+    graph, batch = _graph_vs_batch(1, 1.0, composed=True)
     assert len(graph.t) == len(batch.t) == 501
     np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
 

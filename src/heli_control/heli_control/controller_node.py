@@ -103,14 +103,17 @@ class ControllerNode(Node):
             self.ctrl.set_params(cfg.params)
         self.cfg = cfg
 
+    def _read(self, msg: JointState):
+        ns, pos, vel = read_joint_state(msg)
+        if self._last_ns is not None and ns < self._last_ns:
+            raise InvalidMessage("stamp_backwards", f"stamp {ns} ns before the previous {self._last_ns} ns")
+        return ns, pos, vel
+
     def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            ns, pos, vel = read_joint_state(msg)
-            if self._last_ns is not None and ns < self._last_ns:
-                raise InvalidMessage("stamp_backwards", f"stamp {ns} ns before the previous {self._last_ns} ns")
-        except InvalidMessage as e:
-            self.health.reject(TOPICS["joint_states"], e)
+        parsed = self.health.parse(TOPICS["joint_states"], self._read, msg)
+        if parsed is None:
             return
+        ns, pos, vel = parsed
         if ns == self._last_ns:  # a resent measurement: answer it again, learn nothing
             self.duplicates += 1
             self._pub_cmd.publish(self._cmd)

@@ -16,6 +16,7 @@ import numpy as np
 from heli_sim.model import TruePlant, make_plant, rk4_step
 
 from .controllers import internal_labels, make_controller
+from .irlc import IRLCParams
 from .quantizer import HysteresisQuantizer
 from .reference import SineReference
 
@@ -104,7 +105,7 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
         if not np.all(np.isfinite(state)):
             break
         state = rk4_step(tk, state, hk, T, plant)
-    kc = getattr(ctrl.params, "kc", (0.368, 0.281))
+    kc = getattr(ctrl.params, "kc", IRLCParams().kc)  # PD has no constraint: report against the paper's
     return Trajectory(controller, scenario, tuple(kc), t, x, xd, u, h, internals,
                       internal_labels(controller), step_ns, tuple(quant.changes))
 

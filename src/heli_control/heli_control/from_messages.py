@@ -14,6 +14,7 @@ from std_msgs.msg import Float64MultiArray
 from heli_msgs_py.interface import COMMAND, QUANTIZED, read_joint_state
 
 from .experiment import Scenario, Trajectory
+from .irlc import IRLCParams
 
 __all__ = ["trajectory_from_messages"]
 
@@ -23,7 +24,7 @@ def _decode(raw, typ):
 
 
 def trajectory_from_messages(collected: dict, controller: str, scenario: Scenario,
-                             kc=(0.368, 0.281)) -> Trajectory:
+                             kc=IRLCParams().kc) -> Trajectory:
     """``collected`` maps joint_states / reference / voltage_command / voltage_quantized to messages
     (objects or serialized bytes).  Only steps with all four are kept, in stamp order."""
     js = {}

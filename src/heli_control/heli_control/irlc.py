@@ -14,7 +14,7 @@ Every number the paper leaves open is a named field of :class:`IRLCParams`.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -286,19 +286,6 @@ class IRLCController:
         self.kappa += dt * dkappa
         self.zeta += dt * dzeta
         return e_c
-
-
-def params_with(params: IRLCParams, **changes) -> IRLCParams:
-    """A validated copy of ``params`` with ``changes``; unknown names are refused."""
-    known = {f.name for f in fields(IRLCParams)}
-    for name in changes:
-        if name not in known:
-            raise ControllerConfigError(f"unknown controller parameter {name!r}")
-    return replace(params, **changes).validate()
-
-
-def params_dict(params: IRLCParams) -> dict:
-    return asdict(params)
 
 
 #: Description of every IRLCParams field (the parameter spec's text) and the read-only set.

@@ -8,7 +8,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.health import Health
-from heli_msgs_py.interface import COMMAND, CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, InvalidMessage
+from heli_msgs_py.interface import COMMAND, CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.runner import main_for
 
@@ -44,11 +44,10 @@ class QuantizerNode(Node):
         self.create_timer(1.0, self._diagnostics)
 
     def _on_command(self, msg: Float64MultiArray) -> None:
-        try:
-            u, ns = COMMAND.read(msg)
-        except InvalidMessage as e:
-            self.health.reject(TOPICS["voltage_command"], e)
+        parsed = self.health.parse(TOPICS["voltage_command"], COMMAND.read, msg)
+        if parsed is None:
             return
+        u, ns = parsed
         new = self.live.take()  # a new delta/u_min starts a fresh quantizer at this step
         if new is not None:
             self.quantizer = new

@@ -24,6 +24,14 @@ class Health:
         self.rejected[f"{topic}:{err.reason}"] += 1
         self._node.get_logger().warning(f"rejected a message on {topic}: {err}", throttle_duration_sec=1.0)
 
+    def parse(self, topic: str, reader, msg):
+        """``reader(msg)``, or ``None`` after counting and logging an :class:`InvalidMessage`."""
+        try:
+            return reader(msg)
+        except InvalidMessage as e:
+            self.reject(topic, e)
+            return None
+
     @property
     def rejected_total(self) -> int:
         return sum(self.rejected.values())

@@ -25,7 +25,7 @@ from . import JOINT_NAMES
 
 __all__ = [
     "TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
-    "ArrayLayout", "COMMAND", "QUANTIZED", "stamp_ns", "stamp_from_ns", "make_joint_state",
+    "ArrayLayout", "COMMAND", "QUANTIZED", "stamp_ns", "stamp_from_ns", "make_joint_state", "fill_joint_state",
     "read_joint_state", "NODE_NAMES",
 ]
 

@@ -13,7 +13,7 @@ are written once.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -180,7 +180,3 @@ def make_plant(preset: str = "paper", case: int = 2, disturbance_amplitude: floa
 #: Disturbance amplitude (rad/s^2) used with the aero2 preset by default.
 AERO2_DISTURBANCE = 0.2
 
-
-def with_params(plant: TruePlant, **changes) -> TruePlant:
-    """A copy of ``plant`` with some :class:`PlantParams` fields changed."""
-    return replace(plant, params=replace(plant.params, **changes))

@@ -19,6 +19,7 @@ seconds of plant time (0: run until stopped).
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -28,8 +29,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.health import Health
-from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, InvalidMessage, fill_joint_state,
-                                    make_joint_state, stamp_from_ns)
+from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state, make_joint_state,
+                                    stamp_from_ns)
 from heli_msgs_py.params import ParamSpec, declare
 from heli_msgs_py.runner import main_for
 
@@ -81,7 +82,7 @@ class SimNode(Node):
         self.unexpected = 0
         self.finished = False
         self.exit_code = 0
-        self._periods: list[float] = []
+        self._periods: deque[float] = deque(maxlen=5000)  # the last 10 s at 500 Hz
         self._last_tick = None
         self._sent_at = 0.0
         self._started_wall = None
@@ -136,11 +137,10 @@ class SimNode(Node):
         return False  # the first step is integrated on the next tick / answer
 
     def _on_command(self, msg: Float64MultiArray) -> None:
-        try:
-            h, ns = QUANTIZED.read(msg)
-        except InvalidMessage as e:
-            self.health.reject(TOPICS["voltage_quantized"], e)
+        parsed = self.health.parse(TOPICS["voltage_quantized"], QUANTIZED.read, msg)
+        if parsed is None:
             return
+        h, ns = parsed
         current = self.k * self.period_ns
         if self.k < 0 or ns != current or ns == self.h_ns:
             self.unexpected += 1  # late, early or repeated: the held command stays
@@ -153,7 +153,7 @@ class SimNode(Node):
     # -- real time ------------------------------------------------------------------------
     def _tick(self) -> None:
         now = time.monotonic()
-        if self._last_tick is not None and len(self._periods) < 1_000_000:
+        if self._last_tick is not None:
             self._periods.append(now - self._last_tick)
         self._last_tick = now
         if self.finished or not self._start():
@@ -181,7 +181,7 @@ class SimNode(Node):
                   "resends": self.resends, "unexpected_commands": self.unexpected,
                   "mode": "lockstep" if self.lockstep else "realtime"}
         if self._periods:
-            d = np.asarray(self._periods[-5000:]) * 1e3
+            d = np.asarray(self._periods) * 1e3
             values["period_ms_p50"] = float(np.percentile(d, 50))
             values["period_ms_p99"] = float(np.percentile(d, 99))
         self.health.publish(values)
