@@ -1,7 +1,9 @@
 """scripts/heli: the project's user commands (bootstrapped by scripts/heli).
 
-    heli demo                      case 2, every controller, batch; metrics and figures
+    heli demo                      case 2 IRLC through the graph (lockstep), recorded; metrics and figures
     heli batch [options]           batch reproduction of Section IV (no ROS)
+    heli run sim [options]         the simulated graph (--record DIR, --report)
+    heli report | rerun | replay BAG, heli bag info | recover BAG
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ from heli_control.controllers import CONTROLLERS
 from heli_control.experiment import METRIC_WINDOWS, Scenario, metrics, run
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # orchestrate.py
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # orchestrate.py, heli_bag.py
+
+import heli_bag  # noqa: E402
 
 
 def _voltage(text: str) -> float:
@@ -90,40 +94,34 @@ def cmd_batch(args) -> int:
     return 0 if ok else 1
 
 
+def _run_dir() -> Path:
+    return ROOT / "runs" / time.strftime("%Y%m%d-%H%M%S")
+
+
 def cmd_run_sim(args) -> int:
     from orchestrate import RunOptions, run_graph
 
+    record = args.record
+    if args.report and not record:
+        record = str(_run_dir())
     opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
                      lockstep=args.lockstep, composed=args.composed, params=args.params, sets=args.sets,
-                     collect=args.report, wait_for_subscribers=2 if args.report else 1)
+                     record=record)
     mode = "lockstep" if opt.lockstep else "real time"
     print(f"heli: sim graph, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
-          f"{', composed' if opt.composed else ''}", flush=True)
-    result: dict = {}
+          f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
     try:
-        code = run_graph(opt, result)
+        code = run_graph(opt)
     except ValueError as e:
         print(f"heli: {e}", file=sys.stderr)
         return 2
+    if record:
+        print(f"heli: bag in {record} (scripts/heli bag info {record})")
     if code != 0 or not args.report:
         return code
-    from heli_control.experiment import Scenario
-    from heli_control.figures import write_figures
-    from heli_control.from_messages import trajectory_from_messages
+    from heli_bag import cmd_report
 
-    tr = trajectory_from_messages(result["collected"], opt.controller, Scenario(case=opt.case, duration=opt.duration))
-    m = metrics(tr)
-    m["saturated_fraction"] = float("nan")  # on /heli/controller/state, not collected here
-    m["controller_us_median"] = float("nan")  # wall time is not measured through the graph
-    print(f"{len(tr.t)} steps from the graph ({mode})")
-    print(format_table([m]))
-    out = Path(args.out) if args.out else ROOT / "runs" / time.strftime(f"graph-case{opt.case}-%Y%m%d-%H%M%S")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(
-        {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}, indent=2) + "\n")
-    paths = write_figures([tr], out, title=f"(graph, case {opt.case}, {mode})")
-    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
-    return 0
+    return cmd_report(argparse.Namespace(bag=record, out=args.out))
 
 
 def main(argv=None) -> int:
@@ -152,17 +150,22 @@ def main(argv=None) -> int:
     sim.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
     sim.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
                      help="parameter overrides, e.g. heli_controller.k1=[12.0,12.0]")
-    sim.add_argument("--out", help="with --report: directory for metrics and figures")
-    sim.add_argument("--report", action="store_true", help="collect the loop's messages: metrics and figures")
+    sim.add_argument("--record", metavar="DIR", help="record every topic to a rosbag2 MCAP bag in DIR (new)")
+    sim.add_argument("--report", action="store_true",
+                     help="metrics and figures from the bag (records to runs/<time>/ unless --record)")
+    sim.add_argument("--out", help="with --report: directory for metrics and figures (default BAG/report)")
     sim.set_defaults(func=cmd_run_sim)
 
-    d = sub.add_parser("demo", help="the main job: case 2 IRLC through the graph in lockstep, metrics, figures")
+    d = sub.add_parser("demo", help="the main job: case 2 IRLC through the graph in lockstep, recorded to "
+                                    "runs/<time>/, metrics and figures from the bag")
     d.set_defaults(func=lambda a: cmd_run_sim(argparse.Namespace(
         case=2, controller="irlc", duration=30.0, lockstep=True, realtime=False, composed=False, params=[],
-        sets=[], out=None, report=True)))
+        sets=[], out=None, report=True, record=None)))
+
+    heli_bag.add_parsers(sub)
 
     args = ap.parse_args(argv)
-    return args.func(args)
+    return heli_bag.run(args.func, args)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ SIM_GRAPH = [
     ("heli_quantizer", "heli_control.quantizer_node", "quantizer.yaml"),
 ]
 COMPOSED_MODULE = "heli_control.composed"
+#: The recorder: started first (so it hears every node from its first message) and stopped last.
+RECORDER = ("heli_recorder", "heli_msgs_py.recorder_node")
 
 
 def _die_with_parent() -> None:
@@ -97,7 +99,7 @@ class RunOptions:
     sets: list[str] = field(default_factory=list)  # node.param=value
     wait_for_subscribers: int = 1
     discovery_timeout: float = 30.0
-    collect: bool = False  # keep the loop's messages (result["collected"])
+    record: str | None = None  # bag directory (heli_recorder runs as its own process)
     timeout: float | None = None  # wall seconds before the run is aborted as failed
 
 
@@ -109,17 +111,19 @@ def parse_sets(sets: list[str]) -> dict[str, list[str]]:
         node, dot, param = key.partition(".")
         if not sep or not dot or not node or not param:
             raise ValueError(f"--set wants node.param=value, got {s!r}")
-        if node not in {n for n, _, _ in SIM_GRAPH}:
-            raise ValueError(f"--set: unknown node {node!r} (known: {', '.join(n for n, _, _ in SIM_GRAPH)})")
+        known = [n for n, _, _ in SIM_GRAPH] + [RECORDER[0]]
+        if node not in known:
+            raise ValueError(f"--set: unknown node {node!r} (known: {', '.join(known)})")
         out.setdefault(node, []).append(f"{param}:={value}")
     return out
 
 
 def build_children(opt: RunOptions) -> list[Child]:
     sets = parse_sets(opt.sets)
+    subscribers = opt.wait_for_subscribers + (1 if opt.record else 0)
     base = {
         "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
-                     f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={opt.wait_for_subscribers}"],
+                     f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"],
         "heli_controller": [f"controller:={opt.controller}"],
         "heli_quantizer": [],
     }
@@ -134,20 +138,29 @@ def build_children(opt: RunOptions) -> list[Child]:
         base["heli_quantizer"].append("use_sim_time:=true")
     per_node = {name: base[name] + sets.get(name, []) for name, _, _ in SIM_GRAPH}
     py = sys.executable
+    recorder = []
+    if opt.record:
+        bag = Path(opt.record).resolve()
+        if bag.exists() and any(bag.iterdir()):
+            raise ValueError(f"--record: {bag} exists and is not empty")
+        argv = [py, "-m", RECORDER[1], "--ros-args", "-p", f"output:={bag}"]
+        for item in (["use_sim_time:=true"] if opt.lockstep else []) + sets.get(RECORDER[0], []):
+            argv += ["-p", item]
+        recorder = [Child(RECORDER[0], argv, nodes=(RECORDER[0],))]
     if opt.composed:  # one process: node-scoped overrides go through a generated params file
         argv = [py, "-m", COMPOSED_MODULE, "--ros-args"]
         for _, _, cfg in SIM_GRAPH:
             argv += ["--params-file", str(CONFIG / cfg)]
         overrides = _override_file(per_node)
         argv += extra_files + ["--params-file", str(overrides)]
-        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in SIM_GRAPH), temp_files=[overrides])]
+        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in SIM_GRAPH), temp_files=[overrides])] + recorder
     children = []
     for name, module, cfg in SIM_GRAPH:
         argv = [py, "-m", module, "--ros-args", "--params-file", str(CONFIG / cfg)] + extra_files
         for item in per_node[name]:
             argv += ["-p", item]
         children.append(Child(name, argv, nodes=(name,)))
-    return children
+    return children + recorder
 
 
 def _override_file(per_node: dict[str, list[str]]) -> Path:
@@ -170,12 +183,12 @@ def _override_file(per_node: dict[str, list[str]]) -> Path:
 
 
 class Monitor:
-    """The orchestrator's own node: discovery, /diagnostics for the status line and, when asked,
-    the loop's topics as serialized messages (decoded after the run, not on the hot path)."""
+    """The orchestrator's own node: discovery and /diagnostics for the status line."""
 
-    def __init__(self, collect: bool = False):
+    def __init__(self):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.experimental import EventsExecutor
         from rclpy.signals import SignalHandlerOptions
 
         from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
@@ -185,21 +198,6 @@ class Monitor:
         self.node = rclpy.create_node("heli_orchestrator")
         self.status: dict[str, dict[str, str]] = {}
         self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
-        self.collected: dict[str, list[bytes]] = {}
-        if collect:
-            from sensor_msgs.msg import JointState
-            from std_msgs.msg import Float64MultiArray
-
-            from heli_msgs_py.interface import MONITOR_QOS
-
-            self._collect_subs = []
-            for key, typ in (("reference", JointState), ("voltage_command", Float64MultiArray),
-                             ("voltage_quantized", Float64MultiArray), ("joint_states", JointState)):
-                self.collected[key] = []
-                self._collect_subs.append((key, typ))
-            self._qos = MONITOR_QOS
-        from rclpy.experimental import EventsExecutor
-
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self._stop = threading.Event()
@@ -216,20 +214,6 @@ class Monitor:
 
     def spin(self, seconds: float) -> None:
         time.sleep(seconds)  # callbacks run on the monitor's own thread
-
-    def arm_collector(self, timeout: float) -> bool:
-        """Subscribe to the loop's topics, /heli/joint_states last: the plant waits for that
-        subscriber, so by then the others are matched and no step is missed."""
-        from heli_msgs_py.interface import TOPICS
-
-        for key, typ in self._collect_subs:
-            sub = self.node.create_subscription(typ, TOPICS[key], self.collected[key].append, self._qos, raw=True)
-            end = time.monotonic() + timeout
-            while key != "joint_states" and sub.get_publisher_count() < 1:
-                if time.monotonic() > end:
-                    return False
-                time.sleep(0.02)
-        return True
 
     def discovered(self, names) -> bool:
         have = set(self.node.get_node_names())
@@ -260,7 +244,7 @@ class Monitor:
 def run_graph(opt: RunOptions, result: dict | None = None) -> int:
     """Run the graph until the plant finishes, a node dies, or a signal; returns the exit code.
 
-    With ``opt.collect`` the loop's serialized messages are left in ``result["collected"]``."""
+    ``result["status"]`` gets the nodes' last /diagnostics values."""
     children = build_children(opt)
     stop_requested = []
 
@@ -273,12 +257,20 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
     code = 0
     failed: tuple[str, int] | None = None
     try:
-        monitor = Monitor(collect=opt.collect)
+        monitor = Monitor()
         env = dict(os.environ)
-        for c in children:
-            c.start(env)
-        expected = [n for c in children for n in c.nodes]
         t0 = time.monotonic()
+        recorder = [c for c in children if c.name == RECORDER[0]]
+        for c in recorder:  # first, so it hears every node from its first message
+            c.start(env)
+            while not monitor.discovered(c.nodes) and c.proc.poll() is None and not stop_requested:
+                if time.monotonic() - t0 > opt.discovery_timeout:
+                    break
+                monitor.spin(0.05)
+        for c in children:
+            if c.proc is None:
+                c.start(env)
+        expected = [n for c in children for n in c.nodes]
         while not monitor.discovered(expected):
             monitor.spin(0.1)
             dead = [c for c in children if c.proc.poll() is not None]
@@ -290,9 +282,6 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 code = 1
                 break
         else:
-            if opt.collect and not monitor.arm_collector(opt.discovery_timeout):
-                print("heli: the loop's topics have no publishers", file=sys.stderr)
-                code = 1
             print(f"heli: graph up ({', '.join(expected)}) in {time.monotonic() - t0:.1f} s", flush=True)
         tty = sys.stdout.isatty()
         last_line = 0.0
@@ -329,14 +318,13 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
         if monitor is not None and code == 0:
             print("heli: " + monitor.line(), flush=True)
     finally:
-        for c in children:  # plant first: its input goes to 0 before the controller stops
+        for c in children:  # plant first: its input goes to 0 before the controller stops; recorder last
             rc = c.stop()
             if rc not in (0, None, -signal.SIGINT) and failed is None and code == 0:
                 print(f"heli: node {c.name} stopped with code {rc}", file=sys.stderr)
         if monitor is not None:
             monitor.spin(0.2)  # let the last messages in
             if result is not None:
-                result["collected"] = monitor.collected
                 result["status"] = monitor.status
             monitor.close()
         for s, h in old.items():

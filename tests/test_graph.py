@@ -11,26 +11,24 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 
 from heli_control.experiment import Scenario, run
-from heli_control.from_messages import trajectory_from_messages
+from heli_control.from_messages import trajectory_from_bag
 from conftest import BASE_DOMAIN
 from rosutil import Graph, RosProbe
 
 
-def _graph_vs_batch(case, duration, composed):
-    """Run the graph in lockstep through the orchestrator and the batch; return both trajectories."""
+def _graph_vs_batch(case, duration, composed, bag):
+    """Run the graph in lockstep through the orchestrator, recorded, and the batch; return both trajectories."""
     from orchestrate import RunOptions, run_graph
 
-    result = {}
     code = run_graph(RunOptions(case=case, controller="irlc", duration=duration, lockstep=True, composed=composed,
-                                collect=True, wait_for_subscribers=2, timeout=120.0), result)
+                                record=str(bag), timeout=120.0))
     assert code == 0
-    graph = trajectory_from_messages(result["collected"], "irlc", Scenario(case=case, duration=duration))
-    return graph, run("irlc", Scenario(case=case, duration=duration))
+    return trajectory_from_bag(bag), run("irlc", Scenario(case=case, duration=duration))
 
 
-def test_lockstep_graph_equals_batch():
+def test_lockstep_graph_equals_batch(tmp_path):
     """Separate processes in lockstep give the batch trajectory (states equal within 1e-9)."""
-    graph, batch = _graph_vs_batch(2, 2.0, composed=False)
+    graph, batch = _graph_vs_batch(2, 2.0, composed=False, bag=tmp_path / "bag")
     assert len(graph.t) == len(batch.t) == 1001
     np.testing.assert_allclose(graph.t, batch.t, rtol=0, atol=1e-12)
     np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
@@ -243,8 +241,8 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
         t.close()
 
 
-def test_composed_lockstep_equals_batch():
-    graph, batch = _graph_vs_batch(1, 1.0, composed=True)
+def test_composed_lockstep_equals_batch(tmp_path):
+    graph, batch = _graph_vs_batch(1, 1.0, composed=True, bag=tmp_path / "bag")
     assert len(graph.t) == len(batch.t) == 501
     np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
 

@@ -13,6 +13,7 @@ CORE = [
     "heli_control.controllers",
     "heli_control.experiment",
     "heli_control.figures",
+    "heli_msgs_py.bag",
 ]
 
 PROBE = """

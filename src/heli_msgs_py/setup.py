@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", 'numpy'],
+    install_requires=["setuptools", "numpy", "mcap", "PyYAML"],
     zip_safe=True,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",
@@ -18,7 +18,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            # nodes are added here as they land (see README, "Topics")
+            "heli_recorder = heli_msgs_py.recorder_node:main",
         ],
     },
 )

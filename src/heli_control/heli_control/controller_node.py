@@ -117,6 +117,7 @@ class ControllerNode(Node):
         if ns == self._last_ns:  # a resent measurement: answer it again, learn nothing
             self.duplicates += 1
             self._pub_cmd.publish(self._cmd)
+            self.health.published[TOPICS["voltage_command"]] += 1
             return
         new = self.live.take()  # parameter changes land here, between two steps
         if new is not None:
@@ -132,12 +133,19 @@ class ControllerNode(Node):
         self._pub_ref.publish(fill_joint_state(self._ref, ns, ref.xd, ref.xd_dot))
         internals = self.ctrl.internals()
         self._pub_state.publish(self.state_layout.fill(self._state, internals, ns))
+        sent = self.health.published
+        sent[TOPICS["voltage_command"]] += 1
+        sent[TOPICS["reference"]] += 1
+        sent[TOPICS["controller_state"]] += 1
         self._z1_abs = (abs(internals[0]), abs(internals[1]))
 
     def _diagnostics(self) -> None:
         self.health.publish({"controller": self.cfg.controller, "steps": self.steps,
                              "duplicates": self.duplicates, "abs_z1_pitch": self._z1_abs[0],
                              "abs_z1_yaw": self._z1_abs[1]})
+
+    def on_shutdown(self) -> None:
+        self._diagnostics()  # a final report with the final counts
 
 
 main = main_for(ControllerNode)

@@ -23,7 +23,7 @@ from .reference import SineReference
 #: Reference ramp-in (s) on the aero2 preset.
 AERO2_RAMP = 2.0
 
-__all__ = ["Scenario", "Trajectory", "run", "metrics", "METRIC_WINDOWS"]
+__all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "METRIC_WINDOWS"]
 
 #: Windows (s) over which tracking errors are reported.
 METRIC_WINDOWS = ((5.0, 30.0), (10.0, 30.0))
@@ -108,6 +108,15 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
     kc = getattr(ctrl.params, "kc", IRLCParams().kc)  # PD has no constraint: report against the paper's
     return Trajectory(controller, scenario, tuple(kc), t, x, xd, u, h, internals,
                       internal_labels(controller), step_ns, tuple(quant.changes))
+
+
+def open_loop(ctrl, t: np.ndarray, x: np.ndarray, reference) -> np.ndarray:
+    """The commands ``ctrl`` gives for recorded states ``x`` at times ``t`` (an offline what-if: the
+    plant does not react).  ``dt`` is the measured spacing, as in the controller node."""
+    u = np.zeros((len(t), 2))
+    for k in range(len(t)):
+        u[k] = ctrl.update(t[k], t[k] - t[k - 1] if k else 0.0, x[k], reference(t[k]))
+    return u
 
 
 def metrics(tr: Trajectory, kc: tuple[float, float] | None = None) -> dict:

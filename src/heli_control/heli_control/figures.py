@@ -6,7 +6,7 @@ from pathlib import Path
 
 from .experiment import Trajectory
 
-__all__ = ["write_figures"]
+__all__ = ["write_figures", "write_rerun_figure"]
 
 AXES = ("pitch", "yaw")
 
@@ -63,6 +63,29 @@ def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "") -> lis
     fig.suptitle(f"(c) Tracking errors {title}")
     paths.append(_save(fig, out_dir / "errors.png", plt))
     return paths
+
+
+def write_rerun_figure(t, u_recorded, u_rerun, path: Path, title: str = "") -> Path:
+    """The recorded commands against a rerun's, per axis, with their difference."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+    for i in range(2):
+        axs[i, 0].plot(t, u_recorded[:, i], lw=0.8, label="recorded")
+        axs[i, 0].plot(t, u_rerun[:, i], lw=0.8, label="rerun")
+        axs[i, 0].set_ylabel(f"u {AXES[i]} (V)")
+        axs[i, 1].plot(t, u_rerun[:, i] - u_recorded[:, i], lw=0.8, color="C2")
+        axs[i, 1].set_ylabel(f"rerun - recorded {AXES[i]} (V)")
+        for ax in axs[i]:
+            ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    axs[1, 0].set_xlabel("t (s)")
+    axs[1, 1].set_xlabel("t (s)")
+    fig.suptitle(f"Offline rerun (open loop): {title}")
+    return _save(fig, Path(path), plt)
 
 
 def _save(fig, path: Path, plt) -> Path:

@@ -1,7 +1,9 @@
-"""Rebuild a batch :class:`~heli_control.experiment.Trajectory` from the graph's messages.
+"""Rebuild a batch :class:`~heli_control.experiment.Trajectory` from the graph's messages or a bag.
 
-Measurements, references, commands and quantized commands are joined on the
-measurement stamp every command carries (heli_msgs_py.interface).
+Measurements, references, commands, quantized commands and controller internals
+are joined on the measurement stamp every command carries (heli_msgs_py.interface).
+The scenario (case, preset, rates, gains, reference, quantizer) comes from the
+parameter snapshot the recorder stores in the bag (heli_msgs_py.bag).
 """
 
 from __future__ import annotations
@@ -11,22 +13,42 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.interface import COMMAND, QUANTIZED, read_joint_state
+from heli_msgs_py.bag import iter_messages, read_parameters
+from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, read_joint_state
 
 from .experiment import Scenario, Trajectory
 from .irlc import IRLCParams
+from .reference import SineReference
 
-__all__ = ["trajectory_from_messages"]
+__all__ = ["trajectory_from_messages", "messages_from_bag", "scenario_from_parameters", "trajectory_from_bag",
+           "LOOP_KEYS"]
+
+#: The topics a trajectory is made of (keys of heli_msgs_py.interface.TOPICS).
+LOOP_KEYS = ("joint_states", "reference", "voltage_command", "voltage_quantized", "controller_state")
 
 
 def _decode(raw, typ):
     return [m if not isinstance(m, (bytes, bytearray)) else deserialize_message(m, typ) for m in raw]
 
 
+def _internals(msgs) -> tuple[dict[int, np.ndarray], tuple[str, ...]]:
+    """controller_state by stamp, and its labels (from the message layout; the last label set wins)."""
+    out, labels = {}, ()
+    for m in msgs:
+        names = tuple(m.layout.dim[0].label.split(",")[:-2]) if m.layout.dim else ()
+        if names != labels:
+            out.clear()  # a live controller switch changes the layout: keep the last one's samples
+            labels = names
+        values, ns = ArrayLayout(names).read(m)
+        out[ns] = values
+    return out, labels
+
+
 def trajectory_from_messages(collected: dict, controller: str, scenario: Scenario,
                              kc=IRLCParams().kc) -> Trajectory:
-    """``collected`` maps joint_states / reference / voltage_command / voltage_quantized to messages
-    (objects or serialized bytes).  Only steps with all four are kept, in stamp order."""
+    """``collected`` maps joint_states / reference / voltage_command / voltage_quantized (and optionally
+    controller_state) to messages (objects or serialized bytes).  Only steps with all four are kept, in
+    stamp order; internals are NaN where no controller_state answered that step."""
     js = {}
     for m in _decode(collected["joint_states"], JointState):
         ns, pos, vel = read_joint_state(m)
@@ -43,13 +65,53 @@ def trajectory_from_messages(collected: dict, controller: str, scenario: Scenari
     for m in _decode(collected["voltage_quantized"], Float64MultiArray):
         v, ns = QUANTIZED.read(m)
         quant[ns] = v
+    state, labels = _internals(_decode(collected.get("controller_state", []), Float64MultiArray))
     stamps = sorted(set(js) & set(ref) & set(cmd) & set(quant))
     n = len(stamps)
     t = np.array(stamps, dtype=float) * 1e-9
     h = np.array([quant[s] for s in stamps]).reshape(n, 2)
     changes = tuple(int(np.count_nonzero(np.diff(h[:, i]))) + int(n > 0 and h[0, i] != 0.0) for i in range(2))
+    if not labels:
+        labels = ("saturated",)
+    internals = np.array([state.get(s, np.full(len(labels), np.nan)) for s in stamps]).reshape(n, len(labels))
     return Trajectory(controller, scenario, tuple(kc), t,
                       np.array([js[s] for s in stamps]).reshape(n, 4),
                       np.array([ref[s] for s in stamps]).reshape(n, 2),
                       np.array([cmd[s] for s in stamps]).reshape(n, 2), h,
-                      np.zeros((n, 1)), ("saturated",), np.zeros(n, dtype=np.int64), changes)
+                      internals, labels, np.zeros(n, dtype=np.int64), changes)
+
+
+def messages_from_bag(bag) -> dict[str, list[bytes]]:
+    """The loop's serialized messages from a bag, by TOPICS key, in log-time order."""
+    keys = {TOPICS[k]: k for k in LOOP_KEYS}
+    out: dict[str, list[bytes]] = {k: [] for k in LOOP_KEYS}
+    for topic, _log, _pub, data in iter_messages(bag, list(keys)):
+        out[keys[topic]].append(data)
+    return out
+
+
+def scenario_from_parameters(params: dict[str, dict]) -> tuple[str, Scenario, tuple[float, float]]:
+    """``(controller, scenario, kc)`` from the nodes' recorded parameters (the plant is heli_sim or
+    heli_driver; a driver bag has no case, so the paper's case 2 uncertainty is assumed for the scenario)."""
+    plant = params.get("heli_sim") or params.get("heli_driver")
+    ctl = params.get("heli_controller")
+    quant = params.get("heli_quantizer", {})
+    if plant is None or ctl is None:
+        raise ValueError(f"the bag has no parameter snapshot of the plant and the controller "
+                         f"(have: {', '.join(sorted(params)) or 'none'})")
+    amp = float(plant.get("disturbance_amplitude", -1.0))
+    scenario = Scenario(
+        case=int(plant.get("case", 2)), preset=str(plant.get("preset", ctl.get("preset", "paper"))),
+        duration=float(plant.get("duration", 0.0)), period=1.0 / float(plant.get("rate_hz", 500.0)),
+        voltage_limit=float(ctl["voltage_limit"]), delta=float(quant.get("delta", 0.025)),
+        u_min=float(quant.get("u_min", 0.6)), quantizer_mode=str(quant.get("mode", "relay")),
+        disturbance_amplitude=None if amp < 0 else amp,
+        reference=SineReference(amplitude=tuple(ctl["reference_amplitude"]),
+                                frequency=float(ctl["reference_frequency"]), ramp=float(ctl["reference_ramp"])))
+    return str(ctl["controller"]), scenario, tuple(ctl["kc"])
+
+
+def trajectory_from_bag(bag) -> Trajectory:
+    """The run recorded in ``bag`` as a batch trajectory (scenario from its parameter snapshot)."""
+    controller, scenario, kc = scenario_from_parameters(read_parameters(bag))
+    return trajectory_from_messages(messages_from_bag(bag), controller, scenario, kc=kc)

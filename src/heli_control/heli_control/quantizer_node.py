@@ -52,12 +52,16 @@ class QuantizerNode(Node):
         if new is not None:
             self.quantizer = new
         self._pub.publish(QUANTIZED.fill(self._out, self.quantizer(u), ns))
+        self.health.published[TOPICS["voltage_quantized"]] += 1
         self.steps += 1
 
     def _diagnostics(self) -> None:
         q = self.quantizer
         self.health.publish({"steps": self.steps, "delta": q.delta, "u_min": q.u_min,
                              "output_changes_pitch": q.changes[0], "output_changes_yaw": q.changes[1]})
+
+    def on_shutdown(self) -> None:
+        self._diagnostics()  # a final report with the final counts
 
 
 main = main_for(QuantizerNode)

@@ -18,6 +18,8 @@ class Health:
         self._node = node
         self._hw = hardware_id
         self.rejected: Counter[str] = Counter()
+        #: messages published per topic (nodes count their own), reported as ``published[<topic>]``
+        self.published: Counter[str] = Counter()
         self._pub = node.create_publisher(DiagnosticArray, TOPICS["diagnostics"], DIAGNOSTICS_QOS)
 
     def reject(self, topic: str, err: InvalidMessage) -> None:
@@ -48,6 +50,8 @@ class Health:
         kv = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
         kv.append(KeyValue(key="rejected_total", value=str(self.rejected_total)))
         kv += [KeyValue(key=f"rejected[{k}]", value=str(n)) for k, n in sorted(self.rejected.items())]
+        self.published[TOPICS["diagnostics"]] += 1  # this message included
+        kv += [KeyValue(key=f"published[{k}]", value=str(n)) for k, n in sorted(self.published.items())]
         status.values = kv
         arr = DiagnosticArray()
         arr.header.stamp = self._node.get_clock().now().to_msg()

@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from . import JOINT_NAMES
 
 __all__ = [
-    "TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
+    "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
     "ArrayLayout", "COMMAND", "QUANTIZED", "stamp_ns", "stamp_from_ns", "make_joint_state", "fill_joint_state",
     "read_joint_state", "NODE_NAMES",
 ]
@@ -38,7 +38,23 @@ TOPICS = {
     "controller_state": "/heli/controller/state",
     "diagnostics": "/diagnostics",
     "clock": "/clock",
+    "parameter_events": "/parameter_events",
 }
+
+#: The message type of each topic (what the recorder writes into the bag's schemas).
+TOPIC_TYPES = {
+    "joint_states": "sensor_msgs/msg/JointState",
+    "reference": "sensor_msgs/msg/JointState",
+    "voltage_command": "std_msgs/msg/Float64MultiArray",
+    "voltage_quantized": "std_msgs/msg/Float64MultiArray",
+    "controller_state": "std_msgs/msg/Float64MultiArray",
+    "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "clock": "rosgraph_msgs/msg/Clock",
+    "parameter_events": "rcl_interfaces/msg/ParameterEvent",
+}
+#: The loop's topics: published once per step (the recorder waits for their publishers before
+#: it subscribes to the measurements, so no step goes unrecorded).
+LOOP_TOPICS = ("reference", "voltage_command", "voltage_quantized", "controller_state")
 
 #: Node names of the graph.
 NODE_NAMES = {"sim": "heli_sim", "controller": "heli_controller", "quantizer": "heli_quantizer",
@@ -51,7 +67,10 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=
 #: Observers (recorder, tests, status line): reliable with a deep queue so nothing is dropped.
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: /diagnostics: transient local, so a recorder or monitor that comes late still gets the last 20
+#: reports (volatile subscribers such as rqt or Foxglove match it as well).
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class InvalidMessage(ValueError):

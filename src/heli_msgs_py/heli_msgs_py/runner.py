@@ -3,15 +3,23 @@
 rclpy 7.1.6's ``EventsExecutor.spin()`` never runs a callback here (measured:
 a 500 Hz timer fires 0 times in 4 s and SIGINT does not stop it), while
 ``spin_once`` works and holds 500 Hz; so the loop spins once at a time.
+
+SIGINT and SIGTERM end the loop with the context still valid, so every node
+can still act on the way out: ``on_shutdown()`` publishes a final report (the
+driver writes 0 V there); a node with ``drain_seconds`` (the recorder) keeps
+receiving that long first.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 __all__ = ["run_nodes", "main_for"]
 
@@ -25,32 +33,48 @@ def _executor(kind: str):
 
 
 def run_nodes(factories, args=None, executor: str = "events") -> int:
-    """Create the nodes, spin them in one executor until shutdown or until every node that has a
+    """Create the nodes, spin them in one executor until SIGINT/SIGTERM or until a node that has a
     ``finished`` attribute reports it, then clean up.  Returns the exit code (a node may set
     ``exit_code``)."""
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        old = {s: signal.signal(s, lambda signum, _f: stop.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
     nodes = []
+    ex = None
     code = 0
     try:
         nodes = [f() for f in factories]
         ex = _executor(executor)
         for n in nodes:
             ex.add_node(n)
-        while rclpy.ok() and not any(getattr(n, "finished", False) for n in nodes):
+        while rclpy.ok() and not stop and not any(getattr(n, "finished", False) for n in nodes):
             ex.spin_once(timeout_sec=0.1)
-        end = time.monotonic() + 0.3  # composed: let the other nodes answer the last measurement
-        while len(nodes) > 1 and rclpy.ok() and time.monotonic() < end:
+        # composed: let the other nodes answer the last measurement; the recorder drains its queues
+        drain = max([0.3 if len(nodes) > 1 else 0.0] + [getattr(n, "drain_seconds", 0.0) for n in nodes])
+        end = time.monotonic() + drain
+        while rclpy.ok() and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         for n in reversed(nodes):
-            stop = getattr(n, "on_shutdown", None)
-            if stop is not None:
-                stop()
+            on_shutdown = getattr(n, "on_shutdown", None)
+            if on_shutdown is not None:
+                on_shutdown()
+        if nodes and rclpy.ok():
+            time.sleep(0.1)  # the final reports are reliable: give DDS a moment to deliver them
+        for n in reversed(nodes):
+            if ex is not None:
+                ex.remove_node(n)
             n.destroy_node()
+        if ex is not None:
+            ex.shutdown()
         rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
     return code
 
 

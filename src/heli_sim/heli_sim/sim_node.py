@@ -109,7 +109,9 @@ class SimNode(Node):
         if self._pub_clock is not None:
             stamp_from_ns(ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
+            self.health.published[TOPICS["clock"]] += 1
         self._pub_js.publish(fill_joint_state(self._js, ns, self.x[:2], self.x[2:]))
+        self.health.published[TOPICS["joint_states"]] += 1
         self._sent_at = time.monotonic()
 
     def _advance(self) -> None:

@@ -1,0 +1,379 @@
+"""rosbag2 (Jazzy) compatible bags: a directory with ``metadata.yaml`` (version 9) and ``<name>_0.mcap``.
+
+No rclpy here: the writer takes serialized CDR bytes and plain QoS dicts, the
+reader gives bytes back (decode with ``rclpy.serialization`` or
+mcap-ros2-support).  The facts it follows are those of rosbag2's MCAP storage
+plugin (``../shared/rosbag2-mcap-facts.md``, summarised in docs/recording.md):
+
+- header profile ``ros2``; one schema per type, named ``pkg/msg/Type``, encoding
+  ``ros2msg``, data = the full definition text (:func:`message_definition`);
+- channels with message encoding ``cdr`` and metadata ``offered_qos_profiles``
+  (a YAML string, version-9 strings) and ``topic_type_hash``;
+- a ``rosbag2`` metadata record with ``serialized_metadata`` (written on close);
+- chunked, zstd-compressed chunks, flushed on demand (:meth:`BagWriter.flush`)
+  so a killed recorder loses only what came after the last flush;
+  :func:`recover` turns such a file back into a complete bag.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import struct
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+__all__ = ["BagWriter", "BagError", "message_definition", "type_hash", "qos_yaml", "BagInfo", "read_info",
+           "iter_messages", "read_parameters", "recover", "mcap_path", "INFINITE_DURATION", "PARAMETERS_RECORD"]
+
+ROSBAG2_VERSION = 9
+#: rmw's RMW_DURATION_INFINITE as rosbag2 writes it.
+INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
+#: MCAP metadata record names: the nodes' parameters at the start of the run.
+PARAMETERS_RECORD = "heli_parameters"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+DEFAULT_CHUNK_SIZE = 1024 * 768  # rosbag2's (mcap cpp DefaultChunkSize)
+_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
+               "uint32", "int64", "uint64", "string", "wstring"}
+_DELIMITER = "=" * 80
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be written or read as asked."""
+
+
+# -- schemas ---------------------------------------------------------------------------------
+def _share_dirs() -> list[Path]:
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p] + [sys.prefix]
+    return [Path(p) / "share" for p in prefixes]
+
+
+def _interface_file(pkg: str, name: str, suffix: str) -> Path:
+    for share in _share_dirs():
+        path = share / pkg / "msg" / f"{name}{suffix}"
+        if path.is_file():
+            return path
+    raise BagError(f"no {pkg}/msg/{name}{suffix} under {', '.join(map(str, _share_dirs()))}")
+
+
+def _split(type_name: str) -> tuple[str, str]:
+    parts = type_name.split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        return parts[0], parts[2]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    raise BagError(f"not a message type name: {type_name!r} (want pkg/msg/Type)")
+
+
+def _dependencies(pkg: str, text: str) -> list[str]:
+    """Non-primitive field types of a .msg text as ``pkg/Type``, sorted (rosbag2 keeps a std::set)."""
+    deps = set()
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        typ = line.split()[0]  # constants and defaults only follow primitive types
+        typ = re.sub(r"\[.*\]$", "", typ)
+        typ = re.sub(r"<=\d+$", "", typ)
+        if typ in _PRIMITIVES:
+            continue
+        deps.add(typ if "/" in typ else f"{pkg}/{typ}")
+    return sorted(deps)
+
+
+def message_definition(type_name: str) -> str:
+    """The full ``ros2msg`` schema text rosbag2 writes for ``type_name``: the type's .msg file, then
+    each dependency once, depth-first, as ``=`` * 80, ``MSG: pkg/Type`` and its .msg text."""
+    seen: set[str] = set()
+
+    def text_of(pkg: str, name: str) -> str:
+        text = _interface_file(pkg, name, ".msg").read_text()
+        out = text
+        for dep in _dependencies(pkg, text):
+            if dep in seen:
+                continue
+            seen.add(dep)
+            dpkg, dname = _split(dep)
+            out += f"\n{_DELIMITER}\nMSG: {dep}\n" + text_of(dpkg, dname)
+        return out
+
+    return text_of(*_split(type_name))
+
+
+def type_hash(type_name: str) -> str:
+    """``RIHS01_<sha256>`` of ``type_name``, from the type description installed next to its .msg."""
+    pkg, name = _split(type_name)
+    doc = json.loads(_interface_file(pkg, name, ".json").read_text())
+    for h in doc.get("type_hashes", []):
+        if h.get("type_name") == f"{pkg}/msg/{name}":
+            return h["hash_string"]
+    return ""
+
+
+def qos_yaml(profiles: list[dict]) -> str:
+    """``offered_qos_profiles`` as rosbag2 (version 9) writes it in an MCAP channel: a YAML string."""
+    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=None).rstrip("\n") if profiles else "[]"
+
+
+# -- writing ---------------------------------------------------------------------------------
+def mcap_path(bag_dir: Path) -> Path:
+    return bag_dir / f"{bag_dir.name}_0.mcap"
+
+
+@dataclass
+class _Topic:
+    name: str
+    type: str
+    qos: list[dict]
+    hash: str
+    channel: int
+    count: int = 0
+
+
+@dataclass
+class BagWriter:
+    """Writes one rosbag2 bag directory.  ``open`` refuses a directory that already holds files."""
+
+    bag_dir: Path
+    compression: str = "zstd"  # zstd | lz4 | none
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+    ros_distro: str = field(default_factory=lambda: os.environ.get("ROS_DISTRO", "jazzy"))
+    topics: dict[str, _Topic] = field(default_factory=dict)
+    start_ns: int | None = None
+    end_ns: int | None = None
+    custom_data: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.bag_dir = Path(self.bag_dir)
+        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+        if self.compression not in kinds:
+            raise BagError(f"compression must be one of {', '.join(kinds)}, got {self.compression!r}")
+        if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
+            raise BagError(f"{self.bag_dir} exists and is not empty: give a new directory")
+        self.bag_dir.mkdir(parents=True, exist_ok=True)
+        self.path = mcap_path(self.bag_dir)
+        self._file = open(self.path, "wb")
+        self._mcap = Writer(self._file, chunk_size=self.chunk_size, compression=kinds[self.compression])
+        self._mcap.start(profile="ros2", library="heli_msgs_py (mcap-python)")
+        self._schemas: dict[str, int] = {}
+        self._closed = False
+
+    def add_topic(self, name: str, type_name: str, qos: list[dict]) -> _Topic:
+        """Register a topic (schema once per type); returns the handle for :meth:`write`."""
+        if name in self.topics:
+            return self.topics[name]
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._mcap.register_schema(
+                type_name, "ros2msg", message_definition(type_name).encode())
+        h = type_hash(type_name)
+        channel = self._mcap.register_channel(name, "cdr", self._schemas[type_name],
+                                              {"offered_qos_profiles": qos_yaml(qos), "topic_type_hash": h})
+        self.topics[name] = _Topic(name, type_name, qos, h, channel)
+        return self.topics[name]
+
+    def write(self, topic: _Topic, log_ns: int, publish_ns: int, data: bytes) -> None:
+        self._mcap.add_message(topic.channel, log_ns, data, publish_ns)
+        topic.count += 1
+        if self.start_ns is None or log_ns < self.start_ns:
+            self.start_ns = log_ns
+        if self.end_ns is None or log_ns > self.end_ns:
+            self.end_ns = log_ns
+
+    def add_metadata(self, name: str, values: dict[str, str]) -> None:
+        self._mcap.add_metadata(name, {k: str(v) for k, v in values.items()})
+
+    def flush(self) -> None:
+        """End the chunk in progress and push it to the OS: a SIGKILL after this loses nothing before."""
+        self._mcap.flush()
+
+    def metadata(self) -> dict:
+        """The BagMetadata (version 9) of what was written so far."""
+        return bag_metadata(self.path.name, [(t.name, t.type, t.qos, t.hash, t.count) for t in self.topics.values()],
+                            self.start_ns or 0, (self.end_ns or 0) - (self.start_ns or 0), self.custom_data,
+                            self.ros_distro)
+
+    def close(self) -> None:
+        """Write the ``rosbag2`` record, the summary and ``metadata.yaml``; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        meta = self.metadata()
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(meta, sort_keys=False)})
+        self._mcap.finish()
+        self._file.close()
+        write_metadata_yaml(self.bag_dir, meta)
+
+
+def bag_metadata(file_name: str, topics: list[tuple], start_ns: int, duration_ns: int,
+                 custom_data: dict[str, str], ros_distro: str) -> dict:
+    """BagMetadata fields (rosbag2_storage/bag_metadata.hpp) for a single-file bag.
+    ``topics``: (name, type, qos dicts, type hash, message count)."""
+    total = sum(t[4] for t in topics)
+    return {
+        "version": ROSBAG2_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": int(duration_ns)},
+        "starting_time": {"nanoseconds_since_epoch": int(start_ns)},
+        "message_count": total,
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": name, "type": typ, "serialization_format": "cdr",
+                                "offered_qos_profiles": qos, "type_description_hash": h},
+             "message_count": n} for name, typ, qos, h, n in topics],
+        "compression_format": "",  # compression lives in the MCAP chunks (like rosbag2's zstd presets)
+        "compression_mode": "",
+        "relative_file_paths": [file_name],
+        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": int(start_ns)},
+                   "duration": {"nanoseconds": int(duration_ns)}, "message_count": total}],
+        "custom_data": dict(custom_data) or None,
+        "ros_distro": ros_distro,
+    }
+
+
+def write_metadata_yaml(bag_dir: Path, meta: dict) -> Path:
+    path = Path(bag_dir) / "metadata.yaml"
+    tmp = path.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": meta}, sort_keys=False))
+    tmp.replace(path)
+    return path
+
+
+# -- reading ---------------------------------------------------------------------------------
+def _resolve(bag: Path) -> Path:
+    """The .mcap file of a bag directory (from metadata.yaml when present) or a bare .mcap."""
+    bag = Path(bag)
+    if bag.is_file():
+        return bag
+    meta = bag / "metadata.yaml"
+    if meta.is_file():
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        return bag / info["relative_file_paths"][0]
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        raise BagError(f"{bag}: no metadata.yaml and no .mcap file")
+    return files[0]
+
+
+@dataclass
+class BagInfo:
+    path: Path
+    topics: list[dict]  # name, type, count, qos (YAML text)
+    start_ns: int
+    end_ns: int
+    message_count: int
+    metadata: dict[str, dict[str, str]]  # MCAP metadata records by name (last one wins)
+    has_summary: bool
+    compression: str
+
+
+def read_info(bag: Path) -> BagInfo:
+    """Topics, types, counts and times from the MCAP summary (what ``ros2 bag info`` shows)."""
+    path = _resolve(bag)
+    with open(path, "rb") as f:
+        f.seek(max(path.stat().st_size - len(MCAP_MAGIC), 0))
+        closed = f.read() == MCAP_MAGIC
+        f.seek(0)
+        reader = make_reader(f)
+        summary = reader.get_summary() if closed else None
+        if summary is None or summary.statistics is None:
+            raise BagError(f"{path} has no summary: its recorder did not close it (killed?); "
+                           f"`scripts/heli bag recover {bag}` rebuilds it from every flushed chunk")
+        stats = summary.statistics
+        topics = []
+        for cid, ch in sorted(summary.channels.items()):
+            topics.append({"name": ch.topic, "type": summary.schemas[ch.schema_id].name,
+                           "count": stats.channel_message_counts.get(cid, 0),
+                           "qos": ch.metadata.get("offered_qos_profiles", ""),
+                           "type_hash": ch.metadata.get("topic_type_hash", "")})
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        compression = sorted({ci.compression or "none" for ci in summary.chunk_indexes}) or ["none"]
+    return BagInfo(path, topics, stats.message_start_time, stats.message_end_time, stats.message_count, metadata,
+                   True, ",".join(compression))
+
+
+def iter_messages(bag: Path, topics=None) -> Iterator[tuple[str, int, int, bytes]]:
+    """``(topic, log_time_ns, publish_time_ns, cdr_bytes)`` in log-time order."""
+    path = _resolve(bag)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _schema, channel, msg in reader.iter_messages(topics=list(topics) if topics else None,
+                                                          log_time_order=True):
+            yield channel.topic, msg.log_time, msg.publish_time, msg.data
+
+
+def read_parameters(bag: Path) -> dict[str, dict]:
+    """The nodes' parameters recorded at the start of the run: ``{node: {name: value}}``."""
+    out = {}
+    for name, values in read_info(bag).metadata.items():
+        if name.startswith(PARAMETERS_RECORD + "/"):
+            out[name.split("/", 1)[1]] = {k: yaml.safe_load(v) for k, v in values.items()}
+    return out
+
+
+def recover(bag: Path) -> tuple[Path, int]:
+    """Rewrite a bag whose recorder was killed: every record up to the last complete chunk is
+    copied into a fresh file with summary, and (for a bag directory) ``metadata.yaml`` is rebuilt.
+    Returns (file, messages).
+
+    The original .mcap is kept as ``<name>_0.mcap.orig``."""
+    path = _resolve(bag)
+    bag_dir = path.parent
+    orig = path.with_name(path.name + ".orig")
+    if orig.exists():
+        raise BagError(f"{orig} exists: this bag was recovered already")
+    path.rename(orig)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    metadata: list[Metadata] = []
+    messages: list[Message] = []
+    with open(orig, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+                elif isinstance(record, Metadata):
+                    metadata.append(record)
+        except (McapError, struct.error):
+            pass  # the truncated tail (an unfinished chunk) ends the copy
+    tmp = path.with_suffix(".tmp")
+    counts: dict[int, int] = {}
+    with open(tmp, "wb") as out:
+        w = Writer(out, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="heli_msgs_py recover (mcap-python)")
+        sid = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in schemas.values()}
+        cid = {c.id: w.register_channel(c.topic, c.message_encoding, sid.get(c.schema_id, 0), dict(c.metadata))
+               for c in channels.values()}
+        for m in sorted(messages, key=lambda m: m.log_time):
+            w.add_message(cid[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+            counts[m.channel_id] = counts.get(m.channel_id, 0) + 1
+        for md in metadata:
+            if md.name != "rosbag2":
+                w.add_metadata(md.name, dict(md.metadata))
+        start = min((m.log_time for m in messages), default=0)
+        end = max((m.log_time for m in messages), default=0)
+        topics = []
+        for c in channels.values():
+            qos = yaml.safe_load(c.metadata.get("offered_qos_profiles", "[]")) or []
+            topics.append((c.topic, schemas[c.schema_id].name if c.schema_id in schemas else "", qos,
+                           c.metadata.get("topic_type_hash", ""), counts.get(c.id, 0)))
+        custom = {}
+        meta = bag_metadata(path.name, topics, start, end - start, custom, os.environ.get("ROS_DISTRO", "jazzy"))
+        w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(meta, sort_keys=False)})
+        w.finish()
+    tmp.replace(path)
+    if Path(bag).is_dir():
+        write_metadata_yaml(bag_dir, meta)
+    return path, len(messages)

@@ -1,0 +1,105 @@
+"""Replay a bag onto the graph: every recorded message republished as recorded (serialized bytes),
+with its original spacing in log time divided by ``rate``, optionally looping and publishing /clock.
+
+Like ``ros2 bag play``: messages are scheduled on their log time; each topic is
+published with the QoS its publishers offered (the first recorded profile), or
+the monitor QoS when none was recorded; ``--clock`` publishes the bag's time on
+/clock at ``clock_hz`` (the recorded /clock, if any, is then not replayed).
+The selected messages are loaded into memory before the first is sent (a 30 s
+run of every topic is about 10 MB).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+import yaml
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .bag import iter_messages, read_info
+from .interface import MONITOR_QOS, TOPICS, stamp_from_ns
+
+__all__ = ["PlayOptions", "play"]
+
+
+@dataclass
+class PlayOptions:
+    rate: float = 1.0
+    topics: list[str] = field(default_factory=list)  # empty: all
+    loop: bool = False
+    clock: bool = False
+    clock_hz: float = 100.0
+    wait_for_subscribers: float = 0.0  # wait up to this long for a subscriber on every topic, s
+
+
+def _qos(text: str) -> QoSProfile:
+    profiles = yaml.safe_load(text or "[]") or []
+    if not profiles:
+        return MONITOR_QOS
+    p = profiles[0]
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST if p.get("history") != "keep_all" else HistoryPolicy.KEEP_ALL,
+                      depth=max(int(p.get("depth", 10)), 1),
+                      reliability=(ReliabilityPolicy.BEST_EFFORT if p.get("reliability") == "best_effort"
+                                   else ReliabilityPolicy.RELIABLE),
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if p.get("durability") == "transient_local"
+                                  else DurabilityPolicy.VOLATILE))
+
+
+def _msg_class(type_name: str):
+    import importlib
+
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print) -> int:
+    """Publish the bag through ``node``'s publishers until done or ``stop`` is set; returns messages sent."""
+    if not opt.rate > 0.0:
+        raise ValueError(f"rate must be > 0, got {opt.rate}")
+    info = read_info(bag)
+    wanted = [t for t in info.topics if not opt.topics or t["name"] in opt.topics]
+    missing = sorted(set(opt.topics) - {t["name"] for t in info.topics})
+    if missing:
+        raise ValueError(f"not in the bag: {', '.join(missing)}")
+    if opt.clock:
+        wanted = [t for t in wanted if t["name"] != TOPICS["clock"]]
+    pubs = {t["name"]: node.create_publisher(_msg_class(t["type"]), t["name"], _qos(t["qos"])) for t in wanted}
+    clock_pub = None
+    if opt.clock:
+        from rosgraph_msgs.msg import Clock
+
+        clock_pub, clock_msg = node.create_publisher(Clock, TOPICS["clock"], 10), Clock()
+    end = time.monotonic() + opt.wait_for_subscribers
+    while time.monotonic() < end and not stop.is_set() and any(p.get_subscription_count() < 1 for p in pubs.values()):
+        time.sleep(0.01)
+    # in memory first: unpacking a chunk on the way takes ~30 ms here and would delay what is due meanwhile
+    messages = [(topic, log_ns, data) for topic, log_ns, _pub, data in iter_messages(bag, list(pubs))]
+    sent = 0
+    while not stop.is_set():
+        t0_wall = time.monotonic()
+        t0_bag = None
+        next_clock = 0.0
+        for topic, log_ns, data in messages:
+            if t0_bag is None:
+                t0_bag = log_ns
+            due = t0_wall + (log_ns - t0_bag) * 1e-9 / opt.rate
+            while True:  # sleep in short slices: Ctrl-C and the clock stay responsive
+                now = time.monotonic()
+                if clock_pub is not None and now >= next_clock:
+                    bag_now = t0_bag + int((now - t0_wall) * opt.rate * 1e9)
+                    stamp_from_ns(min(bag_now, log_ns), clock_msg.clock)
+                    clock_pub.publish(clock_msg)
+                    next_clock = now + 1.0 / opt.clock_hz
+                if now >= due or stop.is_set():
+                    break
+                time.sleep(min(due - now, 0.005))
+            if stop.is_set():
+                break
+            pubs[topic].publish(data)
+            sent += 1
+        if not opt.loop or stop.is_set():
+            break
+        log(f"heli: replay: looping ({sent} messages so far)")
+    return sent

@@ -1,0 +1,238 @@
+"""heli_recorder: records the graph's topics into a rosbag2-compatible MCAP bag (heli_msgs_py.bag).
+
+Messages arrive serialized (``raw=True``) and go to the bag undecoded.  Times:
+``log_time`` is the receive time on the node's clock (sim time when
+``use_sim_time`` is set, as rosbag2 does); ``publish_time`` is the wall-clock
+receive time, because the rmw source timestamp is only delivered with message
+info, which rclpy 7.1.6's EventsExecutor does not support (a callback taking
+message info raises ``SystemError: null argument to internal routine``), and the
+SingleThreadedExecutor that does support it receives only ~300 messages/s here.
+
+Start-up order, so that no step of the loop goes unrecorded: subscribe to the
+loop topics; once they and the plant have publishers, snapshot the parameters of
+the nodes publishing them (an MCAP metadata record per node); then subscribe to
+the other topics, with the QoS their publishers offer (a transient-local
+/diagnostics publisher hands over what it published before), and last to
+/heli/joint_states, which the plant waits for before its first step.
+The bag is flushed every ``flush_period`` s of wall time and closed on the way out.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import time
+
+import yaml
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from .bag import INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
+from .health import Health
+from .interface import LOOP_TOPICS, MONITOR_QOS, NODE_NAMES, TOPIC_TYPES, TOPICS
+from .params import ParamSpec, declare
+from .runner import main_for
+
+__all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main"]
+
+_GRAPH_NODES = ",".join(NODE_NAMES[k] for k in ("sim", "driver", "controller", "quantizer"))
+
+
+def recorder_specs() -> list[ParamSpec]:
+    return [
+        ParamSpec("output", "", "bag directory to create (must not exist or be empty)", read_only=True),
+        ParamSpec("topics", "", "comma-separated topics to record (empty: every graph topic)", read_only=True),
+        ParamSpec("compression", "zstd", "chunk compression", choices=("zstd", "lz4", "none"), read_only=True),
+        ParamSpec("chunk_size", 786432, "chunk size, bytes (rosbag2's default)", lo=4096, hi=1 << 30,
+                  read_only=True),
+        ParamSpec("flush_period", 1.0, "write the open chunk to disk every this many wall seconds", lo=0.05,
+                  hi=60.0, read_only=True),
+        ParamSpec("snapshot_nodes", _GRAPH_NODES, "comma-separated nodes whose parameters are stored at start",
+                  read_only=True),
+        ParamSpec("snapshot_timeout", 5.0, "wait this long for the parameter snapshot, s", lo=0.0, hi=60.0,
+                  read_only=True),
+    ]
+
+
+def _duration(d) -> dict:
+    ns = d.nanoseconds
+    if ns >= 9223372036854775807:
+        return dict(INFINITE_DURATION)
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def qos_dict(q: QoSProfile) -> dict:
+    """A publisher's offered QoS in rosbag2's version-9 form (rmw policy strings)."""
+    return {"history": q.history.name.lower(), "depth": int(q.depth), "reliability": q.reliability.name.lower(),
+            "durability": q.durability.name.lower(), "deadline": _duration(q.deadline),
+            "lifespan": _duration(q.lifespan), "liveliness": q.liveliness.name.lower(),
+            "liveliness_lease_duration": _duration(q.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
+
+
+def _msg_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def _yaml_value(v) -> str:
+    return yaml.safe_dump(list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v,
+                          default_flow_style=True).split("\n...")[0].strip()
+
+
+class RecorderNode(Node):
+    drain_seconds = 0.5  # after SIGINT: what is still queued gets written
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAMES["recorder"], **kwargs)
+        p = declare(self, recorder_specs())
+        if not p["output"]:
+            raise ValueError("heli_recorder: parameter 'output' (the bag directory) is required")
+        self.health = Health(self)
+        names = [t.strip() for t in p["topics"].split(",") if t.strip()] or list(TOPICS.values())
+        by_name = {v: k for k, v in TOPICS.items()}
+        self.bag = BagWriter(p["output"], compression=p["compression"], chunk_size=p["chunk_size"])
+        self._pending = {n: TOPIC_TYPES.get(by_name.get(n, "")) for n in names}  # None: ask the graph
+        self._loop = {TOPICS[k] for k in LOOP_TOPICS} & set(names)
+        if self.get_parameter("use_sim_time").value and TOPICS["clock"] in names:
+            self._loop.add(TOPICS["clock"])
+        self._last = TOPICS["joint_states"] if TOPICS["joint_states"] in names else None
+        self._subs = {}
+        self._types: dict[str, str] = {}
+        self._handles = {}
+        self._snapshot_nodes = [n.strip() for n in p["snapshot_nodes"].split(",") if n.strip()]
+        self._snapshot_timeout = p["snapshot_timeout"]
+        self._snapshot_started = None
+        self._snapshot_waiting: set[str] = set()
+        self._gate_open_at = None
+        self._param_clients = []
+        self.received = 0
+        self._started = time.monotonic()
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._setup_timer = self.create_timer(0.02, self._setup, clock=wall)
+        self.create_timer(p["flush_period"], self.bag.flush, clock=wall)
+        self.create_timer(1.0, self._diagnostics, clock=wall)
+        self.get_logger().info(f"recording {len(names)} topics to {self.bag.bag_dir}")
+
+    # -- start-up ---------------------------------------------------------------------------
+    def _subscribe(self, topic: str, type_name: str) -> None:
+        infos = self.get_publishers_info_by_topic(topic)
+        qos = QoSProfile(**{k: getattr(MONITOR_QOS, k) for k in ("history", "depth", "reliability", "durability")})
+        if infos and all(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
+            qos.reliability = ReliabilityPolicy.BEST_EFFORT  # a reliable reader would not match
+        if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
+            qos.durability = DurabilityPolicy.TRANSIENT_LOCAL  # get what they published before we came
+        self._types[topic] = type_name
+        cb = functools.partial(self._on_message, topic)
+        self._subs[topic] = self.create_subscription(_msg_class(type_name), topic, cb, qos, raw=True)
+
+    def _channel(self, topic: str):
+        """The bag channel, made on the first message: by then the publishers (and their QoS) are known."""
+        infos = self.get_publishers_info_by_topic(topic)
+        handle = self._handles[topic] = self.bag.add_topic(topic, self._types[topic],
+                                                           [qos_dict(i.qos_profile) for i in infos])
+        return handle
+
+    def _setup(self) -> None:
+        if not self._gate_open():
+            return
+        graph = None
+        for topic, typ in list(self._pending.items()):
+            if topic == self._last:
+                continue
+            if typ is None:
+                graph = graph or dict(self.get_topic_names_and_types())
+                if topic not in graph:
+                    continue  # not yet advertised: ask again on the next tick
+                typ = graph[topic][0]
+            self._subscribe(topic, typ)
+            del self._pending[topic]
+        if self._last in self._pending:  # last: the plant starts when this subscription appears
+            self._subscribe(self._last, self._pending.pop(self._last))
+        if not self._pending:
+            self._setup_timer.cancel()
+            self.get_logger().info("all topics subscribed")
+
+    def _gate_open(self) -> bool:
+        """Subscribed to the loop topics, their publishers and the plant are there, parameters stored."""
+        if self._gate_open_at is not None:
+            return time.monotonic() - self._gate_open_at >= 0.3  # the publishers match this reader a moment later
+        for topic in self._loop & set(self._pending):
+            self._subscribe(topic, self._pending.pop(topic))
+        plant = [TOPICS["joint_states"]] if self._last else []
+        if any(self._subs[t].get_publisher_count() < 1 for t in self._loop) or \
+                any(self.count_publishers(t) < 1 for t in plant):
+            return False
+        if self._snapshot_started is None and not self._start_snapshot(sorted(self._loop) + plant):
+            return False
+        self._snapshot_poll()
+        if self._snapshot_waiting and time.monotonic() - self._snapshot_started < self._snapshot_timeout:
+            return False
+        if self._snapshot_waiting:
+            self.get_logger().warning(f"no parameter snapshot from {sorted(self._snapshot_waiting)}")
+            self._snapshot_waiting.clear()
+        self._gate_open_at = time.monotonic()
+        return False
+
+    def _start_snapshot(self, topics: list[str]) -> bool:
+        """Ask every node publishing the loop's topics (that ``snapshot_nodes`` names) for its parameters;
+        ``False`` while a publisher's node is not discovered yet."""
+        nodes = {i.node_name for t in topics for i in self.get_publishers_info_by_topic(t)}
+        if any(n.startswith("_NODE_NAME_UNKNOWN") for n in nodes):
+            return False
+        self._snapshot_started = time.monotonic()
+        for node in sorted(nodes & set(self._snapshot_nodes)):
+            self._snapshot_waiting.add(node)
+            lister = self.create_client(ListParameters, f"/{node}/list_parameters")
+            getter = self.create_client(GetParameters, f"/{node}/get_parameters")
+            self._param_clients.append((node, lister, getter))
+        return True
+
+    def _snapshot_poll(self) -> None:
+        """Send each request once its service is matched (a request sent earlier can be lost)."""
+        for entry in list(self._param_clients):
+            node, lister, getter = entry
+            if lister.service_is_ready() and getter.service_is_ready():
+                self._param_clients.remove(entry)
+                lister.call_async(ListParameters.Request()).add_done_callback(
+                    functools.partial(self._on_list, node, getter))
+
+    def _on_list(self, node, getter, future) -> None:
+        names = sorted(future.result().result.names)
+        getter.call_async(GetParameters.Request(names=names)).add_done_callback(
+            functools.partial(self._on_values, node, names))
+
+    def _on_values(self, node, names, future) -> None:
+        values = {n: _yaml_value(parameter_value_to_python(v)) for n, v in zip(names, future.result().values)}
+        self.bag.add_metadata(f"{PARAMETERS_RECORD}/{node}", values)
+        self.bag.custom_data[f"{PARAMETERS_RECORD}/{node}"] = yaml.safe_dump(
+            {n: yaml.safe_load(v) for n, v in values.items()}, default_flow_style=True).strip()
+        self._snapshot_waiting.discard(node)
+
+    # -- hot path ---------------------------------------------------------------------------
+    def _on_message(self, topic: str, data: bytes) -> None:
+        handle = self._handles.get(topic) or self._channel(topic)
+        self.bag.write(handle, self.get_clock().now().nanoseconds, time.time_ns(), data)
+        self.received += 1
+
+    def _diagnostics(self) -> None:
+        self.health.publish({"received": self.received, "topics": len(self._subs),
+                             "waiting_for": ",".join(sorted(self._pending)) or "-",
+                             **{f"recorded[{t.name}]": t.count for t in self.bag.topics.values()}})
+
+    def on_shutdown(self) -> None:
+        for topic in self._subs:  # a subscribed topic that stayed silent is listed with 0 messages
+            if topic not in self._handles:
+                self._channel(topic)
+        self.bag.close()
+        self.get_logger().info(f"closed {self.bag.bag_dir} ({self.received} messages)")
+
+
+main = main_for(RecorderNode)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,317 @@
+"""Recording to rosbag2-compatible MCAP bags, and what the bag commands do with them."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from conftest import BASE_DOMAIN, ROOT
+from heli_msgs_py.bag import (BagError, BagWriter, iter_messages, message_definition, qos_yaml, read_info,
+                              read_parameters, recover)
+from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
+
+HELI = [sys.executable, str(ROOT / "scripts" / "heli.py")]
+
+
+# -- pure: schemas, writer, reader ------------------------------------------------------------
+def test_message_definition_is_rosbag2s_full_text():
+    """Root .msg text first, then each dependency once, depth-first, behind 80 '=' and 'MSG: pkg/Type'."""
+    text = message_definition("sensor_msgs/msg/JointState")
+    share = Path(sys.prefix) / "share"
+    root = (share / "sensor_msgs/msg/JointState.msg").read_text()
+    header = (share / "std_msgs/msg/Header.msg").read_text()
+    time_ = (share / "builtin_interfaces/msg/Time.msg").read_text()
+    sep = "\n" + "=" * 80 + "\n"
+    assert text == root + sep + "MSG: std_msgs/Header\n" + header + sep + "MSG: builtin_interfaces/Time\n" + time_
+    arr = message_definition("diagnostic_msgs/msg/DiagnosticArray")
+    assert [ln for ln in arr.splitlines() if ln.startswith("MSG: ")] == [
+        "MSG: diagnostic_msgs/DiagnosticStatus", "MSG: diagnostic_msgs/KeyValue", "MSG: std_msgs/Header",
+        "MSG: builtin_interfaces/Time"]
+    with pytest.raises(BagError):
+        message_definition("no_such_pkg/msg/Nothing")
+
+
+def test_writer_round_trip_with_mcap_ros2_decoder(tmp_path):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    qos = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}]
+    w = BagWriter(tmp_path / "b")
+    topic = w.add_topic("/x", "std_msgs/msg/Float64MultiArray", qos)
+    for k in range(5):
+        w.write(topic, 1000 + k, 2000 + k, serialize_message(Float64MultiArray(data=[float(k), 2.0 * k])))
+    w.close()
+    w.close()  # idempotent
+    with pytest.raises(BagError, match="not empty"):
+        BagWriter(tmp_path / "b")
+    with open(tmp_path / "b" / "b_0.mcap", "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert r.get_header().profile == "ros2"
+        got = [(m.log_time, m.publish_time, list(d.data)) for _s, _c, m, d in r.iter_decoded_messages()]
+        ch = next(iter(r.get_summary().channels.values()))
+        assert ch.message_encoding == "cdr" and yaml.safe_load(ch.metadata["offered_qos_profiles"]) == qos
+        assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+    assert got == [(1000 + k, 2000 + k, [float(k), 2.0 * k]) for k in range(5)]
+    meta = yaml.safe_load((tmp_path / "b" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["message_count"] == 5 and meta["duration"]["nanoseconds"] == 4
+    assert meta["topics_with_message_count"][0]["topic_metadata"]["offered_qos_profiles"] == qos
+    assert qos_yaml([]) == "[]"
+
+
+def test_recover_keeps_every_flushed_message(tmp_path):
+    """A writer that never closed: what was flushed comes back, what was not does not."""
+    w = BagWriter(tmp_path / "k")
+    topic = w.add_topic("/x", "std_msgs/msg/Float64MultiArray", [])
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    for k in range(300):
+        w.write(topic, k, k, serialize_message(Float64MultiArray(data=[float(k)])))
+        if k == 199:
+            w.flush()
+    w._file.flush()  # the unfinished chunk of 100 messages never reached the file: a kill now loses them
+    with pytest.raises(BagError, match="recover"):
+        read_info(tmp_path / "k")
+    path, n = recover(tmp_path / "k")
+    assert n == 200
+    assert [log for _t, log, _p, _d in iter_messages(tmp_path / "k")] == list(range(200))
+    assert read_info(tmp_path / "k").message_count == 200
+    with pytest.raises(BagError, match="recovered already"):
+        recover(tmp_path / "k")
+
+
+# -- recorded graph runs ----------------------------------------------------------------------
+def _run(args, domain, timeout=180):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    return subprocess.run(HELI + args, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def lockstep_bag(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("lockstep") / "bag"
+    p = _run(["run", "sim", "--lockstep", "--case", "2", "--duration", "6", "--record", str(bag)], BASE_DOMAIN)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return bag
+
+
+def _last_diagnostics(bag) -> dict[str, dict[str, str]]:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    last, counts = {}, {}
+    for _t, _l, _p, data in iter_messages(bag, [TOPICS["diagnostics"]]):
+        for s in deserialize_message(data, DiagnosticArray).status:
+            last[s.name] = {kv.key: kv.value for kv in s.values}
+            counts[s.name] = counts.get(s.name, 0) + 1
+    return last, counts
+
+
+def _published_vs_recorded(bag):
+    """(published, recorded) per topic: published from each node's final diagnostics in the bag."""
+    last, counts = _last_diagnostics(bag)
+    published = {}
+    for node, values in last.items():
+        for k, v in values.items():
+            if k.startswith("published[") and k != f"published[{TOPICS['diagnostics']}]":
+                published[k[len("published["):-1]] = published.get(k[len("published["):-1], 0) + int(v)
+    recorded = {t["name"]: t["count"] for t in read_info(bag).topics}
+    diag = {node: (int(values[f"published[{TOPICS['diagnostics']}]"]), counts[node])
+            for node, values in last.items() if node != "heli_recorder"}
+    return published, recorded, diag
+
+
+def test_lockstep_bag_has_every_message_and_rosbag2_layout(lockstep_bag):
+    published, recorded, diag = _published_vs_recorded(lockstep_bag)
+    for key in ("joint_states", "clock") + LOOP_TOPICS:
+        assert recorded[TOPICS[key]] == published[TOPICS[key]] >= 3001, key
+    for node, (sent, got) in diag.items():
+        assert got == sent, f"/diagnostics of {node}: published {sent}, recorded {got}"
+    assert set(diag) == {"heli_sim", "heli_controller", "heli_quantizer"}
+
+    mcap_file = lockstep_bag / f"{lockstep_bag.name}_0.mcap"
+    with open(mcap_file, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = r.get_summary()
+        assert r.get_header().profile == "ros2"
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        for s in summary.schemas.values():
+            assert s.data.decode() == message_definition(s.name)
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert set(ch.metadata) == {"offered_qos_profiles", "topic_type_hash"}
+            assert isinstance(yaml.safe_load(ch.metadata["offered_qos_profiles"]), list)
+        assert all(ci.compression == "zstd" for ci in summary.chunk_indexes) and len(summary.chunk_indexes) > 1
+        decoded = {}
+        for _s, ch, msg, ros in r.iter_decoded_messages(topics=[TOPICS["joint_states"]]):
+            decoded[ch.topic] = decoded.get(ch.topic, 0) + 1
+            assert msg.log_time <= int(ros.header.stamp.sec * 1e9 + ros.header.stamp.nanosec) + 10**9
+        assert decoded[TOPICS["joint_states"]] == recorded[TOPICS["joint_states"]]
+        records = {m.name: m.metadata for m in r.iter_metadata()}
+    inner = yaml.safe_load(records["rosbag2"]["serialized_metadata"])
+    meta = yaml.safe_load((lockstep_bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert inner == meta
+    stats = summary.statistics
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["message_count"] == stats.message_count == sum(recorded.values())
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == stats.message_start_time
+    assert meta["duration"]["nanoseconds"] == stats.message_end_time - stats.message_start_time
+    assert meta["relative_file_paths"] == [mcap_file.name]
+    assert {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]} == recorded
+    # lockstep: log time is sim time (the recorder runs on /clock), within the 6 s run
+    assert stats.message_end_time <= 6.0e9 + 1 and stats.message_start_time < 1e9
+    assert set(read_parameters(lockstep_bag)) == {"heli_sim", "heli_controller", "heli_quantizer"}
+
+
+def test_report_from_the_bag_equals_batch(lockstep_bag, tmp_path):
+    from heli_bag import report
+    from heli_control.experiment import Scenario, metrics, run
+
+    m, paths, steps = report(lockstep_bag, tmp_path / "report")
+    b = metrics(run("irlc", Scenario(case=2, duration=6.0)))
+    assert steps == 3001 and all(p.is_file() for p in paths)
+    for k, v in b.items():
+        if k == "controller_us_median":
+            continue
+        if isinstance(v, float):
+            assert (math.isnan(v) and math.isnan(m[k])) or m[k] == pytest.approx(v, rel=1e-6, abs=1e-9), k
+        else:
+            assert m[k] == v, k
+
+
+def test_rerun_reproduces_then_changes_the_commands(lockstep_bag, tmp_path):
+    import json
+
+    p = _run(["rerun", str(lockstep_bag), "--out", str(tmp_path / "same")], BASE_DOMAIN)
+    assert p.returncode == 0, p.stderr
+    same = json.loads((tmp_path / "same" / "rerun.json").read_text())
+    assert all(r["max_abs_diff"] < 1e-6 for r in same["rows"]) and same["reference_max_error"] == 0.0
+    p = _run(["rerun", str(lockstep_bag), "--set", "k1=[12.0,12.0]", "--out", str(tmp_path / "k1")], BASE_DOMAIN)
+    assert p.returncode == 0, p.stderr
+    k1 = json.loads((tmp_path / "k1" / "rerun.json").read_text())
+    assert k1["changed"] == {"k1": [12.0, 12.0]} and all(r["rms_diff"] > 0.1 for r in k1["rows"])
+    assert (tmp_path / "k1" / "rerun.png").is_file()
+    p = _run(["rerun", str(lockstep_bag), "--set", "k1=[-1.0,2.0]"], BASE_DOMAIN)
+    assert p.returncode == 2 and "k1 must be in" in p.stderr
+
+
+def test_bag_info_lists_topics_and_counts(lockstep_bag):
+    p = _run(["bag", "info", str(lockstep_bag)], BASE_DOMAIN)
+    assert p.returncode == 0
+    recorded = {t["name"]: t["count"] for t in read_info(lockstep_bag).topics}
+    for name, count in recorded.items():
+        assert f"Topic: {name}" in p.stdout and f"Count: {count} " in p.stdout
+    assert "Duration:" in p.stdout and "Messages:          " + str(sum(recorded.values())) in p.stdout
+
+
+def test_replay_delivers_same_messages_in_order_with_recorded_spacing(lockstep_bag):
+    """Replay at rate 2 into a subscriber: same bytes, same order, spacing = recorded / 2 within 2 ms (p99),
+    no drift beyond 5 ms (p99)."""
+    from rosutil import RosProbe
+    from sensor_msgs.msg import JointState
+
+    topic = TOPICS["joint_states"]
+    want = [(log, data) for _t, log, _p, data in iter_messages(lockstep_bag, [topic])][:1500]  # 3 s of bag time
+    probe = RosProbe("replay_probe", domain=BASE_DOMAIN)
+    got = []
+    from heli_msgs_py.interface import MONITOR_QOS
+
+    probe.node.create_subscription(JointState, topic, lambda d: got.append((time.monotonic(), bytes(d))),
+                                   MONITOR_QOS, raw=True)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN))
+    proc = subprocess.Popen(HELI + ["replay", str(lockstep_bag), "--topics", topic, "--rate", "2",
+                                    "--wait-for-subscribers", "20"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        end = time.monotonic() + 60
+        while len(got) < len(want) and time.monotonic() < end and proc.poll() is None:
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)  # Ctrl-C stops it cleanly
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        probe.close()
+    assert proc.returncode == 0, out
+    assert "replayed" in out
+    n = min(len(got), len(want))
+    assert n >= len(want) - 1
+    assert [d for _, d in got[:n]] == [d for _, d in want[:n]]
+    rec = np.diff([log for log, _ in want[:n]]) * 1e-9 / 2.0
+    rep = np.diff([t for t, _ in got[:n]])
+    err = np.abs(rep - rec)
+    assert np.percentile(err, 99) < 2e-3, f"p99 spacing error {np.percentile(err, 99) * 1e3:.2f} ms"
+    # no drift: each arrival's offset from its scheduled time (recorded time / 2) stays within 5 ms of the
+    # median offset (the first message alone may be late while the new reader settles)
+    offset = np.array([t for t, _ in got[:n]]) - np.array([log for log, _ in want[:n]]) * 1e-9 / 2.0
+    spread = np.abs(offset - np.median(offset))
+    assert np.percentile(spread, 99) < 5e-3, f"p99 offset spread {np.percentile(spread, 99) * 1e3:.2f} ms"
+
+
+def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path):
+    """Real time, 500 Hz: the recorder is SIGKILLed mid-run; the bag is recovered, and it holds every step
+    from the first to the last flushed one, losing at most ~1 s (the flush period)."""
+    bag = tmp_path / "rt"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2))
+    g = subprocess.Popen(HELI + ["run", "sim", "--realtime", "--duration", "60", "--record", str(bag)], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(g.stdout), daemon=True)
+    reader.start()
+    try:
+        end = time.monotonic() + 60
+        while not any("starting (real time" in ln for ln in lines) and time.monotonic() < end:
+            time.sleep(0.1)
+        time.sleep(3.5)
+        rec = [int(p) for p in subprocess.run(["pgrep", "-f", f"recorder_node.*{bag}"], capture_output=True,
+                                               text=True).stdout.split()]
+        assert len(rec) == 1
+        os.kill(rec[0], signal.SIGKILL)
+        killed_at = time.time_ns()
+        code = g.wait(60)
+    finally:
+        if g.poll() is None:
+            g.kill()
+            g.wait()
+    reader.join(5)
+    assert code == 1 and any("heli_recorder exited with code -9" in ln for ln in lines)
+    with pytest.raises(BagError, match="recover"):
+        read_info(bag)
+    _path, n = recover(bag)
+    info = read_info(bag)
+    assert n == info.message_count > 0
+    from heli_control.from_messages import messages_from_bag
+    from heli_msgs_py.interface import read_joint_state
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    stamps = [read_joint_state(deserialize_message(d, JointState))[0] for d in messages_from_bag(bag)["joint_states"]]
+    steps = np.diff(stamps)
+    assert len(stamps) > 1000 and np.all(steps == 2_000_000), "a step is missing between first and last"
+    last_wall = max(p for _t, _l, p, _d in iter_messages(bag))
+    lost = (killed_at - last_wall) * 1e-9
+    assert 0.0 <= lost < 1.5, f"lost the last {lost:.2f} s"
+    counts = {t["name"]: t["count"] for t in info.topics}
+    for key in LOOP_TOPICS:  # every answered step is there too (the last one may be in flight)
+        assert counts[TOPICS["joint_states"]] - 2 <= counts[TOPICS[key]] <= counts[TOPICS["joint_states"]], key
+
+
+def test_realtime_500hz_records_every_message(tmp_path):
+    bag = tmp_path / "rt"
+    p = _run(["run", "sim", "--realtime", "--duration", "5", "--record", str(bag)], BASE_DOMAIN + 2)
+    assert p.returncode == 0, p.stdout + p.stderr
+    published, recorded, diag = _published_vs_recorded(bag)
+    for key in ("joint_states",) + LOOP_TOPICS:
+        assert recorded[TOPICS[key]] == published[TOPICS[key]], key
+    assert published[TOPICS["joint_states"]] == 2501
+    for node, (sent, got) in diag.items():
+        assert got == sent, f"/diagnostics of {node}: published {sent}, recorded {got}"
