@@ -147,6 +147,38 @@ def _size(n: float) -> str:
     return ""
 
 
+def published_vs_recorded(bag) -> dict[str, tuple[int, int]]:
+    """``{topic: (published, recorded)}`` for every topic whose publishers count what they send (the
+    ``published[<topic>]`` values in their last /diagnostics report in the bag); /diagnostics is
+    counted per node (``/diagnostics <node>``), the recorder's own excluded (it reports while recording)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from heli_msgs_py.bag import iter_messages
+    from heli_msgs_py.interface import NODE_NAMES, TOPICS
+
+    diag = TOPICS["diagnostics"]
+    last, statuses = {}, {}
+    for _t, _l, _p, data in iter_messages(bag, [diag]):
+        for st in deserialize_message(data, DiagnosticArray).status:
+            last[st.name] = {kv.key: kv.value for kv in st.values}
+            statuses[st.name] = statuses.get(st.name, 0) + 1
+    recorded = {t["name"]: t["count"] for t in read_info(bag).topics}
+    out: dict[str, tuple[int, int]] = {}
+    for node, values in sorted(last.items()):
+        for key, value in values.items():
+            if not key.startswith("published["):
+                continue
+            topic = key[len("published["):-1]
+            if topic == diag:
+                if node != NODE_NAMES["recorder"]:
+                    out[f"{diag} {node}"] = (int(value), statuses[node])
+                continue
+            sent = out.get(topic, (0, 0))[0] + int(value)
+            out[topic] = (sent, recorded.get(topic, 0))
+    return out
+
+
 def cmd_bag_info(args) -> int:
     info = read_info(Path(args.bag))
     bag = Path(args.bag)
@@ -169,6 +201,13 @@ def cmd_bag_info(args) -> int:
     params = read_parameters(bag)
     if params:
         print(f"Parameters of:     {', '.join(sorted(params))}")
+    if args.published:
+        rows = published_vs_recorded(bag)
+        lost = {t: p - r for t, (p, r) in rows.items() if p != r}
+        print("Published/recorded (publishers' own counts, from their last /diagnostics in the bag):")
+        for t, (p, r) in rows.items():
+            print(f"  {t:{max(map(len, rows))}s}  {p:7d} / {r:7d}{'' if p == r else f'  ({p - r:+d})'}")
+        print("  every published message recorded" if not lost else f"  missing: {lost}")
     return 0
 
 
@@ -206,6 +245,8 @@ def add_parsers(sub) -> None:
     bs = b.add_subparsers(dest="bag_cmd", required=True)
     bi = bs.add_parser("info", help="topics, types, counts and duration (like ros2 bag info)")
     bi.add_argument("bag")
+    bi.add_argument("--published", action="store_true",
+                    help="also compare with what each node reports it published (from /diagnostics in the bag)")
     bi.set_defaults(func=cmd_bag_info)
     br = bs.add_parser("recover", help="rebuild the summary and metadata.yaml of a bag whose recorder was killed")
     br.add_argument("bag")

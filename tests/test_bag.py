@@ -16,6 +16,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from conftest import BASE_DOMAIN, ROOT
+from heli_bag import published_vs_recorded
 from heli_msgs_py.bag import (BagError, BagWriter, iter_messages, message_definition, qos_yaml, read_info,
                               read_parameters, recover)
 from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
@@ -104,39 +105,14 @@ def lockstep_bag(tmp_path_factory):
     return bag
 
 
-def _last_diagnostics(bag) -> dict[str, dict[str, str]]:
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-
-    last, counts = {}, {}
-    for _t, _l, _p, data in iter_messages(bag, [TOPICS["diagnostics"]]):
-        for s in deserialize_message(data, DiagnosticArray).status:
-            last[s.name] = {kv.key: kv.value for kv in s.values}
-            counts[s.name] = counts.get(s.name, 0) + 1
-    return last, counts
-
-
-def _published_vs_recorded(bag):
-    """(published, recorded) per topic: published from each node's final diagnostics in the bag."""
-    last, counts = _last_diagnostics(bag)
-    published = {}
-    for node, values in last.items():
-        for k, v in values.items():
-            if k.startswith("published[") and k != f"published[{TOPICS['diagnostics']}]":
-                published[k[len("published["):-1]] = published.get(k[len("published["):-1], 0) + int(v)
-    recorded = {t["name"]: t["count"] for t in read_info(bag).topics}
-    diag = {node: (int(values[f"published[{TOPICS['diagnostics']}]"]), counts[node])
-            for node, values in last.items() if node != "heli_recorder"}
-    return published, recorded, diag
-
-
 def test_lockstep_bag_has_every_message_and_rosbag2_layout(lockstep_bag):
-    published, recorded, diag = _published_vs_recorded(lockstep_bag)
+    counts = published_vs_recorded(lockstep_bag)
     for key in ("joint_states", "clock") + LOOP_TOPICS:
-        assert recorded[TOPICS[key]] == published[TOPICS[key]] >= 3001, key
-    for node, (sent, got) in diag.items():
-        assert got == sent, f"/diagnostics of {node}: published {sent}, recorded {got}"
-    assert set(diag) == {"heli_sim", "heli_controller", "heli_quantizer"}
+        assert counts[TOPICS[key]][1] == counts[TOPICS[key]][0] >= 3001, key
+    for node in ("heli_sim", "heli_controller", "heli_quantizer"):
+        sent, got = counts[f"/diagnostics {node}"]
+        assert got == sent >= 3, f"/diagnostics of {node}: published {sent}, recorded {got}"
+    recorded = {t["name"]: t["count"] for t in read_info(lockstep_bag).topics}
 
     mcap_file = lockstep_bag / f"{lockstep_bag.name}_0.mcap"
     with open(mcap_file, "rb") as f:
@@ -205,11 +181,12 @@ def test_rerun_reproduces_then_changes_the_commands(lockstep_bag, tmp_path):
 
 
 def test_bag_info_lists_topics_and_counts(lockstep_bag):
-    p = _run(["bag", "info", str(lockstep_bag)], BASE_DOMAIN)
+    p = _run(["bag", "info", str(lockstep_bag), "--published"], BASE_DOMAIN)
     assert p.returncode == 0
     recorded = {t["name"]: t["count"] for t in read_info(lockstep_bag).topics}
     for name, count in recorded.items():
         assert f"Topic: {name}" in p.stdout and f"Count: {count} " in p.stdout
+    assert "every published message recorded" in p.stdout
     assert "Duration:" in p.stdout and "Messages:          " + str(sum(recorded.values())) in p.stdout
 
 
@@ -309,9 +286,7 @@ def test_realtime_500hz_records_every_message(tmp_path):
     bag = tmp_path / "rt"
     p = _run(["run", "sim", "--realtime", "--duration", "5", "--record", str(bag)], BASE_DOMAIN + 2)
     assert p.returncode == 0, p.stdout + p.stderr
-    published, recorded, diag = _published_vs_recorded(bag)
-    for key in ("joint_states",) + LOOP_TOPICS:
-        assert recorded[TOPICS[key]] == published[TOPICS[key]], key
-    assert published[TOPICS["joint_states"]] == 2501
-    for node, (sent, got) in diag.items():
-        assert got == sent, f"/diagnostics of {node}: published {sent}, recorded {got}"
+    counts = published_vs_recorded(bag)
+    assert counts[TOPICS["joint_states"]][0] == 2501
+    assert all(got == sent for sent, got in counts.values()), counts
+    assert len(counts) == 8  # joint states, the four loop topics, /diagnostics of the three nodes
