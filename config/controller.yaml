@@ -7,6 +7,7 @@ heli_controller:
     reference_amplitude: [0.3490658503988659, 0.2617993877991494]
     reference_frequency: 1.0
     reference_ramp: 0.0
+    max_step_gap: 0.1          # s: a longer gap between measurements restarts the controller
     k1: [10.0, 10.0]
     k2: [8.0, 8.0]
     kc: [0.368, 0.281]

@@ -39,6 +39,13 @@ def _duration(text: str) -> float:
     return v
 
 
+def _armed_duration(text: str) -> float:
+    v = float(text)
+    if not (0.0 <= v <= 1e6):
+        raise argparse.ArgumentTypeError(f"duration must be in [0, 1e6] s (0: until stopped), got {text}")
+    return v
+
+
 def format_table(rows: list[dict]) -> str:
     """The metrics table printed by batch (one row per controller)."""
     cols = [("controller", "ctrl", "{}")]
@@ -98,17 +105,22 @@ def _run_dir() -> Path:
     return ROOT / "runs" / time.strftime("%Y%m%d-%H%M%S")
 
 
-def cmd_run_sim(args) -> int:
+def cmd_run(args) -> int:
     from orchestrate import RunOptions, run_graph
 
     record = args.record
     if args.report and not record:
         record = str(_run_dir())
+    hardware = args.target == "hardware"
     opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
-                     lockstep=args.lockstep, composed=args.composed, params=args.params, sets=args.sets,
-                     record=record)
+                     lockstep=not hardware and args.lockstep, composed=not hardware and args.composed,
+                     params=args.params, sets=args.sets, record=record, hardware=hardware,
+                     emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated))
     mode = "lockstep" if opt.lockstep else "real time"
-    print(f"heli: sim graph, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
+    what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
+            f"{', armed at start' if opt.arm else ', disarmed: arm with the ~/arm service'})" if hardware
+            else "sim graph")
+    print(f"heli: {what}, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
           f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
     try:
         code = run_graph(opt)
@@ -140,27 +152,35 @@ def main(argv=None) -> int:
     r = sub.add_parser("run", help="run the ROS 2 graph")
     rs = r.add_subparsers(dest="target", required=True)
     sim = rs.add_parser("sim", help="the simulated graph: heli_sim, heli_controller, heli_quantizer")
-    sim.add_argument("--case", type=int, choices=(1, 2), default=2)
-    sim.add_argument("--controller", choices=CONTROLLERS, default="irlc")
+    hw = rs.add_parser("hardware", help="the hardware graph: heli_driver (Aero 2), heli_controller, heli_quantizer")
+    for p in (sim, hw):
+        p.add_argument("--case", type=int, choices=(1, 2), default=2,
+                       help="uncertainty case of the plant (hardware: of the emulated board)")
+        p.add_argument("--controller", choices=CONTROLLERS, default="irlc")
+        p.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
+        p.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
+                       help="parameter overrides, e.g. heli_controller.k1=[12.0,12.0]")
+        p.add_argument("--record", metavar="DIR", help="record every topic to a rosbag2 MCAP bag in DIR (new)")
+        p.add_argument("--report", action="store_true",
+                       help="metrics and figures from the bag (records to runs/<time>/ unless --record)")
+        p.add_argument("--out", help="with --report: directory for metrics and figures (default BAG/report)")
+        p.set_defaults(func=cmd_run, lockstep=False, composed=False, emulated=False, arm=False)
     sim.add_argument("--duration", type=_duration, default=30.0, help="seconds of plant time (default 30)")
     mode = sim.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="the plant waits for each command (deterministic)")
     mode.add_argument("--realtime", action="store_true", help="the plant's timer paces the graph (default)")
     sim.add_argument("--composed", action="store_true", help="all nodes in one process")
-    sim.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
-    sim.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
-                     help="parameter overrides, e.g. heli_controller.k1=[12.0,12.0]")
-    sim.add_argument("--record", metavar="DIR", help="record every topic to a rosbag2 MCAP bag in DIR (new)")
-    sim.add_argument("--report", action="store_true",
-                     help="metrics and figures from the bag (records to runs/<time>/ unless --record)")
-    sim.add_argument("--out", help="with --report: directory for metrics and figures (default BAG/report)")
-    sim.set_defaults(func=cmd_run_sim)
+    hw.add_argument("--duration", type=_armed_duration, default=0.0,
+                    help="seconds of armed time, then stop (default 0: until Ctrl-C)")
+    hw.add_argument("--emulated", action="store_true",
+                    help="the emulated Aero 2 board (heli_sim's model; runs anywhere; armed at start)")
+    hw.add_argument("--arm", action="store_true", help="arm the driver at start (otherwise: the ~/arm service)")
 
     d = sub.add_parser("demo", help="the main job: case 2 IRLC through the graph in lockstep, recorded to "
                                     "runs/<time>/, metrics and figures from the bag")
-    d.set_defaults(func=lambda a: cmd_run_sim(argparse.Namespace(
-        case=2, controller="irlc", duration=30.0, lockstep=True, realtime=False, composed=False, params=[],
-        sets=[], out=None, report=True, record=None)))
+    d.set_defaults(func=lambda a: cmd_run(argparse.Namespace(
+        target="sim", case=2, controller="irlc", duration=30.0, lockstep=True, realtime=False, composed=False,
+        params=[], sets=[], out=None, report=True, record=None)))
 
     heli_bag.add_parsers(sub)
 

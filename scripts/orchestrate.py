@@ -24,13 +24,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
 
-#: node name -> (module, config file); the stop order is this order (plant first).
+#: (node name, module, config files); the stop order is this order (plant first).
 SIM_GRAPH = [
-    ("heli_sim", "heli_sim.sim_node", "sim.yaml"),
-    ("heli_controller", "heli_control.controller_node", "controller.yaml"),
-    ("heli_quantizer", "heli_control.quantizer_node", "quantizer.yaml"),
+    ("heli_sim", "heli_sim.sim_node", ("sim.yaml",)),
+    ("heli_controller", "heli_control.controller_node", ("controller.yaml",)),
+    ("heli_quantizer", "heli_control.quantizer_node", ("quantizer.yaml",)),
+]
+#: The hardware graph: the driver replaces the sim; hardware.yaml overrides the others' defaults.
+HARDWARE_GRAPH = [
+    ("heli_driver", "heli_driver.driver_node", ("hardware.yaml",)),
+    ("heli_controller", "heli_control.controller_node", ("controller.yaml", "hardware.yaml")),
+    ("heli_quantizer", "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml")),
 ]
 COMPOSED_MODULE = "heli_control.composed"
+#: Seconds between "graph up" and arming the driver (run hardware --arm / --emulated).
+ARM_SETTLE = 1.0
 #: The recorder: started first (so it hears every node from its first message) and stopped last.
 RECORDER = ("heli_recorder", "heli_msgs_py.recorder_node")
 
@@ -100,10 +108,17 @@ class RunOptions:
     wait_for_subscribers: int = 1
     discovery_timeout: float = 30.0
     record: str | None = None  # bag directory (heli_recorder runs as its own process)
+    hardware: bool = False  # the driver instead of the sim (real time only, the driver in its own process)
+    emulated: bool = False  # hardware graph on the emulated board
+    arm: bool = False  # hardware graph: arm the driver at start
     timeout: float | None = None  # wall seconds before the run is aborted as failed
 
 
-def parse_sets(sets: list[str]) -> dict[str, list[str]]:
+def graph_of(opt: RunOptions) -> list[tuple[str, str, tuple[str, ...]]]:
+    return HARDWARE_GRAPH if opt.hardware else SIM_GRAPH
+
+
+def parse_sets(sets: list[str], graph=SIM_GRAPH) -> dict[str, list[str]]:
     """``node.param=value`` -> ``{node: ["param:=value", ...]}`` (ROS -p syntax)."""
     out: dict[str, list[str]] = {}
     for s in sets:
@@ -111,7 +126,7 @@ def parse_sets(sets: list[str]) -> dict[str, list[str]]:
         node, dot, param = key.partition(".")
         if not sep or not dot or not node or not param:
             raise ValueError(f"--set wants node.param=value, got {s!r}")
-        known = [n for n, _, _ in SIM_GRAPH] + [RECORDER[0]]
+        known = [n for n, _, _ in graph] + [RECORDER[0]]
         if node not in known:
             raise ValueError(f"--set: unknown node {node!r} (known: {', '.join(known)})")
         out.setdefault(node, []).append(f"{param}:={value}")
@@ -119,11 +134,17 @@ def parse_sets(sets: list[str]) -> dict[str, list[str]]:
 
 
 def build_children(opt: RunOptions) -> list[Child]:
-    sets = parse_sets(opt.sets)
+    graph = graph_of(opt)
+    sets = parse_sets(opt.sets, graph)
     subscribers = opt.wait_for_subscribers + (1 if opt.record else 0)
+    if opt.hardware and (opt.lockstep or opt.composed):
+        raise ValueError("the hardware graph runs in real time with the driver in its own process "
+                         "(no --lockstep, no --composed)")
     base = {
         "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
                      f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"],
+        "heli_driver": [f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}",
+                        f"emulated_case:={opt.case}"] + (["board:=emulated"] if opt.emulated else []),
         "heli_controller": [f"controller:={opt.controller}"],
         "heli_quantizer": [],
     }
@@ -136,7 +157,7 @@ def build_children(opt: RunOptions) -> list[Child]:
     if opt.lockstep:  # every node but the plant (the time source) runs on /clock
         base["heli_controller"].append("use_sim_time:=true")
         base["heli_quantizer"].append("use_sim_time:=true")
-    per_node = {name: base[name] + sets.get(name, []) for name, _, _ in SIM_GRAPH}
+    per_node = {name: base[name] + sets.get(name, []) for name, _, _ in graph}
     py = sys.executable
     recorder = []
     if opt.record:
@@ -149,14 +170,17 @@ def build_children(opt: RunOptions) -> list[Child]:
         recorder = [Child(RECORDER[0], argv, nodes=(RECORDER[0],))]
     if opt.composed:  # one process: node-scoped overrides go through a generated params file
         argv = [py, "-m", COMPOSED_MODULE, "--ros-args"]
-        for _, _, cfg in SIM_GRAPH:
+        for cfg in dict.fromkeys(c for _, _, cfgs in graph for c in cfgs):
             argv += ["--params-file", str(CONFIG / cfg)]
         overrides = _override_file(per_node)
         argv += extra_files + ["--params-file", str(overrides)]
-        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in SIM_GRAPH), temp_files=[overrides])] + recorder
+        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in graph), temp_files=[overrides])] + recorder
     children = []
-    for name, module, cfg in SIM_GRAPH:
-        argv = [py, "-m", module, "--ros-args", "--params-file", str(CONFIG / cfg)] + extra_files
+    for name, module, cfgs in graph:
+        argv = [py, "-m", module, "--ros-args"]
+        for cfg in cfgs:
+            argv += ["--params-file", str(CONFIG / cfg)]
+        argv += extra_files
         for item in per_node[name]:
             argv += ["-p", item]
         children.append(Child(name, argv, nodes=(name,)))
@@ -215,19 +239,41 @@ class Monitor:
     def spin(self, seconds: float) -> None:
         time.sleep(seconds)  # callbacks run on the monitor's own thread
 
+    def arm_driver(self, timeout: float) -> str:
+        """Call /heli_driver/arm (std_srvs/SetBool, true), as a user would; returns the refusal or ""."""
+        from std_srvs.srv import SetBool
+
+        client = self.node.create_client(SetBool, "/heli_driver/arm")
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return "the driver's arm service did not appear"
+            future = client.call_async(SetBool.Request(data=True))
+            end = time.monotonic() + timeout
+            while not future.done():
+                if time.monotonic() > end:
+                    return "no answer from the driver's arm service"
+                time.sleep(0.02)
+            result = future.result()
+            return "" if result.success else result.message
+        finally:
+            self.node.destroy_client(client)
+
     def discovered(self, names) -> bool:
         have = set(self.node.get_node_names())
         return all(n in have for n in names)
 
     def line(self) -> str:
-        sim = self.status.get("heli_sim", {})
+        sim = self.status.get("heli_sim") or self.status.get("heli_driver", {})
         ctl = self.status.get("heli_controller", {})
         if not sim:
             return "waiting for the plant's diagnostics..."
         stale = float(sim.get("stale_fraction", "0")) * 100
         period = (f"  period p50/p99 {sim['period_ms_p50']}/{sim['period_ms_p99']} ms"
                   if "period_ms_p99" in sim else "")
-        return (f"t = {float(sim.get('sim_time', '0')):7.2f} s  {float(sim.get('steps_per_s', '0')):7.0f} steps/s  "
+        rate = float(sim.get("steps_per_s", sim.get("loop_rate_hz", "0")))
+        armed = "" if "armed" not in sim else ("armed  " if sim["armed"] == "True" else "DISARMED  ")
+        trip = f"TRIPPED: {sim['trip']}  " if sim.get("trip", "-") != "-" else ""
+        return (f"{trip}{armed}t = {float(sim.get('sim_time', '0')):7.2f} s  {rate:7.0f} steps/s  "
                 f"|z1| = {ctl.get('abs_z1_pitch', '?')} / {ctl.get('abs_z1_yaw', '?')} rad  "
                 f"stale {stale:.2f} %{period}  "
                 f"rejected {sum(int(s.get('rejected_total', '0')) for s in self.status.values())}")
@@ -267,9 +313,16 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 if time.monotonic() - t0 > opt.discovery_timeout:
                     break
                 monitor.spin(0.05)
-        for c in children:
+        plant = children[0]
+        for c in children[1:]:  # the plant last: it starts with its consumers up (less start-up load, too)
             if c.proc is None:
                 c.start(env)
+        waiting_for = [n for c in children[1:] for n in c.nodes]
+        while not monitor.discovered(waiting_for) and not stop_requested:
+            if time.monotonic() - t0 > opt.discovery_timeout or any(c.proc.poll() is not None for c in children[1:]):
+                break
+            monitor.spin(0.05)
+        plant.start(env)
         expected = [n for c in children for n in c.nodes]
         while not monitor.discovered(expected):
             monitor.spin(0.1)
@@ -283,9 +336,16 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 break
         else:
             print(f"heli: graph up ({', '.join(expected)}) in {time.monotonic() - t0:.1f} s", flush=True)
+            if opt.arm:  # once start-up load has settled: a burst of late commands is worst at the start
+                monitor.spin(ARM_SETTLE)
+                refusal = monitor.arm_driver(opt.discovery_timeout)
+                if refusal:
+                    print(f"heli: arming refused: {refusal}", file=sys.stderr)
+                    code = 1
+                else:
+                    print("heli: driver armed", flush=True)
         tty = sys.stdout.isatty()
         last_line = 0.0
-        plant = children[0]
         while code == 0 and not stop_requested:
             monitor.spin(0.1)
             if opt.timeout is not None and time.monotonic() - t0 > opt.timeout:

@@ -50,16 +50,15 @@ class RosProbe:
         rclpy.try_shutdown(context=self.ctx)
 
 
-class Graph:
-    """``scripts/heli.py run sim ...`` as a subprocess with its output collected."""
+class Proc:
+    """A subprocess with its output collected (stdout and stderr together)."""
 
-    def __init__(self, *args: str, domain: int | None = None):
+    def __init__(self, argv: list[str], domain: int | None = None):
         env = dict(os.environ)
         if domain is not None:
             env["ROS_DOMAIN_ID"] = str(domain)
         self.domain = domain
-        self.proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "heli.py"), "run", "sim", *args],
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
                                      env=env)
         self.lines: list[str] = []
         self._t = threading.Thread(target=self._read, daemon=True)
@@ -91,3 +90,17 @@ class Graph:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             return self.proc.wait()
+
+
+class Graph(Proc):
+    """``scripts/heli.py run <target> ...`` (target sim or hardware)."""
+
+    def __init__(self, *args: str, domain: int | None = None, target: str = "sim"):
+        super().__init__([sys.executable, str(ROOT / "scripts" / "heli.py"), "run", target, *args], domain)
+
+
+class NodeProc(Proc):
+    """One node: ``python -m module --ros-args ...``."""
+
+    def __init__(self, module: str, *ros_args: str, domain: int | None = None):
+        super().__init__([sys.executable, "-m", module, "--ros-args", *ros_args], domain)

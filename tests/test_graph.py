@@ -267,6 +267,28 @@ def test_config_yaml_matches_the_parameter_specs():
             assert value == s.default and type(value) is type(s.default), s.name
 
 
+def test_hardware_yaml_matches_the_driver_spec_and_the_controller_limits():
+    """config/hardware.yaml: every driver parameter at its spec default; the controller's and the
+    quantizer's voltage limits equal to the driver's clamp; only declared parameters overridden."""
+    import yaml
+
+    from heli_control.controller_node import controller_specs
+    from heli_control.quantizer_node import quantizer_specs
+    from heli_driver.driver_node import driver_specs
+
+    with open(os.path.join(os.path.dirname(__file__), "..", "config", "hardware.yaml")) as f:
+        doc = yaml.safe_load(f)
+    drv = doc["heli_driver"]["ros__parameters"]
+    specs = driver_specs()
+    assert set(drv) == {s.name for s in specs}
+    for s in specs:
+        assert drv[s.name] == s.default and type(drv[s.name]) is type(s.default), s.name
+    ctl, qnt = doc["heli_controller"]["ros__parameters"], doc["heli_quantizer"]["ros__parameters"]
+    assert set(ctl) <= {s.name for s in controller_specs()} and set(qnt) <= {s.name for s in quantizer_specs()}
+    assert ctl["voltage_limit"] == qnt["limit"] == drv["voltage_limit"] == 18.0
+    assert ctl["preset"] == "aero2"
+
+
 def test_switch_controller_live(realtime_graph):
     """controller := pd starts a PD controller at the next step (its state layout is z1, z2, saturated)."""
     from rcl_interfaces.msg import Parameter as P

@@ -14,6 +14,9 @@ CORE = [
     "heli_control.experiment",
     "heli_control.figures",
     "heli_msgs_py.bag",
+    "heli_driver.safety",
+    "heli_driver.board",
+    "heli_driver.emulated_hil",
 ]
 
 PROBE = """

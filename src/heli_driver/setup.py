@@ -18,7 +18,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            # nodes are added here as they land (see README, "Topics")
+            "heli_driver = heli_driver.driver_node:main",
         ],
     },
 )

@@ -41,6 +41,8 @@ def controller_specs() -> list[ParamSpec]:
                   lo=0.0, hi=1.0, length=2),
         ParamSpec("reference_frequency", 1.0, "x_d frequency, rad/s", lo=0.0, hi=20.0),
         ParamSpec("reference_ramp", 0.0, "x_d ramp-in time, s (0: none)", lo=0.0, hi=60.0),
+        ParamSpec("max_step_gap", 0.1, "a longer gap between measurements (a re-armed driver) restarts the "
+                  "controller: fresh estimates, reference from t = 0, s", lo=0.001, hi=1e6),
     ]
     defaults = IRLCParams()
     for f in fields(IRLCParams):
@@ -60,6 +62,7 @@ class Config:
     preset: str
     params: object  # IRLCParams or PDParams
     reference: SineReference
+    max_step_gap_ns: int = 100_000_000
 
 
 def build_config(v: dict) -> Config:
@@ -72,7 +75,7 @@ def build_config(v: dict) -> Config:
         IRLCParams(**{f.name: v[f.name] for f in fields(IRLCParams)}).validate()
     ref = SineReference(amplitude=tuple(v["reference_amplitude"]), frequency=v["reference_frequency"],
                         ramp=v["reference_ramp"])
-    return Config(name, v["preset"], params, ref)
+    return Config(name, v["preset"], params, ref, int(v["max_step_gap"] * 1e9))
 
 
 class ControllerNode(Node):
@@ -82,6 +85,8 @@ class ControllerNode(Node):
         self.health = Health(self)
         self._apply(self.live.snapshot, new_instance=True)
         self._last_ns: int | None = None
+        self._t0_ns = 0  # stamp of the first measurement since the (re)start: the reference's t = 0
+        self.restarts = 0
         self.steps = 0
         self.duplicates = 0
         self._z1_abs = (0.0, 0.0)
@@ -122,7 +127,15 @@ class ControllerNode(Node):
         new = self.live.take()  # parameter changes land here, between two steps
         if new is not None:
             self._apply(new, new_instance=new.controller != self.cfg.controller)
-        t = ns * 1e-9
+        if self._last_ns is not None and ns - self._last_ns > self.cfg.max_step_gap_ns:
+            self.get_logger().warning(f"{(ns - self._last_ns) * 1e-9:.3f} s without measurements: controller "
+                                      f"restarted (fresh estimates, reference from t = 0)")
+            self._apply(self.cfg, new_instance=True)
+            self._last_ns = None
+            self.restarts += 1
+        if self._last_ns is None:
+            self._t0_ns = ns
+        t = (ns - self._t0_ns) * 1e-9
         dt = 0.0 if self._last_ns is None else (ns - self._last_ns) * 1e-9
         self._last_ns = ns
         ref = self.cfg.reference(t)
@@ -141,7 +154,7 @@ class ControllerNode(Node):
 
     def _diagnostics(self) -> None:
         self.health.publish({"controller": self.cfg.controller, "steps": self.steps,
-                             "duplicates": self.duplicates, "abs_z1_pitch": self._z1_abs[0],
+                             "duplicates": self.duplicates, "restarts": self.restarts, "abs_z1_pitch": self._z1_abs[0],
                              "abs_z1_yaw": self._z1_abs[1]})
 
     def on_shutdown(self) -> None:

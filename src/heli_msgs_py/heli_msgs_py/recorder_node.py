@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import os
 import time
 
 import yaml
@@ -34,7 +35,7 @@ from .bag import INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
 from .health import Health
 from .interface import LOOP_TOPICS, MONITOR_QOS, NODE_NAMES, TOPIC_TYPES, TOPICS
 from .params import ParamSpec, declare
-from .runner import main_for
+from .runner import StartupError, main_for
 
 __all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main"]
 
@@ -52,6 +53,8 @@ def recorder_specs() -> list[ParamSpec]:
                   hi=60.0, read_only=True),
         ParamSpec("snapshot_nodes", _GRAPH_NODES, "comma-separated nodes whose parameters are stored at start",
                   read_only=True),
+        ParamSpec("nice", 10, "raise this process's nice value: recording can lag (its queues hold 2 s), the "
+                  "control loop cannot", lo=0, hi=19, read_only=True),
         ParamSpec("snapshot_timeout", 5.0, "wait this long for the parameter snapshot, s", lo=0.0, hi=60.0,
                   read_only=True),
     ]
@@ -91,7 +94,9 @@ class RecorderNode(Node):
         super().__init__(NODE_NAMES["recorder"], **kwargs)
         p = declare(self, recorder_specs())
         if not p["output"]:
-            raise ValueError("heli_recorder: parameter 'output' (the bag directory) is required")
+            raise StartupError("heli_recorder: parameter 'output' (the bag directory) is required")
+        if p["nice"]:
+            os.nice(p["nice"])
         self.health = Health(self)
         names = [t.strip() for t in p["topics"].split(",") if t.strip()] or list(TOPICS.values())
         by_name = {v: k for k, v in TOPICS.items()}

@@ -18,10 +18,17 @@ import threading
 import time
 
 import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["run_nodes", "main_for"]
+from .params import ParamError
+
+__all__ = ["run_nodes", "main_for", "StartupError"]
+
+
+class StartupError(RuntimeError):
+    """A node cannot start (bad configuration, hardware missing): reported in one line, exit code 2."""
 
 
 def _executor(kind: str):
@@ -59,6 +66,9 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
         code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (StartupError, ParamError, InvalidParameterTypeException, InvalidParameterValueException) as e:
+        print(f"error: {e}", file=sys.stderr, flush=True)  # a bad start-up value or missing hardware
+        code = 2
     finally:
         for n in reversed(nodes):
             on_shutdown = getattr(n, "on_shutdown", None)

@@ -1,0 +1,33 @@
+# The hardware graph: heli_driver (the Quanser Aero 2) with heli_controller and heli_quantizer.
+# Loaded after controller.yaml / quantizer.yaml, so only what differs from the sim is here.
+# Floats are written as floats. See README, "Running on the Aero 2".
+heli_driver:
+  ros__parameters:
+    board: "quanser"           # read-only; `scripts/heli run hardware --emulated` sets "emulated"
+    board_identifier: "0"      # the first Aero 2 on this computer
+    rate_hz: 500.0             # the board's sample clock paces the loop
+    hil_watchdog_timeout: 0.1  # s: the board turns the outputs off if the driver stops reloading it
+    voltage_limit: 18.0        # V, each motor (amplifier: 18 V recommended, 24 V maximum)
+    command_timeout: 0.02      # s without a fresh command -> 0 V (at most 0.05)
+    pitch_limit: 0.5           # rad: trip (latched) beyond; the controller's constraint Kc is 0.368
+    yaw_limit: 0.45            # rad: trip beyond; Kc is 0.281
+    current_limit: 1.8         # A per motor (amplifier peak 2 A, continuous 0.5 A)
+    stuck_volts: 4.0           # encoder check: trip if the encoders do not move under more than this...
+    stuck_time: 0.5            # ...for this long, s
+    command_wait: 0.0015       # s to wait for the command answering a measurement before writing
+    velocity_source: "tachometer"
+    duration: 0.0              # s of armed time, then stop (0: until stopped)
+    realtime_priority: 0       # SCHED_FIFO priority of the board loop, 1-99 (0: normal scheduling; README)
+    wait_for_subscribers: 1
+    emulated_case: 2
+    emulated_fault: ""
+    emulated_fault_after: 0.0
+    emulated_trace: ""
+heli_controller:
+  ros__parameters:
+    preset: "aero2"            # Quanser's identified Aero 2 model as the nominal L(x), B(x)
+    reference_ramp: 2.0        # s: the Aero 2 cannot follow the paper's velocity step at t = 0 (as batch --preset aero2)
+    voltage_limit: 18.0
+heli_quantizer:
+  ros__parameters:
+    limit: 18.0                # keep equal to heli_controller.voltage_limit

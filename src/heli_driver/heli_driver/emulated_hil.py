@@ -1,0 +1,449 @@
+"""An emulated Quanser Aero 2 HIL card: the calls of ``quanser.hardware.HIL`` the driver uses, with
+their arguments and dtypes checked, backed by heli_sim's model in real (wall-clock) time.
+
+What it emulates (facts: ../shared/aero2-facts.md, sections 2-5):
+
+- ``open("quanser_aero2_usb", "0")``; another board type or identifier raises
+  QERR_BOARD_NOT_FOUND (-108), a second open of the same board -1073;
+- encoders 0-3 in counts (pitch 2880, yaw 4096 counts/rev, motors 2048), zeroed by
+  ``set_encoder_counts``; other channels 14000-14003 = tachometers in counts/s;
+  analog in 0/1 = a motor current estimate; LEDs 11000-11002;
+- analog out 0/1 = motor voltages, effective only while digital out 0/1 (the amplifier
+  enables) are high, clipped to +/-24 V as the amplifier does; the plant integrates with
+  the applied voltages held between writes (piecewise RK4 at the instants of the calls);
+  the model's time starts when the amplifiers are first enabled, so the disturbance (49)
+  comes 10 s into the run as in the batch, and the helicopter rests level until then;
+- a task reader on HARDWARE_CLOCK_0 that produces one sample per period into a buffer of
+  ``samples_in_buffer`` (OVERWRITE_ON_OVERFLOW drops the oldest); ``task_read`` blocks
+  until a sample is there, which paces the caller's loop;
+- the watchdog: expiration states set before ``watchdog_start``; not reloaded within the
+  timeout -> analog outputs to their expiration state, digital outputs low, LEDs blue, and
+  every output write raises -QERR_HIL_WATCHDOG_EXPIRED until ``watchdog_clear``;
+- faults (``fault`` and ``fault_after`` s after the task starts): ``stuck_encoder``
+  (counts and tachometers freeze), ``failing_reads`` (``task_read`` raises),
+  ``hung_board`` (``task_read`` never returns while the board is open).
+
+Every buffer must have exactly the C element type the real wrapper reinterprets it as
+(channels uint32, encoder counts int32, digital writes int8, watchdog digital states
+int32, analog and other float64): the real wrapper would silently read garbage, so the
+emulator refuses a wrong dtype loudly (TypeError).  ``trace`` (a path) gets one JSON line
+per output change, stamped with CLOCK_MONOTONIC ns, so another process can watch the outputs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from heli_sim.model import make_plant, rk4_step
+
+__all__ = ["EmulatedHIL", "EmulatedHILError", "FAULTS", "BOARD_TYPE", "COUNTS_PER_REV", "INFINITE"]
+
+BOARD_TYPE = "quanser_aero2_usb"
+#: Encoder counts per revolution, quadrature 4X: motor 0, motor 1, pitch, yaw (UM p.7).
+COUNTS_PER_REV = {0: 2048, 1: 2048, 2: 2880, 3: 4096}
+INFINITE = 0x7FFFFFFF
+HARDWARE_CLOCK_0 = 0
+OVERWRITE_ON_OVERFLOW = 1
+FAULTS = ("", "stuck_encoder", "failing_reads", "hung_board")
+#: Error codes as the C API returns them (negative).
+QERR_BOARD_NOT_FOUND = -108
+QERR_BOARD_ALREADY_OPEN = -1073
+QERR_HIL_WATCHDOG_EXPIRED = -596
+QERR_BUFFER_OVERFLOW = -111
+QERR_NOT_OPEN = -1
+_STEP = 0.002  # longest RK4 step of the emulated plant, s
+_AMP_VOLTS = 24.0  # amplifier maximum (UM Table 2)
+_OHMS_EFFECTIVE = 18.0 / 0.54  # current estimate: nominal 0.54 A at 18 V with the rotor at speed (UM Table 2)
+_TACHO = {14000: 0, 14001: 1, 14002: 2, 14003: 3}
+_LEDS = (11000, 11001, 11002)
+_OPEN_BOARDS: set[str] = set()  # identifiers open in this process (the real driver's semaphore)
+
+
+class EmulatedHILError(Exception):
+    """Like ``quanser.hardware.HILError``: ``error_code`` is the negative C return value."""
+
+    def __init__(self, error_code: int, text: str = ""):
+        super().__init__(f"HIL error {error_code}: {text}")
+        self.error_code = error_code
+        self._text = text
+
+    def get_error_message(self) -> str:
+        return self._text
+
+
+def _check(name: str, arr, dtype, n: int | None = None) -> np.ndarray:
+    if not isinstance(arr, np.ndarray) or arr.dtype != np.dtype(dtype):
+        got = arr.dtype if isinstance(arr, np.ndarray) else type(arr).__name__
+        raise TypeError(f"{name} must be a numpy array of {np.dtype(dtype).name}, got {got}")
+    if n is not None and arr.size < n:
+        raise TypeError(f"{name} has {arr.size} elements, the call says {n}")
+    return arr
+
+
+@dataclass
+class _Task:
+    samples_in_buffer: int
+    analog: np.ndarray
+    encoder: np.ndarray
+    digital: np.ndarray | None
+    other: np.ndarray
+    mode: int = 0
+    period: float = 0.0
+    next_due: float = 0.0
+    running: bool = False
+    overflows: int = 0
+    buffer: deque = field(default_factory=deque)
+
+
+class EmulatedHIL:
+    """An Aero 2 on the bench that exists only in this process (see the module docstring)."""
+
+    def __init__(self, case: int = 2, disturbance_amplitude: float | None = None, fault: str = "",
+                 fault_after: float = 0.0, trace: str | None = None, record_calls: bool = False,
+                 clock=time.monotonic):
+        if fault not in FAULTS:
+            raise ValueError(f"fault must be one of {FAULTS}, got {fault!r}")
+        self.plant = make_plant("aero2", case, disturbance_amplitude)
+        self.fault, self.fault_after = fault, fault_after
+        self._clock = clock
+        self._trace = open(trace, "a", buffering=1) if trace else None
+        self._lock = threading.RLock()
+        self.record_calls = record_calls
+        self.calls: list[tuple] = []  # with record_calls: (name, {argument: dtype or value}), for the tests
+        self.identifier: str | None = None
+        self.x = np.zeros(4)  # pitch, yaw, rates: the helicopter starts level and at rest
+        self.t_model = 0.0  # model time of self.x (s since open)
+        self._t_run: float | None = None  # t_model when the amplifiers were first enabled
+        self._t0 = 0.0
+        self.analog_out = np.zeros(2)
+        self.digital_out = np.zeros(2, dtype=np.int8)
+        self.led = np.zeros(3)
+        self.offsets = np.zeros(4, dtype=np.int64)  # counts at zeroing
+        self._frozen: np.ndarray | None = None
+        self.task: _Task | None = None
+        self._task_started_at = 0.0
+        self.wd_timeout = 0.0
+        self.wd_deadline = math.inf
+        self.wd_expired = False
+        self.wd_analog = None
+        self.wd_digital = None
+        self.wd_other = None
+
+    # -- bookkeeping ------------------------------------------------------------------------
+    def _log(self, name: str, **args) -> None:
+        if self.record_calls:
+            self.calls.append((name, args))
+
+    def _emit(self, event: str) -> None:
+        if self._trace is not None:
+            self._trace.write(json.dumps({"t_ns": time.monotonic_ns(), "event": event,
+                                          "analog": self.analog_out.tolist(),
+                                          "digital": self.digital_out.tolist(), "led": self.led.tolist()}) + "\n")
+
+    def _require_open(self) -> None:
+        if self.identifier is None:
+            raise EmulatedHILError(QERR_NOT_OPEN, "the board is not open")
+
+    def _applied(self) -> np.ndarray:
+        return np.where(self.digital_out.astype(bool), np.clip(self.analog_out, -_AMP_VOLTS, _AMP_VOLTS), 0.0)
+
+    def _plant_time(self) -> float:
+        """The model's own time: 0 when the amplifiers were first enabled (the run's start), so the
+        disturbance (49) and its onset come as in a batch run; before that the helicopter rests."""
+        return self.t_model - self._t_run if self._t_run is not None else -math.inf
+
+    def _advance(self, until: float) -> None:
+        """Integrate the model to wall time ``until`` (s since open) with the applied voltages held."""
+        while self.t_model < until - 1e-9:
+            h = min(_STEP, until - self.t_model)
+            if self.wd_deadline < self._t0 + self.t_model + h:  # the watchdog fires inside this step
+                h = max(self.wd_deadline - self._t0 - self.t_model, 0.0)
+                if h > 0:
+                    self.x = rk4_step(self._plant_time(), self.x, self._applied(), h, self.plant)
+                self.t_model += h
+                self._expire()
+                continue
+            self.x = rk4_step(self._plant_time(), self.x, self._applied(), h, self.plant)
+            self.t_model += h
+
+    def _now(self) -> float:
+        """Bring the emulation up to the present; returns the time since open."""
+        now = self._clock() - self._t0
+        self._advance(now)
+        if self._clock() > self.wd_deadline and not self.wd_expired:
+            self._expire()
+        return now
+
+    def _expire(self) -> None:
+        self.wd_expired = True
+        self.wd_deadline = math.inf
+        if self.wd_analog is not None:
+            self.analog_out[:] = self.wd_analog
+        if self.wd_digital is not None:
+            self.digital_out[:] = (self.wd_digital == 1).astype(np.int8)
+        if self.wd_other is not None:
+            self.led[:] = self.wd_other
+        self._emit("watchdog_expired")
+
+    def _counts(self) -> np.ndarray:
+        angles = np.array([0.0, 0.0, self.x[0], self.x[1]])
+        raw = np.array([math.floor(a * COUNTS_PER_REV[i] / (2 * math.pi)) for i, a in enumerate(angles)])
+        counts = (raw - self.offsets).astype(np.int32)
+        if self._faulty("stuck_encoder"):
+            if self._frozen is None:
+                self._frozen = counts.copy()
+            return self._frozen.copy()
+        return counts
+
+    def _faulty(self, kind: str) -> bool:
+        return (self.fault == kind and self.task is not None and self.task.running
+                and self._clock() - self._task_started_at >= self.fault_after)
+
+    def _sample(self, analog_ch, encoder_ch, other_ch):
+        counts = self._counts()
+        rates = np.array([0.0, 0.0, self.x[2], self.x[3]])
+        tach = {ch: (0.0 if self._faulty("stuck_encoder") else rates[i] * COUNTS_PER_REV[i] / (2 * math.pi))
+                for ch, i in _TACHO.items()}
+        current = self._applied() / _OHMS_EFFECTIVE
+        a = np.array([current[int(c)] for c in analog_ch], dtype=np.float64)
+        e = np.array([counts[int(c)] for c in encoder_ch], dtype=np.int32)
+        o = np.array([tach.get(int(c), 0.0) for c in other_ch], dtype=np.float64)
+        return a, e, o
+
+    def _outputs_protected(self) -> None:
+        if self.wd_expired:
+            raise EmulatedHILError(QERR_HIL_WATCHDOG_EXPIRED,
+                                   "the watchdog has expired: outputs are protected until watchdog_clear()")
+
+    # -- the HIL API --------------------------------------------------------------------------
+    def open(self, card_type: str, card_identifier: str = "0") -> None:
+        self._log("open", card_type=card_type, card_identifier=card_identifier)
+        if card_type != BOARD_TYPE or card_identifier != "0":
+            raise EmulatedHILError(QERR_BOARD_NOT_FOUND,
+                                   f"no {card_type} board {card_identifier!r} (the emulator has {BOARD_TYPE} '0')")
+        if card_identifier in _OPEN_BOARDS:
+            raise EmulatedHILError(QERR_BOARD_ALREADY_OPEN, "the board is already open")
+        _OPEN_BOARDS.add(card_identifier)
+        self.identifier = card_identifier
+        self._t0 = self._clock()
+        self._emit("open")
+
+    def close(self) -> None:
+        self._log("close")
+        with self._lock:
+            if self.identifier is None:
+                return
+            _OPEN_BOARDS.discard(self.identifier)
+            self.identifier = None
+            self.analog_out[:] = 0.0  # the amplifier is unpowered once the board is closed
+            self.digital_out[:] = 0
+            self._emit("close")
+            if self._trace is not None:
+                self._trace.close()
+                self._trace = None
+
+    def is_valid(self) -> bool:
+        return self.identifier is not None
+
+    def set_encoder_counts(self, channels, num_channels, buffer) -> None:
+        self._log("set_encoder_counts", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels)
+        _check("channels", channels, np.uint32, num_channels)
+        _check("counts buffer", buffer, np.int32, num_channels)
+        with self._lock:
+            self._require_open()
+            self._now()
+            self._frozen = None
+            raw = self._counts().astype(np.int64) + self.offsets
+            for c, v in zip(channels[:num_channels], buffer[:num_channels]):
+                self.offsets[int(c)] = raw[int(c)] - int(v)
+
+    def write_analog(self, channels, num_channels, buffer) -> None:
+        self._log("write_analog", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels,
+                  values=buffer[:num_channels].tolist())
+        _check("channels", channels, np.uint32, num_channels)
+        _check("analog buffer", buffer, np.float64, num_channels)
+        with self._lock:
+            self._require_open()
+            self._now()
+            self._outputs_protected()
+            for c, v in zip(channels[:num_channels], buffer[:num_channels]):
+                self.analog_out[int(c)] = float(v)
+            self._emit("write_analog")
+
+    def write_digital(self, channels, num_channels, buffer) -> None:
+        self._log("write_digital", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels,
+                  values=buffer[:num_channels].tolist())
+        _check("channels", channels, np.uint32, num_channels)
+        _check("digital buffer", buffer, np.int8, num_channels)
+        with self._lock:
+            self._require_open()
+            self._now()
+            self._outputs_protected()
+            for c, v in zip(channels[:num_channels], buffer[:num_channels]):
+                self.digital_out[int(c)] = 1 if v else 0
+            if self._t_run is None and self.digital_out.any():
+                self._t_run = self.t_model
+            self._emit("write_digital")
+
+    def write_other(self, channels, num_channels, buffer) -> None:
+        self._log("write_other", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels,
+                  values=buffer[:num_channels].tolist())
+        _check("channels", channels, np.uint32, num_channels)
+        _check("other buffer", buffer, np.float64, num_channels)
+        with self._lock:
+            self._require_open()
+            self._outputs_protected()
+            for c, v in zip(channels[:num_channels], buffer[:num_channels]):
+                if int(c) in _LEDS:
+                    self.led[_LEDS.index(int(c))] = float(v)
+            self._emit("write_other")
+
+    def task_create_reader(self, samples_in_buffer, analog_channels, num_analog, encoder_channels, num_encoder,
+                           digital_channels, num_digital, other_channels, num_other):
+        self._log("task_create_reader", samples_in_buffer=samples_in_buffer,
+                  analog=analog_channels.dtype.name, encoder=encoder_channels.dtype.name,
+                  digital=None if digital_channels is None else digital_channels.dtype.name,
+                  other=other_channels.dtype.name)
+        for name, arr, n in (("analog channels", analog_channels, num_analog),
+                             ("encoder channels", encoder_channels, num_encoder),
+                             ("other channels", other_channels, num_other)):
+            _check(name, arr, np.uint32, n)
+        if digital_channels is not None or num_digital:
+            raise TypeError("the Aero 2 has no digital inputs: pass None, 0")
+        self._require_open()
+        self.task = _Task(int(samples_in_buffer), analog_channels[:num_analog].copy(),
+                          encoder_channels[:num_encoder].copy(), None, other_channels[:num_other].copy())
+        return self.task
+
+    def task_set_buffer_overflow_mode(self, task, mode) -> None:
+        self._log("task_set_buffer_overflow_mode", mode=int(mode))
+        task.mode = int(mode)
+
+    def task_start(self, task, clock, frequency, num_samples) -> None:
+        self._log("task_start", clock=int(clock), frequency=float(frequency), num_samples=int(num_samples))
+        if int(clock) != HARDWARE_CLOCK_0:
+            raise EmulatedHILError(-1, "the Aero 2 lists HARDWARE_CLOCK_0 only")
+        with self._lock:
+            self._require_open()
+            task.period = 1.0 / float(frequency)
+            task.next_due = self._clock()
+            task.running = True
+            self._task_started_at = self._clock()
+            task.buffer = deque(maxlen=task.samples_in_buffer)
+
+    def task_read(self, task, num_samples, analog_buffer, encoder_buffer, digital_buffer, other_buffer) -> int:
+        _check("analog buffer", analog_buffer, np.float64, task.analog.size * num_samples)
+        _check("encoder buffer", encoder_buffer, np.int32, task.encoder.size * num_samples)
+        _check("other buffer", other_buffer, np.float64, task.other.size * num_samples)
+        if digital_buffer is not None:
+            raise TypeError("no digital channels in this task: pass None")
+        read = 0
+        while read < num_samples:
+            if self._faulty("hung_board"):
+                while self.identifier is not None and task.running:
+                    time.sleep(0.01)  # hung: never returns a sample
+                return read
+            if self._faulty("failing_reads"):
+                raise EmulatedHILError(-1, "emulated read failure")
+            with self._lock:
+                if not task.running or self.identifier is None:
+                    return read
+                now = self._clock()
+                while task.next_due <= now:  # produce every sample that has come due
+                    self._advance(task.next_due - self._t0)
+                    if len(task.buffer) == task.buffer.maxlen:
+                        task.overflows += 1
+                    task.buffer.append(self._sample(task.analog, task.encoder, task.other))
+                    task.next_due += task.period
+                if task.buffer:
+                    a, e, o = task.buffer.popleft()
+                    analog_buffer[read * a.size:(read + 1) * a.size] = a
+                    encoder_buffer[read * e.size:(read + 1) * e.size] = e
+                    other_buffer[read * o.size:(read + 1) * o.size] = o
+                    read += 1
+                    continue
+                wait = task.next_due - now
+            time.sleep(max(wait, 0.0))
+        with self._lock:
+            self._now()
+        return read
+
+    def task_get_buffer_overflows(self, task) -> int:
+        return task.overflows
+
+    def task_stop(self, task) -> None:
+        self._log("task_stop")
+        task.running = False
+
+    def task_delete(self, task) -> None:
+        self._log("task_delete")
+        if self.task is task:
+            self.task = None
+
+    def watchdog_set_analog_expiration_state(self, channels, num_channels, voltages) -> None:
+        self._log("watchdog_set_analog_expiration_state", channels=channels.dtype.name, buffer=voltages.dtype.name)
+        _check("channels", channels, np.uint32, num_channels)
+        _check("voltages", voltages, np.float64, num_channels)
+        self.wd_analog = voltages[:num_channels].copy()
+
+    def watchdog_set_digital_expiration_state(self, channels, num_channels, states) -> None:
+        self._log("watchdog_set_digital_expiration_state", channels=channels.dtype.name, buffer=states.dtype.name)
+        _check("channels", channels, np.uint32, num_channels)
+        _check("digital states", states, np.int32, num_channels)
+        if np.any(states[:num_channels] == 2):
+            raise EmulatedHILError(-797, "digital outputs may only be set high or low on watchdog expiration")
+        self.wd_digital = states[:num_channels].copy()
+
+    def watchdog_set_other_expiration_state(self, channels, num_channels, values) -> None:
+        self._log("watchdog_set_other_expiration_state", channels=channels.dtype.name, buffer=values.dtype.name)
+        _check("channels", channels, np.uint32, num_channels)
+        _check("other values", values, np.float64, num_channels)
+        self.wd_other = values[:num_channels].copy()
+
+    def watchdog_start(self, timeout: float) -> None:
+        self._log("watchdog_start", timeout=float(timeout))
+        with self._lock:
+            self._require_open()
+            self.wd_timeout = float(timeout)
+            self.wd_deadline = self._clock() + self.wd_timeout
+        threading.Thread(target=self._watch, daemon=True).start()
+
+    def _watch(self) -> None:
+        """The board's own timer: expires the watchdog on time even while nobody calls the board."""
+        while self.identifier is not None and self.wd_timeout > 0:
+            wait = self.wd_deadline - self._clock()
+            if wait <= 0:
+                with self._lock:
+                    if self.identifier is not None and not self.wd_expired and self._clock() > self.wd_deadline:
+                        self._now()
+                wait = 0.001
+            time.sleep(min(max(wait, 0.0005), 0.005))
+
+    def watchdog_reload(self) -> bool:
+        with self._lock:
+            self._now()
+            if self.wd_expired:
+                return False
+            self.wd_deadline = self._clock() + self.wd_timeout
+            return True
+
+    def watchdog_is_expired(self) -> bool:
+        with self._lock:
+            self._now()
+            return self.wd_expired
+
+    def watchdog_clear(self) -> None:
+        self._log("watchdog_clear")
+        self.wd_expired = False
+
+    def watchdog_stop(self) -> None:
+        self._log("watchdog_stop")
+        self.wd_deadline = math.inf
+        self.wd_timeout = 0.0

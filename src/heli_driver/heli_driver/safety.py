@@ -1,0 +1,163 @@
+"""The driver's safety layer as pure functions of time and inputs (no ROS, no board).
+
+Every control period the driver calls :func:`step` with the latest command, when it
+arrived, and the board's sample; it returns the new :class:`SafetyState` and what to
+apply (:class:`Output`).  Precedence, highest first:
+
+1. **trip** (latched): |pitch| > ``pitch_limit``, |yaw| > ``yaw_limit``, |motor current| >
+   ``current_limit``, or an encoder that does not move while more than ``stuck_volts`` are
+   applied for ``stuck_time`` -> 0 V, amplifiers off, until :func:`reset`;
+2. **disarmed** -> 0 V, amplifiers off (the state at start; :func:`arm` changes it);
+3. **command watchdog**: a command is never applied beyond ``command_timeout`` after it
+   arrived: when the output decided now would be held past that (the driver holds it for one
+   period, ``hold``), 0 V instead (amplifiers stay enabled) until fresh commands resume;
+4. **clamp**: the command limited to +/-``voltage_limit``; NaN/Inf -> 0 V and a fault.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+__all__ = ["SafetyLimits", "SafetyState", "Output", "clamp", "command_fresh", "trip_reason", "step", "arm",
+           "reset", "latch", "overdue", "MAX_VOLTAGE", "MAX_COMMAND_TIMEOUT"]
+
+MAX_VOLTAGE = 24.0  # amplifier maximum (Aero 2 user manual, Table 2)
+MAX_COMMAND_TIMEOUT = 0.05
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    voltage_limit: float = 18.0  # the amplifier's recommended range
+    command_timeout: float = 0.02
+    pitch_limit: float = 0.5  # rad; the controller's constraint Kc is 0.368
+    yaw_limit: float = 0.45  # rad; Kc 0.281
+    current_limit: float = 1.8  # A; the amplifier's peak is 2 A
+    stuck_volts: float = 4.0
+    stuck_time: float = 0.5
+
+    def validate(self) -> "SafetyLimits":
+        if not 0.0 < self.voltage_limit <= MAX_VOLTAGE:
+            raise ValueError(f"voltage_limit must be in (0, {MAX_VOLTAGE:g}] V, got {self.voltage_limit}")
+        if not 0.0 < self.command_timeout <= MAX_COMMAND_TIMEOUT:
+            raise ValueError(f"command_timeout must be in (0, {MAX_COMMAND_TIMEOUT:g}] s, got {self.command_timeout}")
+        for name in ("pitch_limit", "yaw_limit", "current_limit", "stuck_volts", "stuck_time"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        return self
+
+
+@dataclass(frozen=True)
+class SafetyState:
+    armed: bool = False
+    trip: str = ""  # the latched trip reason ("" = none)
+    fresh: bool = False  # commands were fresh at the last step
+    holding_events: int = 0  # command-watchdog expiries (fresh -> not fresh while armed)
+    faults: int = 0  # non-finite commands replaced by 0 V
+    still_since: float | None = None  # since when the encoders have not moved under load
+    last_counts: tuple | None = None
+
+
+@dataclass(frozen=True)
+class Output:
+    volts: np.ndarray
+    amplifiers: bool
+    led: str  # a key of heli_driver.board.LED
+    event: str = ""  # a transition worth logging
+
+
+def clamp(command, limit: float) -> tuple[np.ndarray, bool]:
+    """``(volts, fault)``: the command limited to +/-``limit``; any NaN/Inf gives 0 V and ``fault``."""
+    v = np.asarray(command, dtype=float)
+    if not np.all(np.isfinite(v)):
+        return np.zeros(2), True
+    return np.clip(v, -limit, limit), False
+
+
+def command_fresh(now: float, last_command: float | None, timeout: float, hold: float = 0.0) -> bool:
+    """The last command, applied now and held for ``hold`` s, stays within ``timeout`` s of its arrival."""
+    return last_command is not None and now + hold - last_command <= timeout
+
+
+def overdue(now: float, last: float | None, timeout: float) -> bool:
+    """The loop has not completed an iteration for ``timeout`` s (a hung board)."""
+    return last is not None and now - last > timeout
+
+
+def trip_reason(position, current, limits: SafetyLimits) -> str:
+    """Why the outputs must be latched off now ("" if they need not)."""
+    pitch, yaw = float(position[0]), float(position[1])
+    if not (math.isfinite(pitch) and math.isfinite(yaw)):
+        return "non-finite position"
+    if abs(pitch) > limits.pitch_limit:
+        return f"pitch {pitch:+.3f} rad beyond +/-{limits.pitch_limit:g}"
+    if abs(yaw) > limits.yaw_limit:
+        return f"yaw {yaw:+.3f} rad beyond +/-{limits.yaw_limit:g}"
+    i = np.abs(np.asarray(current, dtype=float))
+    if np.any(~np.isfinite(i)) or np.any(i > limits.current_limit):
+        return f"motor current {np.asarray(current).tolist()} A beyond {limits.current_limit:g} A"
+    return ""
+
+
+def _stuck(state: SafetyState, now: float, counts, applied: np.ndarray, limits: SafetyLimits):
+    """(still_since, reason): encoders frozen while more than stuck_volts are applied."""
+    counts = tuple(int(c) for c in counts)
+    loaded = bool(np.any(np.abs(applied) > limits.stuck_volts))
+    if not loaded or counts != state.last_counts:
+        return None, counts, ""
+    since = state.still_since if state.still_since is not None else now
+    if now - since >= limits.stuck_time:
+        return since, counts, f"encoders {list(counts)} frozen for {now - since:.2f} s under {applied.tolist()} V"
+    return since, counts, ""
+
+
+def step(state: SafetyState, now: float, command, last_command: float | None, position, current, counts,
+         applied, limits: SafetyLimits, hold: float = 0.0) -> tuple[SafetyState, Output]:
+    """One period of the safety layer; ``applied`` is what the previous step put out (V), ``hold`` how
+    long the output decided now stays on (the driver's period)."""
+    off = np.zeros(2)
+    still, last_counts, stuck = _stuck(state, now, counts, np.asarray(applied, dtype=float), limits)
+    state = replace(state, still_since=still, last_counts=last_counts)
+    if not state.trip:
+        reason = trip_reason(position, current, limits) or stuck
+        if reason:
+            state = replace(state, trip=reason, armed=False, fresh=False)
+            return state, Output(off, False, "tripped", f"tripped: {reason}")
+    if state.trip:
+        return state, Output(off, False, "tripped")
+    if not state.armed:
+        return replace(state, fresh=False), Output(off, False, "standby")
+    if not command_fresh(now, last_command, limits.command_timeout, hold):
+        event = "command watchdog: no fresh command, holding 0 V" if state.fresh else ""
+        return (replace(state, fresh=False, holding_events=state.holding_events + (1 if state.fresh else 0)),
+                Output(off, True, "holding", event))
+    volts, fault = clamp(command, limits.voltage_limit)
+    event = "commands resumed" if not state.fresh else ""
+    if fault:
+        return replace(state, fresh=True, faults=state.faults + 1), Output(off, True, "holding",
+                                                                          "non-finite command: 0 V")
+    return replace(state, fresh=True), Output(volts, True, "armed", event)
+
+
+def latch(state: SafetyState, reason: str) -> SafetyState:
+    """Latch a trip found outside :func:`step` (e.g. the board's watchdog expired)."""
+    return replace(state, trip=state.trip or reason, armed=False, fresh=False)
+
+
+def arm(state: SafetyState, on: bool) -> tuple[SafetyState, str]:
+    """``(state, refusal)``: arming is refused while a trip is latched."""
+    if on and state.trip:
+        return state, f"tripped ({state.trip}): call the reset service first"
+    return replace(state, armed=on, fresh=False), ""
+
+
+def reset(state: SafetyState, position, current, limits: SafetyLimits) -> tuple[SafetyState, str]:
+    """Clear a latched trip once its cause is gone; the driver stays disarmed (arm again to continue)."""
+    if not state.trip:
+        return state, ""
+    reason = trip_reason(position, current, limits)
+    if reason:
+        return state, f"cannot reset, still {reason}"
+    return replace(state, trip="", armed=False, fresh=False, still_since=None), ""

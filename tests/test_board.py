@@ -1,0 +1,176 @@
+"""The Aero 2 board over the emulated HIL card: the calls the driver makes (checked against
+../shared/aero2-facts.md), the emulator's dtype checks, watchdog and faults."""
+
+import math
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from heli_driver.board import (ALL_ENCODERS, Aero2Board, BoardError, EmulatedAero2Board, QuanserAero2Board,
+                               WatchdogExpired)
+from heli_driver.emulated_hil import EmulatedHIL, EmulatedHILError
+
+
+def _board(**kw) -> Aero2Board:
+    return Aero2Board(EmulatedHIL(record_calls=True, **kw), (EmulatedHILError,))
+
+
+def _names(board):
+    return [name for name, _ in board.card.calls]
+
+
+def test_open_enable_start_stop_disable_close_order_channels_and_dtypes():
+    b = _board()
+    b.open()
+    b.start()
+    for _ in range(3):
+        b.read()
+        b.write([0.0, 0.0])
+    b.write(np.zeros(2))
+    b.start_watchdog()
+    b.enable(True)
+    b.write([2.0, -1.0])
+    assert b.close() == []
+    calls = b.card.calls
+    names = _names(b)
+    # open first, with the documented board type and identifier
+    assert calls[0] == ("open", {"card_type": "quanser_aero2_usb", "card_identifier": "0"})
+    # zeroing: all four encoder counters, uint32 channels, int32 counts, before the task starts
+    zi = names.index("set_encoder_counts")
+    assert calls[zi][1] == {"channels": "uint32", "buffer": "int32", "n": 4} and zi < names.index("task_start")
+    # outputs off at open: 0 V (float64), amplifiers low (int8), LED standby (float64)
+    first_analog = next(a for n, a in calls if n == "write_analog")
+    first_digital = next(a for n, a in calls if n == "write_digital")
+    assert first_analog["buffer"] == "float64" and first_analog["values"] == [0.0, 0.0]
+    assert first_digital["buffer"] == "int8" and first_digital["values"] == [0, 0]
+    # watchdog: expiration states (digital as int32 DigitalState LOW, LED blue) before watchdog_start
+    wd = {n: a for n, a in calls if n.startswith("watchdog_set")}
+    assert wd["watchdog_set_digital_expiration_state"]["buffer"] == "int32"
+    assert wd["watchdog_set_analog_expiration_state"]["buffer"] == "float64"
+    assert max(names.index(n) for n in wd) < names.index("watchdog_start")
+    assert b.card.wd_other.tolist() == [0.0, 0.0, 1.0] and b.card.wd_digital.tolist() == [0, 0]
+    # the task: currents AI 0/1, encoders 2/3, tachometers 14002/14003 on HARDWARE_CLOCK_0 at 500 Hz
+    ti = names.index("task_create_reader")
+    assert calls[ti][1] == {"samples_in_buffer": 500, "analog": "uint32", "encoder": "uint32", "digital": None,
+                            "other": "uint32"}
+    assert b.card.task is None  # deleted at close
+    assert calls[names.index("task_start")][1] == {"clock": 0, "frequency": 500.0, "num_samples": 0x7FFFFFFF}
+    assert calls[names.index("task_set_buffer_overflow_mode")][1] == {"mode": 1}  # OVERWRITE_ON_OVERFLOW
+    # the amplifiers are enabled only on request, with 0 V written first, and the watchdog starts then
+    enable = [i for i, (n, a) in enumerate(calls) if n == "write_digital" and a["values"] == [1, 1]]
+    assert len(enable) == 1 and names.index("watchdog_start") < enable[0]
+    assert calls[enable[0] - 2][0] == "write_analog" and calls[enable[0] - 2][1]["values"] == [0.0, 0.0]
+    # close: 0 V, amplifiers off, LED red, task stop, task delete, close — in that order, last
+    tail = [(n, a.get("values")) for n, a in calls[-7:]]
+    assert tail == [("watchdog_stop", None), ("write_analog", [0.0, 0.0]), ("write_digital", [0, 0]),
+                    ("write_other", [1.0, 0.0, 0.0]), ("task_stop", None), ("task_delete", None), ("close", None)]
+
+
+def test_emulator_refuses_wrong_dtypes_loudly():
+    card = EmulatedHIL()
+    card.open("quanser_aero2_usb", "0")
+    try:
+        ch = np.array([0, 1], dtype=np.uint32)
+        with pytest.raises(TypeError, match="int8"):
+            card.write_digital(ch, 2, np.array([1.0, 1.0]))
+        with pytest.raises(TypeError, match="uint32"):
+            card.write_analog(np.array([0, 1]), 2, np.zeros(2))
+        with pytest.raises(TypeError, match="int32"):
+            card.set_encoder_counts(ALL_ENCODERS, 4, np.zeros(4))  # PAL's float64 zeros
+        with pytest.raises(TypeError, match="int32"):
+            card.watchdog_set_digital_expiration_state(ch, 2, np.zeros(2, dtype=np.int8))
+    finally:
+        card.close()
+
+
+def test_encoders_count_in_quadrature_and_read_as_radians():
+    b = _board()
+    b.open()
+    b.start()
+    b.card.x[:] = [0.1, -0.2, 0.5, -0.25]  # put the emulated helicopter somewhere
+    s = b.read()
+    b.close()
+    assert s.counts.tolist() == [math.floor(0.1 * 2880 / (2 * math.pi)), math.floor(-0.2 * 4096 / (2 * math.pi))]
+    np.testing.assert_allclose(s.position, [0.1, -0.2], atol=2 * math.pi / 2880)
+    np.testing.assert_allclose(s.velocity, [0.5, -0.25], atol=0.02)  # tachometer counts/s -> rad/s
+
+
+def test_board_paces_the_loop():
+    b = _board()
+    b.open()
+    b.start()
+    t0 = time.monotonic()
+    for _ in range(100):
+        b.read()
+        b.write([0.0, 0.0])
+    elapsed = time.monotonic() - t0
+    b.close()
+    assert 0.18 < elapsed < 0.4  # 100 samples at 500 Hz
+
+
+def test_hil_watchdog_expiry_turns_outputs_off_and_protects_them():
+    b = _board()
+    b.open()
+    b.start()
+    b.write(np.zeros(2))
+    b.start_watchdog()
+    b.enable(True)
+    b.write([5.0, 5.0])
+    assert b.card.analog_out.tolist() == [5.0, 5.0]
+    time.sleep(0.15)  # no reload for longer than the 0.1 s timeout
+    assert b.card.wd_expired
+    assert b.card.analog_out.tolist() == [0.0, 0.0] and b.card.digital_out.tolist() == [0, 0]
+    assert b.card.led.tolist() == [0.0, 0.0, 1.0]  # blue
+    with pytest.raises(WatchdogExpired):
+        b.write([1.0, 1.0])
+    b.recover_watchdog()
+    b.write([0.0, 0.0])  # outputs usable again after the clear
+    assert b.close() == []
+
+
+def test_open_failure_is_a_clear_board_error():
+    b = Aero2Board(EmulatedHIL(), (EmulatedHILError,), identifier="3")
+    with pytest.raises(BoardError, match=r"open\('quanser_aero2_usb', '3'\) failed: HIL error -108"):
+        b.open()
+
+
+def test_real_board_without_the_sdk_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "quanser", None)
+    monkeypatch.setitem(sys.modules, "quanser.hardware", None)
+    with pytest.raises(BoardError, match="quanser-sdk python3-quanser-apis"):
+        QuanserAero2Board()
+
+
+def test_faults_failing_reads_and_stuck_encoder():
+    b = EmulatedAero2Board(fault="failing_reads", fault_after=0.05)
+    b.open()
+    b.start()
+    with pytest.raises(BoardError, match="task_read failed"):
+        for _ in range(100):
+            b.read()
+    assert b.close() == []
+    b = EmulatedAero2Board(fault="stuck_encoder", fault_after=0.0)
+    b.open()
+    b.start()
+    first = b.read().counts.tolist()
+    b.card.x[:2] = [0.2, 0.2]
+    s = b.read()
+    assert s.counts.tolist() == first and s.velocity.tolist() == [0.0, 0.0]
+    b.close()
+
+
+def test_sample_clock_finds_the_board_time_and_a_loop_that_fell_behind():
+    from heli_driver.board import SampleClock
+
+    c = SampleClock(0.002)
+    t0 = 100.0
+    returns = [t0 + k * 0.002 + (0.0003 if k % 3 else 0.00005) for k in range(50)]  # reads wake 50-300 us late
+    lags = [c.update(k, r)[1] for k, r in enumerate(returns)]
+    assert max(lags[10:]) < 0.0004
+    t_k, lag = c.update(50, t0 + 50 * 0.002 + 0.007)  # this read came 3.5 periods late: behind
+    assert lag > 0.002 and abs(t_k - (t0 + 0.1 + 0.00005)) < 1e-4
+    slow = SampleClock(0.002)  # a board clock 50 ppm slower than ours is followed, not taken for lag
+    lags = [slow.update(k, k * 0.002 * (1 + 50e-6))[1] for k in range(200_000)]
+    assert max(lags) < 1e-5

@@ -1,0 +1,220 @@
+"""heli_driver on the emulated Aero 2, as real processes: the hardware graph, SIGKILL/SIGTERM, arming,
+trips, board failures.  The emulated board traces every output change (CLOCK_MONOTONIC ns) to a file,
+which is how these tests see the outputs from outside the driver's process."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import BASE_DOMAIN, ROOT
+from rosutil import Graph, NodeProc, RosProbe
+
+DRIVER = "heli_driver.driver_node"
+HW = ["--params-file", str(ROOT / "config" / "hardware.yaml"), "-p", "board:=emulated"]
+
+
+def _trace(path) -> list[dict]:
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.endswith("\n")]
+
+
+def _wait(pred, timeout, what):
+    end = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def _child(graph, module) -> int:
+    pids = [pid for pid in graph.children() if module in open(f"/proc/{pid}/cmdline").read()]
+    assert len(pids) == 1, pids
+    return pids[0]
+
+
+def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
+    from heli_bag import published_vs_recorded, report
+
+    bag = tmp_path / "bag"
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "heli.py"), "run", "hardware", "--emulated",
+                        "--duration", "12", "--record", str(bag)], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2)))
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    m, _paths, steps = report(bag, tmp_path / "report")
+    assert steps == 6000
+    assert m["constraint_held"], m
+    # after the 2 s ramp-in and the first learning transient; batch (aero2, 18 V) gives 0.00092 / 0.00080
+    assert m["rms_z1_pitch_5_30"] < 0.005 and m["rms_z1_yaw_5_30"] < 0.005, m
+    assert m["max_abs_u"] <= 18.0 + 1e-9
+    counts = published_vs_recorded(bag)
+    assert all(sent == got for sent, got in counts.values()), counts
+    assert "/diagnostics heli_driver" in counts
+
+
+def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period(tmp_path):
+    trace = tmp_path / "trace.jsonl"
+    g = Graph("--emulated", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}", target="hardware",
+              domain=BASE_DOMAIN + 2)
+    try:
+        g.wait_for("heli: graph up", timeout=60)
+        _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1500,
+              30, "3 s of commands\n" + g.output()[-3000:])  # tracking, with non-zero voltages
+        ctrl = _child(g, "controller_node")
+        killed = time.monotonic_ns()
+        os.kill(ctrl, signal.SIGKILL)
+        time.sleep(0.5)
+        events = [e for e in _trace(trace) if e["event"] == "write_analog"]
+    finally:
+        g.stop()
+    after = [e for e in events if e["t_ns"] > killed]
+    last_live = max(e["t_ns"] for e in events if e["analog"] != [0.0, 0.0])
+    zero_from = next(i for i, e in enumerate(after) if all(x["analog"] == [0.0, 0.0] for x in after[i:]))
+    latency = (after[zero_from]["t_ns"] - killed) * 1e-9
+    print(f"SIGKILL -> 0 V: {latency * 1e3:.1f} ms (last non-zero write {(last_live - killed) * 1e-6:+.1f} ms "
+          f"after the kill)")
+    # command_timeout 20 ms + one 2 ms period; the kill is measured here, before the quantizer has
+    # forwarded the controller's last in-flight command (at most ~1 ms later), hence the 1 ms
+    assert 0.0 < latency <= 0.020 + 0.002 + 0.001, f"{latency * 1e3:.1f} ms"
+    assert "node heli_controller exited with code -9" in g.output()
+
+
+def test_sigterm_writes_zero_volts_amplifiers_off_led_red_and_closes(tmp_path):
+    trace = tmp_path / "trace.jsonl"
+    g = Graph("--emulated", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}", target="hardware",
+              domain=BASE_DOMAIN + 2)
+    try:
+        g.wait_for("heli: graph up", timeout=60)
+        _wait(lambda: any(e["digital"] == [1, 1] and e["analog"] != [0.0, 0.0] for e in _trace(trace)), 30,
+              "amplifiers on and voltage out")
+        drv = _child(g, "driver_node")
+        os.kill(drv, signal.SIGTERM)
+        _wait(lambda: not os.path.exists(f"/proc/{drv}") or "zombie" in open(f"/proc/{drv}/status").read().lower()
+              or any(e["event"] == "close" for e in _trace(trace)), 20, "the driver to close the board")
+        code = g.proc.wait(30)  # the plant ended: the orchestrator stops the rest and ends the run
+    finally:
+        g.stop()
+    events = _trace(trace)
+    assert events[-1]["event"] == "close"
+    last_writes = {e["event"]: e for e in events[-6:]}
+    assert last_writes["write_analog"]["analog"] == [0.0, 0.0]
+    assert last_writes["write_digital"]["digital"] == [0, 0]
+    assert last_writes["write_other"]["led"] == [1.0, 0.0, 0.0]
+    assert code == 0, g.output()[-2000:]  # the plant ended cleanly: the orchestrator ends the run normally
+
+
+def test_board_open_failure_is_a_clear_error_and_nonzero_exit():
+    n = NodeProc(DRIVER, *HW, "-p", "board_identifier:='4'", domain=BASE_DOMAIN)
+    code = n.proc.wait(60)
+    n._t.join(5)
+    out = n.output()
+    assert code == 2, out
+    assert "cannot start the Aero 2 board" in out and "HIL error -108" in out and "Traceback" not in out
+
+
+def test_bad_start_up_parameter_is_refused_with_a_reason():
+    n = NodeProc(DRIVER, *HW, "-p", "voltage_limit:=30.0", domain=BASE_DOMAIN)
+    code = n.proc.wait(60)
+    n._t.join(5)
+    assert code == 2 and "voltage_limit" in n.output() and "Traceback" not in n.output(), n.output()
+
+
+def test_real_board_without_the_sdk_exits_with_install_instructions():
+    n = NodeProc(DRIVER, "--params-file", str(ROOT / "config" / "hardware.yaml"), domain=BASE_DOMAIN)
+    code = n.proc.wait(60)
+    n._t.join(5)
+    assert code == 2 and "quanser-sdk" in n.output() and "Traceback" not in n.output()
+
+
+def test_hung_board_lets_the_hil_watchdog_turn_outputs_off(tmp_path):
+    trace = tmp_path / "trace.jsonl"
+    n = NodeProc(DRIVER, *HW, "-p", "armed:=true", "-p", "emulated_fault:=hung_board", "-p",
+                 "emulated_fault_after:=2.0", "-p", f"emulated_trace:={trace}", domain=BASE_DOMAIN)
+    try:
+        code = n.proc.wait(60)
+    finally:
+        n.stop()
+    n._t.join(5)
+    events = _trace(trace)
+    expired = [e for e in events if e["event"] == "watchdog_expired"]
+    assert len(expired) == 1, events[-5:]
+    e = expired[0]
+    assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0] and e["led"] == [0.0, 0.0, 1.0]
+    last_write = max(x["t_ns"] for x in events if x["event"] == "write_analog" and x["t_ns"] < e["t_ns"])
+    gap = (e["t_ns"] - last_write) * 1e-9
+    assert 0.1 <= gap < 0.13, f"expired {gap * 1e3:.0f} ms after the last write (timeout 100 ms)"
+    assert code == 4 and "the board stopped answering" in n.output()
+
+
+def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import SetBool, Trigger
+
+    from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
+
+    trace = tmp_path / "trace.jsonl"
+    n = NodeProc(DRIVER, *HW, "-p", "pitch_limit:=0.03", "-p", f"emulated_trace:={trace}", domain=BASE_DOMAIN)
+    probe = RosProbe("arm_probe", domain=BASE_DOMAIN)
+    try:
+        out = QUANTIZED.make()
+        pub = probe.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
+        got = []
+
+        def answer(msg):  # a stand-in controller: 8 V on the pitch rotor, answering each measurement
+            ns, pos, _vel = read_joint_state(msg)
+            got.append(pos[0])
+            pub.publish(QUANTIZED.fill(out, [8.0, 0.0], ns))
+
+        probe.node.create_subscription(JointState, TOPICS["joint_states"], answer, CONTROL_QOS)
+        arm = probe.node.create_client(SetBool, "/heli_driver/arm")
+        reset = probe.node.create_client(Trigger, "/heli_driver/reset")
+        setp = probe.node.create_client(SetParameters, "/heli_driver/set_parameters")
+        _wait(lambda: any(e["event"] == "write_other" for e in _trace(trace)), 30, "the board open")
+        time.sleep(1.0)
+        assert _trace(trace)[-1]["digital"] == [0, 0] and not got  # disarmed at start: no output, no measurement
+        r = probe.call(arm, SetBool.Request(data=True))
+        assert r.success, r.message
+        _wait(lambda: any(e["digital"] == [1, 1] for e in _trace(trace)), 10, "amplifiers on")
+        _wait(lambda: any(e["led"] == [1.0, 0.0, 1.0] for e in _trace(trace)), 20, "the pitch trip")
+        ev = _trace(trace)
+        assert ev[-1]["digital"] == [0, 0] and ev[-1]["analog"] == [0.0, 0.0]
+        assert max(got) > 0.03 * 0.9
+        r = probe.call(arm, SetBool.Request(data=True))
+        assert not r.success and "tripped" in r.message and "reset" in r.message  # latched
+        time.sleep(0.3)
+        assert _trace(trace)[-1]["digital"] == [0, 0]
+        r = probe.call(reset, Trigger.Request())
+        if r.success:  # the helicopter may already be back inside the 0.03 rad limit
+            pass
+        else:
+            assert "cannot reset" in r.message
+            p = Parameter(name="pitch_limit", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                   double_value=1.0))
+            assert probe.call(setp, SetParameters.Request(parameters=[p])).results[0].successful
+            time.sleep(0.1)
+            r = probe.call(reset, Trigger.Request())
+            assert r.success, r.message
+        time.sleep(0.1)
+        assert _trace(trace)[-1]["digital"] == [0, 0]  # reset leaves it disarmed
+        r = probe.call(arm, SetBool.Request(data=True))
+        assert r.success, r.message
+        _wait(lambda: _trace(trace)[-1]["digital"] == [1, 1], 10, "re-armed")
+        r = probe.call(arm, SetBool.Request(data=False))
+        assert r.success
+        _wait(lambda: _trace(trace)[-1]["digital"] == [0, 0] and _trace(trace)[-1]["analog"] == [0.0, 0.0], 10,
+              "disarmed")
+    finally:
+        probe.close()
+        n.stop()
+    assert n.proc.returncode == 0, n.output()[-2000:]

@@ -1,0 +1,126 @@
+"""The driver's safety layer (heli_driver.safety): pure functions of time and inputs."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from heli_driver import safety
+from heli_driver.safety import SafetyLimits, SafetyState
+
+LIM = SafetyLimits()
+ZERO = np.zeros(2)
+
+
+def _step(state, now, cmd, last, pos=(0.0, 0.0), cur=(0.0, 0.0), counts=(0, 0), applied=(0.0, 0.0), lim=LIM):
+    return safety.step(state, now, np.asarray(cmd, float), last, np.asarray(pos), np.asarray(cur), counts,
+                       np.asarray(applied), lim)
+
+
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=2, max_size=2),
+       st.floats(min_value=0.1, max_value=24.0))
+def test_clamp_never_exceeds_the_limit_and_zeroes_non_finite(cmd, limit):
+    out, fault = safety.clamp(cmd, limit)
+    assert np.all(np.abs(out) <= limit)
+    if all(math.isfinite(c) for c in cmd):
+        assert not fault and np.allclose(out, np.clip(cmd, -limit, limit))
+    else:
+        assert fault and np.all(out == 0.0)
+
+
+@pytest.mark.parametrize("field, value, reason", [
+    ("voltage_limit", 24.5, "voltage_limit must be in (0, 24] V"),
+    ("voltage_limit", 0.0, "voltage_limit must be in (0, 24] V"),
+    ("command_timeout", 0.06, "command_timeout must be in (0, 0.05] s"),
+    ("pitch_limit", -1.0, "pitch_limit must be > 0"),
+])
+def test_limits_refused_with_reason(field, value, reason):
+    with pytest.raises(ValueError, match=reason.replace("(", r"\(").replace("]", r"\]").replace(")", r"\)")):
+        SafetyLimits(**{field: value}).validate()
+
+
+def test_disarmed_is_zero_volts_amplifiers_off():
+    s, out = _step(SafetyState(), 1.0, [5.0, 5.0], 1.0)
+    assert not out.amplifiers and np.all(out.volts == 0) and out.led == "standby"
+
+
+def test_armed_fresh_command_is_clamped_to_the_limit():
+    s, _ = safety.arm(SafetyState(), True)
+    s, out = _step(s, 1.0, [30.0, -5.0], 0.999)
+    assert out.amplifiers and out.led == "armed"
+    np.testing.assert_array_equal(out.volts, [18.0, -5.0])
+
+
+def test_nan_command_gives_zero_volts_and_a_fault():
+    s, _ = safety.arm(SafetyState(), True)
+    s, out = _step(s, 1.0, [math.nan, 1.0], 0.999)
+    assert np.all(out.volts == 0) and s.faults == 1 and out.amplifiers
+
+
+def test_command_watchdog_holds_zero_until_fresh_commands_resume():
+    """A command is never applied beyond command_timeout (20 ms) after it arrived, given that the output
+    decided now is held for one period (2 ms)."""
+    s, _ = safety.arm(SafetyState(), True)
+    s, out = _step(s, 1.000, [6.0, 6.0], 0.999)
+    assert out.volts[0] == 6.0
+    s, out = safety.step(s, 1.017, np.full(2, 6.0), 0.999, ZERO, ZERO, (0, 0), ZERO, LIM, hold=0.002)
+    assert out.volts[0] == 6.0  # applied until 1.019: 20 ms after it arrived
+    s, out = safety.step(s, 1.0185, np.full(2, 6.0), 0.999, ZERO, ZERO, (0, 0), ZERO, LIM, hold=0.002)
+    assert np.all(out.volts == 0) and s.holding_events == 1  # it would be held until 1.0205: 0 V now
+    s, out = _step(s, 1.0215, [6.0, 6.0], 0.999)  # 22.5 ms: hold 0 V, amplifiers stay on
+    assert np.all(out.volts == 0) and out.amplifiers and out.led == "holding" and s.holding_events == 1
+    s, out = _step(s, 1.030, [6.0, 6.0], 0.999)
+    assert np.all(out.volts == 0) and s.holding_events == 1  # one expiry, not one per step
+    s, out = _step(s, 1.032, [4.0, 4.0], 1.031)  # a fresh command: resume
+    assert out.volts[0] == 4.0 and "resumed" in out.event
+
+
+@pytest.mark.parametrize("pos, cur, why", [
+    ((0.51, 0.0), (0.0, 0.0), "pitch"),
+    ((0.0, -0.46), (0.0, 0.0), "yaw"),
+    ((0.0, 0.0), (0.1, -1.9), "motor current"),
+])
+def test_trip_latches_until_reset_and_rearm(pos, cur, why):
+    s, _ = safety.arm(SafetyState(), True)
+    s, out = _step(s, 1.0, [5.0, 5.0], 0.999, pos=pos, cur=cur)
+    assert why in s.trip and not out.amplifiers and np.all(out.volts == 0) and out.led == "tripped"
+    s, out = _step(s, 1.002, [5.0, 5.0], 1.001)  # cause gone: still latched
+    assert s.trip and not out.amplifiers and np.all(out.volts == 0)
+    s2, refusal = safety.arm(s, True)
+    assert "reset" in refusal and not s2.armed
+    _, refusal = safety.reset(s, np.asarray(pos), np.asarray(cur), LIM)
+    assert "cannot reset" in refusal
+    s, refusal = safety.reset(s, ZERO, ZERO, LIM)
+    assert not refusal and not s.trip and not s.armed  # reset leaves it disarmed
+    s, out = _step(s, 1.004, [5.0, 5.0], 1.003)
+    assert not out.amplifiers
+    s, refusal = safety.arm(s, True)
+    s, out = _step(s, 1.006, [5.0, 5.0], 1.005)
+    assert not refusal and out.amplifiers and out.volts[0] == 5.0
+
+
+def test_frozen_encoders_under_load_trip():
+    s, _ = safety.arm(SafetyState(), True)
+    t = 1.0
+    for _ in range(300):  # 0.6 s at 500 Hz with 6 V applied and the counts never changing
+        s, out = _step(s, t, [6.0, 6.0], t - 0.001, counts=(12, 7), applied=(6.0, 6.0))
+        t += 0.002
+    assert "frozen" in s.trip and not out.amplifiers
+
+
+def test_moving_encoders_or_low_voltage_do_not_trip():
+    s, _ = safety.arm(SafetyState(), True)
+    t = 1.0
+    for k in range(300):
+        s, out = _step(s, t, [6.0, 6.0], t - 0.001, counts=(k, 7), applied=(6.0, 6.0))
+        s, out = _step(s, t, [1.0, 1.0], t - 0.001, counts=(5, 5), applied=(1.0, 1.0))
+        t += 0.002
+    assert not s.trip
+
+
+def test_latch_from_outside():
+    s, _ = safety.arm(SafetyState(), True)
+    s = safety.latch(s, "HIL watchdog expired")
+    assert s.trip == "HIL watchdog expired" and not s.armed
