@@ -118,7 +118,7 @@ def cmd_run(args) -> int:
                      emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated))
     mode = "lockstep" if opt.lockstep else "real time"
     what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
-            f"{', armed at start' if opt.arm else ', disarmed: arm with the ~/arm service'})" if hardware
+            f"{', armed once the graph is up' if opt.arm else ', disarmed: arm with the ~/arm service'})" if hardware
             else "sim graph")
     print(f"heli: {what}, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
           f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
@@ -173,8 +173,9 @@ def main(argv=None) -> int:
     hw.add_argument("--duration", type=_armed_duration, default=0.0,
                     help="seconds of armed time, then stop (default 0: until Ctrl-C)")
     hw.add_argument("--emulated", action="store_true",
-                    help="the emulated Aero 2 board (heli_sim's model; runs anywhere; armed at start)")
-    hw.add_argument("--arm", action="store_true", help="arm the driver at start (otherwise: the ~/arm service)")
+                    help="the emulated Aero 2 board (heli_sim's model; runs anywhere; armed once the graph is up)")
+    hw.add_argument("--arm", action="store_true",
+                    help="arm the driver once the graph is up (otherwise: the ~/arm service)")
 
     d = sub.add_parser("demo", help="the main job: case 2 IRLC through the graph in lockstep, recorded to "
                                     "runs/<time>/, metrics and figures from the bag")

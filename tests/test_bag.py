@@ -226,6 +226,8 @@ def test_replay_delivers_same_messages_in_order_with_recorded_spacing(lockstep_b
     rec = np.diff([log for log, _ in want[:n]]) * 1e-9 / 2.0
     rep = np.diff([t for t, _ in got[:n]])
     err = np.abs(rep - rec)
+    print(f"replay spacing error p50/p99/max {np.percentile(err, 50) * 1e3:.3f}/{np.percentile(err, 99) * 1e3:.3f}/"
+          f"{err.max() * 1e3:.3f} ms over {n} messages")
     assert np.percentile(err, 99) < 2e-3, f"p99 spacing error {np.percentile(err, 99) * 1e3:.2f} ms"
     # no drift: each arrival's offset from its scheduled time (recorded time / 2) stays within 5 ms of the
     # median offset (the first message alone may be late while the new reader settles)
@@ -276,6 +278,7 @@ def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path
     assert len(stamps) > 1000 and np.all(steps == 2_000_000), "a step is missing between first and last"
     last_wall = max(p for _t, _l, p, _d in iter_messages(bag))
     lost = (killed_at - last_wall) * 1e-9
+    print(f"recorder SIGKILL: {len(stamps)} consecutive steps recovered, the last {lost:.2f} s lost")
     assert 0.0 <= lost < 1.5, f"lost the last {lost:.2f} s"
     counts = {t["name"]: t["count"] for t in info.topics}
     for key in LOOP_TOPICS:  # every answered step is there too (the last one may be in flight)

@@ -50,7 +50,7 @@ def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
                        env=dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2)))
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     m, _paths, steps = report(bag, tmp_path / "report")
-    assert steps == 6000
+    assert 5900 <= steps <= 6000  # 12 s armed at 500 Hz; the last answers may be cut off when the graph stops
     assert m["constraint_held"], m
     # after the 2 s ramp-in and the first learning transient; batch (aero2, 18 V) gives 0.00092 / 0.00080
     assert m["rms_z1_pitch_5_30"] < 0.005 and m["rms_z1_yaw_5_30"] < 0.005, m
@@ -81,9 +81,8 @@ def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period
     latency = (after[zero_from]["t_ns"] - killed) * 1e-9
     print(f"SIGKILL -> 0 V: {latency * 1e3:.1f} ms (last non-zero write {(last_live - killed) * 1e-6:+.1f} ms "
           f"after the kill)")
-    # command_timeout 20 ms + one 2 ms period; the kill is measured here, before the quantizer has
-    # forwarded the controller's last in-flight command (at most ~1 ms later), hence the 1 ms
-    assert 0.0 < latency <= 0.020 + 0.002 + 0.001, f"{latency * 1e3:.1f} ms"
+    # at most command_timeout (20 ms) + one 2 ms period
+    assert 0.0 < latency <= 0.020 + 0.002, f"{latency * 1e3:.1f} ms"
     assert "node heli_controller exited with code -9" in g.output()
 
 
@@ -150,6 +149,7 @@ def test_hung_board_lets_the_hil_watchdog_turn_outputs_off(tmp_path):
     assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0] and e["led"] == [0.0, 0.0, 1.0]
     last_write = max(x["t_ns"] for x in events if x["event"] == "write_analog" and x["t_ns"] < e["t_ns"])
     gap = (e["t_ns"] - last_write) * 1e-9
+    print(f"hung board: HIL watchdog expired {gap * 1e3:.1f} ms after the last write")
     assert 0.1 <= gap < 0.13, f"expired {gap * 1e3:.0f} ms after the last write (timeout 100 ms)"
     assert code == 4 and "the board stopped answering" in n.output()
 

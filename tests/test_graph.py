@@ -88,7 +88,9 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
                                    lambda m: states.append(state_layout.read(m)), MONITOR_QOS)
         t.node.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"],
                                    lambda m: quant.append(QUANTIZED.read(m)), MONITOR_QOS)
-        time.sleep(1.0)
+        end = time.monotonic() + 20.0  # discovery of this probe can take seconds on a loaded machine
+        while len([s for s in states if s[1] in js and s[1] in ref]) < 200 and time.monotonic() < end:
+            time.sleep(0.05)
         n_before = len(states)
         res = _set(t, "heli_controller", _double_array("k1", [20.0, 20.0]))
         assert res[0].successful, res[0].reason
@@ -105,11 +107,14 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
             z2 = vel - (-k1 * z1 + xd_dot)
             return np.allclose(values[2:4], z2, atol=1e-9)
 
-        before = [s for s in states[:n_before] if s[1] in js and s[1] in ref][-50:]
-        after = [s for s in states[n_changed + 5:] if s[1] in js and s[1] in ref][:50]
-        assert len(before) == 50 and len(after) == 50
-        assert all(z2_matches(10.0, v, ns) for v, ns in before)
-        assert all(z2_matches(20.0, v, ns) for v, ns in after)
+        # the probe may lag the graph (it takes every message of four 500 Hz topics), so the switch is
+        # found in the data: every step uses k1 = 10 up to one step and k1 = 20 from the next on
+        joined = sorted((ns, v) for v, ns in states if ns in js and ns in ref)
+        uses = [20.0 if z2_matches(20.0, v, ns) else 10.0 if z2_matches(10.0, v, ns) else None for ns, v in joined]
+        assert None not in uses
+        switch = uses.index(20.0)
+        assert switch >= 50 and len(uses) - switch >= 50 and set(uses[switch:]) == {20.0}, (switch, len(uses))
+        assert n_before <= n_changed
         # with delta = 0.2 the levels are u_min * (1.2/0.8)^(i-1) and their (1+delta) multiples
         rho = 0.8 / 1.2
         def in_new_set(y):
@@ -120,9 +125,11 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
                 if abs(i - round(i)) < 1e-6:
                     return True
             return False
-        later = [h for h, _ in quant[n_quant + 5:]]
-        assert len(later) > 100 and all(in_new_set(v) for h in later for v in h)
-        assert not all(in_new_set(v) for h, _ in quant[:n_quant_before] for v in h)
+        ordered = [h for _, h in sorted((ns, h) for h, ns in quant)]  # by stamp: the probe may lag
+        old = [i for i, h in enumerate(ordered) if not all(in_new_set(v) for v in h)]
+        assert old, "no output of the old quantizer recorded"
+        assert len(ordered) - (old[-1] + 1) > 100  # from one step on, every output is a level of delta = 0.2
+        assert n_quant_before <= n_quant
     finally:
         t.close()
 

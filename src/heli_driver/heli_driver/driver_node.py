@@ -114,7 +114,9 @@ class DriverNode(Node):
             description="amplifiers on and commands applied (refused while a trip is latched)"))
         self.add_on_set_parameters_callback(self._on_set_armed)
         self._lock = threading.Lock()
-        self._cmd = (np.zeros(2), -1, None)  # (H, answered stamp, arrival time)
+        self._cmd = (np.zeros(2), -1, None)  # (H, answered stamp, time of the sample it answers)
+        self._arrived = 0.0  # when the last command arrived
+        self._sample_times: dict[int, float] = {}  # stamp -> when its sample was taken (the last 100)
         self._answer = threading.Event()
         self._pub_ns = -1  # stamp of the last published measurement
         self._first_sample = None  # sample index of stamp 0
@@ -168,10 +170,14 @@ class DriverNode(Node):
         if parsed is None:
             return
         h, ns = parsed
+        arrived = time.monotonic()
         with self._lock:
             if ns <= self._cmd[1] or ns > self._pub_ns:
                 return  # repeated, old, or answering a measurement never published
-            self._cmd = (h, ns, time.monotonic())
+            # its age counts from the sample it answers: a command from a dead controller expires
+            # command_timeout after the controller's last measurement, whatever was still in flight
+            self._cmd = (h, ns, self._sample_times.get(ns, arrived))
+            self._arrived = arrived
             if ns == self._pub_ns:
                 self._answer.set()
 
@@ -283,6 +289,8 @@ class DriverNode(Node):
                 with self._lock:
                     self._pub_ns = ns
                     self._answer.clear()
+                    self._sample_times[ns] = sample_time
+                    self._sample_times.pop(ns - 100 * self.period_ns, None)
                 self._pub_js.publish(fill_joint_state(self._js, ns, sample.position, velocity))
                 self.health.published[TOPICS["joint_states"]] += 1
                 wait = sample_time + self.command_wait - time.monotonic()
@@ -290,7 +298,7 @@ class DriverNode(Node):
                     self._answer.wait(wait)
                 if self._cmd[1] == ns:
                     self.fresh += 1
-                    self._latency.append(self._cmd[2] - now)
+                    self._latency.append(self._arrived - sample_time)
                 else:
                     self.stale += 1
                 self._armed_time += self.period

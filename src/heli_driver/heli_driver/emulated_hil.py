@@ -264,46 +264,40 @@ class EmulatedHIL:
             for c, v in zip(channels[:num_channels], buffer[:num_channels]):
                 self.offsets[int(c)] = raw[int(c)] - int(v)
 
-    def write_analog(self, channels, num_channels, buffer) -> None:
-        self._log("write_analog", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels,
+    def _write(self, name: str, channels, num_channels, buffer, dtype, store) -> None:
+        """An output write: dtype checks, the watchdog's protection, ``store(channel, value)``, a trace line."""
+        self._log(name, channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels,
                   values=buffer[:num_channels].tolist())
         _check("channels", channels, np.uint32, num_channels)
-        _check("analog buffer", buffer, np.float64, num_channels)
+        _check(f"{name} buffer", buffer, dtype, num_channels)
         with self._lock:
             self._require_open()
             self._now()
             self._outputs_protected()
             for c, v in zip(channels[:num_channels], buffer[:num_channels]):
-                self.analog_out[int(c)] = float(v)
-            self._emit("write_analog")
+                store(int(c), v)
+            self._emit(name)
+
+    def write_analog(self, channels, num_channels, buffer) -> None:
+        def store(c, v):
+            self.analog_out[c] = float(v)
+
+        self._write("write_analog", channels, num_channels, buffer, np.float64, store)
 
     def write_digital(self, channels, num_channels, buffer) -> None:
-        self._log("write_digital", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels,
-                  values=buffer[:num_channels].tolist())
-        _check("channels", channels, np.uint32, num_channels)
-        _check("digital buffer", buffer, np.int8, num_channels)
-        with self._lock:
-            self._require_open()
-            self._now()
-            self._outputs_protected()
-            for c, v in zip(channels[:num_channels], buffer[:num_channels]):
-                self.digital_out[int(c)] = 1 if v else 0
-            if self._t_run is None and self.digital_out.any():
+        def store(c, v):
+            self.digital_out[c] = 1 if v else 0
+            if self._t_run is None and v:
                 self._t_run = self.t_model
-            self._emit("write_digital")
+
+        self._write("write_digital", channels, num_channels, buffer, np.int8, store)
 
     def write_other(self, channels, num_channels, buffer) -> None:
-        self._log("write_other", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels,
-                  values=buffer[:num_channels].tolist())
-        _check("channels", channels, np.uint32, num_channels)
-        _check("other buffer", buffer, np.float64, num_channels)
-        with self._lock:
-            self._require_open()
-            self._outputs_protected()
-            for c, v in zip(channels[:num_channels], buffer[:num_channels]):
-                if int(c) in _LEDS:
-                    self.led[_LEDS.index(int(c))] = float(v)
-            self._emit("write_other")
+        def store(c, v):
+            if c in _LEDS:
+                self.led[_LEDS.index(c)] = float(v)
+
+        self._write("write_other", channels, num_channels, buffer, np.float64, store)
 
     def task_create_reader(self, samples_in_buffer, analog_channels, num_analog, encoder_channels, num_encoder,
                            digital_channels, num_digital, other_channels, num_other):

@@ -8,9 +8,10 @@ apply (:class:`Output`).  Precedence, highest first:
    ``current_limit``, or an encoder that does not move while more than ``stuck_volts`` are
    applied for ``stuck_time`` -> 0 V, amplifiers off, until :func:`reset`;
 2. **disarmed** -> 0 V, amplifiers off (the state at start; :func:`arm` changes it);
-3. **command watchdog**: a command is never applied beyond ``command_timeout`` after it
-   arrived: when the output decided now would be held past that (the driver holds it for one
-   period, ``hold``), 0 V instead (amplifiers stay enabled) until fresh commands resume;
+3. **command watchdog**: a command is never applied beyond ``command_timeout`` after the
+   sample it answers was taken (the driver passes that time as ``last_command``): when the
+   output decided now would be held past that (the driver holds it for one period, ``hold``),
+   0 V instead (amplifiers stay enabled) until fresh commands resume;
 4. **clamp**: the command limited to +/-``voltage_limit``; NaN/Inf -> 0 V and a fault.
 """
 
@@ -77,7 +78,8 @@ def clamp(command, limit: float) -> tuple[np.ndarray, bool]:
 
 
 def command_fresh(now: float, last_command: float | None, timeout: float, hold: float = 0.0) -> bool:
-    """The last command, applied now and held for ``hold`` s, stays within ``timeout`` s of its arrival."""
+    """The last command, applied now and held for ``hold`` s, stays within ``timeout`` s of ``last_command``
+    (the time of the sample it answers)."""
     return last_command is not None and now + hold - last_command <= timeout
 
 
