@@ -3,6 +3,7 @@
     heli demo                      case 2 IRLC through the graph (lockstep), recorded; metrics and figures
     heli batch [options]           batch reproduction of Section IV (no ROS)
     heli run sim [options]         the simulated graph (--record DIR, --report)
+    heli run hardware [options]    the Aero 2 graph (--emulated: on the emulated board)
     heli report | rerun | replay BAG, heli bag info | recover BAG
 """
 

@@ -28,6 +28,7 @@ import time
 from collections import deque
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -397,11 +398,7 @@ class DriverNode(Node):
             d = np.asarray(self._latency) * 1e3
             values["latency_ms_p50"] = float(np.percentile(d, 50))
             values["latency_ms_p99"] = float(np.percentile(d, 99))
-        level = None
-        if self.safety.trip or self.exit_code:
-            from diagnostic_msgs.msg import DiagnosticStatus
-
-            level = DiagnosticStatus.ERROR
+        level = DiagnosticStatus.ERROR if self.safety.trip or self.exit_code else None
         self.health.publish(values, level=level, message=self.safety.trip or self.board_status)
 
     def on_shutdown(self) -> None:

@@ -116,7 +116,6 @@ class RecorderNode(Node):
         self._gate_open_at = None
         self._param_clients = []
         self.received = 0
-        self._started = time.monotonic()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._setup_timer = self.create_timer(0.02, self._setup, clock=wall)
         self.create_timer(p["flush_period"], self.bag.flush, clock=wall)
