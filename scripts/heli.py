@@ -5,6 +5,7 @@
     heli run sim [options]         the simulated graph (--record DIR, --report)
     heli run hardware [options]    the Aero 2 graph (--emulated: on the emulated board)
     heli report | rerun | replay BAG, heli bag info | recover BAG
+    heli bench [--quick] [--json FILE]   measurements against the performance targets
 """
 
 from __future__ import annotations
@@ -185,6 +186,11 @@ def main(argv=None) -> int:
         params=[], sets=[], out=None, report=True, record=None)))
 
     heli_bag.add_parsers(sub)
+
+    bn = sub.add_parser("bench", help="measure the graph, the controllers and the recorder on this machine")
+    bn.add_argument("--quick", action="store_true", help="4 s per graph run instead of 20 s")
+    bn.add_argument("--json", metavar="FILE", help="also write every figure to FILE")
+    bn.set_defaults(func=lambda a: __import__("bench").cmd_bench(a))
 
     args = ap.parse_args(argv)
     return heli_bag.run(args.func, args)

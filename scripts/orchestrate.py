@@ -60,8 +60,28 @@ class Child:
     reader: threading.Thread | None = None
     nodes: tuple[str, ...] = ()
     temp_files: list[Path] = field(default_factory=list)  # removed when the child has stopped
+    started_at: float = 0.0
+    cpu_s: float = 0.0  # CPU time (user + system) at the last sample, s
+    wall_s: float = 0.0  # wall time since start at that sample, s
+    cpu_up: tuple[float, float] = (0.0, 0.0)  # (cpu_s, wall_s) when the graph was up
+
+    def cpu_fraction(self) -> float:
+        """CPU used since the graph was up, as a fraction of one core."""
+        wall = self.wall_s - self.cpu_up[1]
+        return (self.cpu_s - self.cpu_up[0]) / wall if wall > 0 else float("nan")
+
+    def sample_cpu(self) -> None:
+        """Read this child's CPU time from /proc (kept when the process is gone)."""
+        try:
+            fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return
+        ticks = os.sysconf("SC_CLK_TCK")
+        self.cpu_s = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
+        self.wall_s = time.monotonic() - self.started_at
 
     def start(self, env) -> None:
+        self.started_at = time.monotonic()
         self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
                                      preexec_fn=_die_with_parent, text=True, bufsize=1)
         self.reader = threading.Thread(target=self._pump, daemon=True)
@@ -209,7 +229,7 @@ def _override_file(per_node: dict[str, list[str]]) -> Path:
 class Monitor:
     """The orchestrator's own node: discovery and /diagnostics for the status line."""
 
-    def __init__(self):
+    def __init__(self, arm_client: bool = False):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
@@ -222,6 +242,11 @@ class Monitor:
         self.node = rclpy.create_node("heli_orchestrator")
         self.status: dict[str, dict[str, str]] = {}
         self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
+        self._arm = None
+        if arm_client:  # made before the executor spins: one added later from this thread was never answered
+            from std_srvs.srv import SetBool
+
+            self._arm = self.node.create_client(SetBool, "/heli_driver/arm")
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self._stop = threading.Event()
@@ -243,20 +268,18 @@ class Monitor:
         """Call /heli_driver/arm (std_srvs/SetBool, true), as a user would; returns the refusal or ""."""
         from std_srvs.srv import SetBool
 
-        client = self.node.create_client(SetBool, "/heli_driver/arm")
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
+        end = time.monotonic() + timeout
+        while not self._arm.service_is_ready():
+            if time.monotonic() > end:
                 return "the driver's arm service did not appear"
-            future = client.call_async(SetBool.Request(data=True))
-            end = time.monotonic() + timeout
-            while not future.done():
-                if time.monotonic() > end:
-                    return "no answer from the driver's arm service"
-                time.sleep(0.02)
-            result = future.result()
-            return "" if result.success else result.message
-        finally:
-            self.node.destroy_client(client)
+            time.sleep(0.02)
+        future = self._arm.call_async(SetBool.Request(data=True))
+        while not future.done():
+            if time.monotonic() > end:
+                return "no answer from the driver's arm service"
+            time.sleep(0.02)
+        result = future.result()
+        return "" if result.success else result.message
 
     def discovered(self, names) -> bool:
         have = set(self.node.get_node_names())
@@ -303,7 +326,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
     code = 0
     failed: tuple[str, int] | None = None
     try:
-        monitor = Monitor()
+        monitor = Monitor(arm_client=opt.arm)
         env = dict(os.environ)
         t0 = time.monotonic()
         recorder = [c for c in children if c.name == RECORDER[0]]
@@ -336,6 +359,9 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 break
         else:
             print(f"heli: graph up ({', '.join(expected)}) in {time.monotonic() - t0:.1f} s", flush=True)
+            for c in children:
+                c.sample_cpu()
+                c.cpu_up = (c.cpu_s, c.wall_s)
             if opt.arm:  # once start-up load has settled: a burst of late commands is worst at the start
                 monitor.spin(ARM_SETTLE)
                 refusal = monitor.arm_driver(opt.discovery_timeout)
@@ -355,6 +381,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
             for c in children:
                 rc = c.proc.poll()
                 if rc is None:
+                    c.sample_cpu()
                     continue
                 if c is plant and rc == 0:
                     failed = None
@@ -386,6 +413,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
             monitor.spin(0.2)  # let the last messages in
             if result is not None:
                 result["status"] = monitor.status
+                result["cpu"] = {c.name: c.cpu_fraction() for c in children}
             monitor.close()
         for s, h in old.items():
             signal.signal(s, h)

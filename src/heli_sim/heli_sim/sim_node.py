@@ -83,6 +83,7 @@ class SimNode(Node):
         self.finished = False
         self.exit_code = 0
         self._periods: deque[float] = deque(maxlen=5000)  # the last 10 s at 500 Hz
+        self._latency: deque[float] = deque(maxlen=5000)  # measurement published -> its command arrived, s
         self._last_tick = None
         self._sent_at = 0.0
         self._started_wall = None
@@ -148,6 +149,7 @@ class SimNode(Node):
             self.unexpected += 1  # late, early or repeated: the held command stays
             return
         self.h, self.h_ns = h, ns
+        self._latency.append(time.monotonic() - self._sent_at)
         if self.lockstep and not self.finished:
             self.fresh += 1
             self._advance()
@@ -155,7 +157,7 @@ class SimNode(Node):
     # -- real time ------------------------------------------------------------------------
     def _tick(self) -> None:
         now = time.monotonic()
-        if self._last_tick is not None:
+        if self._last_tick is not None and self.k >= 0:  # the plant's periods, not the start-up wait's
             self._periods.append(now - self._last_tick)
         self._last_tick = now
         if self.finished or not self._start():
@@ -186,6 +188,11 @@ class SimNode(Node):
             d = np.asarray(self._periods) * 1e3
             values["period_ms_p50"] = float(np.percentile(d, 50))
             values["period_ms_p99"] = float(np.percentile(d, 99))
+            values["period_ms_max"] = float(np.max(d))
+        if self._latency:
+            d = np.asarray(self._latency) * 1e3
+            values["latency_ms_p50"] = float(np.percentile(d, 50))
+            values["latency_ms_p99"] = float(np.percentile(d, 99))
         self.health.publish(values)
 
     def on_shutdown(self) -> None:
