@@ -60,10 +60,15 @@ def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
     assert "/diagnostics heli_driver" in counts
 
 
+def _emulated_graph(trace) -> Graph:
+    """The emulated hardware graph (60 s), tracing the board's outputs to ``trace``."""
+    return Graph("--emulated", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}",
+                 target="hardware", domain=BASE_DOMAIN + 2)
+
+
 def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period(tmp_path):
     trace = tmp_path / "trace.jsonl"
-    g = Graph("--emulated", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}", target="hardware",
-              domain=BASE_DOMAIN + 2)
+    g = _emulated_graph(trace)
     try:
         g.wait_for("heli: graph up", timeout=60)
         _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1500,
@@ -88,8 +93,7 @@ def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period
 
 def test_sigterm_writes_zero_volts_amplifiers_off_led_red_and_closes(tmp_path):
     trace = tmp_path / "trace.jsonl"
-    g = Graph("--emulated", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}", target="hardware",
-              domain=BASE_DOMAIN + 2)
+    g = _emulated_graph(trace)
     try:
         g.wait_for("heli: graph up", timeout=60)
         _wait(lambda: any(e["digital"] == [1, 1] and e["analog"] != [0.0, 0.0] for e in _trace(trace)), 30,

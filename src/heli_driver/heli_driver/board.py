@@ -27,13 +27,15 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Aero2Board", "BoardError", "WatchdogExpired", "Sample", "QuanserAero2Board", "EmulatedAero2Board", "LED", "BOARD_TYPE",
-           "COUNTS_PER_REV", "DifferenceVelocity", "SampleClock"]
+           "ENCODER_COUNTS", "DifferenceVelocity", "SampleClock"]
 
 BOARD_TYPE = "quanser_aero2_usb"
-COUNTS_PER_REV = {"pitch": 2880, "yaw": 4096}
+#: Counts per revolution (quadrature 4X) of encoder channels 0-3: motor 0, motor 1, pitch, yaw (UM p.7).
+ENCODER_COUNTS = {0: 2048, 1: 2048, 2: 2880, 3: 4096}
 ENCODERS = np.array([2, 3], dtype=np.uint32)  # pitch, yaw
+TACHOMETER_BASE = 14000  # other channel 14000 + n: speed of encoder n, counts/s
 ALL_ENCODERS = np.array([0, 1, 2, 3], dtype=np.uint32)
-TACHOMETERS = np.array([14002, 14003], dtype=np.uint32)  # pitch, yaw encoder speed, counts/s
+TACHOMETERS = TACHOMETER_BASE + ENCODERS  # pitch, yaw encoder speed, counts/s (uint32)
 CURRENTS = np.array([0, 1], dtype=np.uint32)  # motor 0 / 1 current, A
 MOTORS = np.array([0, 1], dtype=np.uint32)  # analog out: front (pitch) rotor, rear (yaw) rotor
 AMPLIFIERS = np.array([0, 1], dtype=np.uint32)  # digital out: amplifier enables
@@ -133,7 +135,7 @@ class Aero2Board:
         self._e = np.zeros(2, dtype=np.int32)
         self._o = np.zeros(2, dtype=np.float64)
         self._v = np.zeros(2, dtype=np.float64)
-        self._rad = np.array([2 * math.pi / COUNTS_PER_REV["pitch"], 2 * math.pi / COUNTS_PER_REV["yaw"]])
+        self._rad = np.array([2 * math.pi / ENCODER_COUNTS[int(c)] for c in ENCODERS])
 
     def _call(self, what: str, fn, *args):
         try:

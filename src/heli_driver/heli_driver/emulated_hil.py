@@ -43,14 +43,10 @@ import numpy as np
 
 from heli_sim.model import make_plant, rk4_step
 
-__all__ = ["EmulatedHIL", "EmulatedHILError", "FAULTS", "BOARD_TYPE", "COUNTS_PER_REV", "INFINITE"]
+from .board import BOARD_TYPE, ENCODER_COUNTS, HARDWARE_CLOCK_0, LEDS, TACHOMETER_BASE
 
-BOARD_TYPE = "quanser_aero2_usb"
-#: Encoder counts per revolution, quadrature 4X: motor 0, motor 1, pitch, yaw (UM p.7).
-COUNTS_PER_REV = {0: 2048, 1: 2048, 2: 2880, 3: 4096}
-INFINITE = 0x7FFFFFFF
-HARDWARE_CLOCK_0 = 0
-OVERWRITE_ON_OVERFLOW = 1
+__all__ = ["EmulatedHIL", "EmulatedHILError", "FAULTS"]
+
 FAULTS = ("", "stuck_encoder", "failing_reads", "hung_board")
 #: Error codes as the C API returns them (negative).
 QERR_BOARD_NOT_FOUND = -108
@@ -61,8 +57,8 @@ QERR_NOT_OPEN = -1
 _STEP = 0.002  # longest RK4 step of the emulated plant, s
 _AMP_VOLTS = 24.0  # amplifier maximum (UM Table 2)
 _OHMS_EFFECTIVE = 18.0 / 0.54  # current estimate: nominal 0.54 A at 18 V with the rotor at speed (UM Table 2)
-_TACHO = {14000: 0, 14001: 1, 14002: 2, 14003: 3}
-_LEDS = (11000, 11001, 11002)
+_TACHO = {TACHOMETER_BASE + n: n for n in ENCODER_COUNTS}
+_LEDS = tuple(int(c) for c in LEDS)
 _OPEN_BOARDS: set[str] = set()  # identifiers open in this process (the real driver's semaphore)
 
 
@@ -194,7 +190,7 @@ class EmulatedHIL:
 
     def _counts(self) -> np.ndarray:
         angles = np.array([0.0, 0.0, self.x[0], self.x[1]])
-        raw = np.array([math.floor(a * COUNTS_PER_REV[i] / (2 * math.pi)) for i, a in enumerate(angles)])
+        raw = np.array([math.floor(a * ENCODER_COUNTS[i] / (2 * math.pi)) for i, a in enumerate(angles)])
         counts = (raw - self.offsets).astype(np.int32)
         if self._faulty("stuck_encoder"):
             if self._frozen is None:
@@ -209,7 +205,7 @@ class EmulatedHIL:
     def _sample(self, analog_ch, encoder_ch, other_ch):
         counts = self._counts()
         rates = np.array([0.0, 0.0, self.x[2], self.x[3]])
-        tach = {ch: (0.0 if self._faulty("stuck_encoder") else rates[i] * COUNTS_PER_REV[i] / (2 * math.pi))
+        tach = {ch: (0.0 if self._faulty("stuck_encoder") else rates[i] * ENCODER_COUNTS[i] / (2 * math.pi))
                 for ch, i in _TACHO.items()}
         current = self._applied() / _OHMS_EFFECTIVE
         a = np.array([current[int(c)] for c in analog_ch], dtype=np.float64)

@@ -25,7 +25,7 @@ from . import JOINT_NAMES
 
 __all__ = [
     "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
-    "ArrayLayout", "COMMAND", "QUANTIZED", "stamp_ns", "stamp_from_ns", "make_joint_state", "fill_joint_state",
+    "ArrayLayout", "COMMAND", "QUANTIZED", "message_class", "stamp_ns", "stamp_from_ns", "make_joint_state", "fill_joint_state",
     "read_joint_state", "NODE_NAMES",
 ]
 
@@ -79,6 +79,14 @@ class InvalidMessage(ValueError):
     def __init__(self, reason: str, detail: str):
         super().__init__(f"{reason}: {detail}")
         self.reason = reason
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (e.g. a topic type from the graph or a bag schema)."""
+    import importlib
+
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 def stamp_ns(stamp) -> int:

@@ -19,7 +19,7 @@ import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .bag import iter_messages, read_info
-from .interface import MONITOR_QOS, TOPICS, stamp_from_ns
+from .interface import MONITOR_QOS, TOPICS, message_class, stamp_from_ns
 
 __all__ = ["PlayOptions", "play"]
 
@@ -47,13 +47,6 @@ def _qos(text: str) -> QoSProfile:
                                   else DurabilityPolicy.VOLATILE))
 
 
-def _msg_class(type_name: str):
-    import importlib
-
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
-
-
 def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print) -> int:
     """Publish the bag through ``node``'s publishers until done or ``stop`` is set; returns messages sent."""
     if not opt.rate > 0.0:
@@ -65,7 +58,7 @@ def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print) -> int:
         raise ValueError(f"not in the bag: {', '.join(missing)}")
     if opt.clock:
         wanted = [t for t in wanted if t["name"] != TOPICS["clock"]]
-    pubs = {t["name"]: node.create_publisher(_msg_class(t["type"]), t["name"], _qos(t["qos"])) for t in wanted}
+    pubs = {t["name"]: node.create_publisher(message_class(t["type"]), t["name"], _qos(t["qos"])) for t in wanted}
     clock_pub = None
     if opt.clock:
         from rosgraph_msgs.msg import Clock

@@ -20,7 +20,6 @@ The bag is flushed every ``flush_period`` s of wall time and closed on the way o
 from __future__ import annotations
 
 import functools
-import importlib
 import os
 import time
 
@@ -33,7 +32,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .bag import INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
 from .health import Health
-from .interface import LOOP_TOPICS, MONITOR_QOS, NODE_NAMES, TOPIC_TYPES, TOPICS
+from .interface import LOOP_TOPICS, MONITOR_QOS, NODE_NAMES, TOPIC_TYPES, TOPICS, message_class
 from .params import ParamSpec, declare
 from .runner import StartupError, main_for
 
@@ -75,11 +74,6 @@ def qos_dict(q: QoSProfile) -> dict:
             "lifespan": _duration(q.lifespan), "liveliness": q.liveliness.name.lower(),
             "liveliness_lease_duration": _duration(q.liveliness_lease_duration),
             "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
-
-
-def _msg_class(type_name: str):
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 def _yaml_value(v) -> str:
@@ -132,7 +126,7 @@ class RecorderNode(Node):
             qos.durability = DurabilityPolicy.TRANSIENT_LOCAL  # get what they published before we came
         self._types[topic] = type_name
         cb = functools.partial(self._on_message, topic)
-        self._subs[topic] = self.create_subscription(_msg_class(type_name), topic, cb, qos, raw=True)
+        self._subs[topic] = self.create_subscription(message_class(type_name), topic, cb, qos, raw=True)
 
     def _channel(self, topic: str):
         """The bag channel, made on the first message: by then the publishers (and their QoS) are known."""
