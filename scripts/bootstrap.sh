@@ -50,6 +50,8 @@ if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)"
         -r "$reqs" \
         -e src/heli_msgs_py -e src/heli_sim -e src/heli_control -e src/heli_driver) 2>&1 \
         | { grep -v "^WARNING: Location '.*' is ignored" || true; } >&2
+    # compile the IRLC step once into numba's cache, so no node pays it at start-up
+    "$HELI_VENV/bin/python" -c "import heli_control.irlc" >&2
     echo "$HELI_STAMP_WANT" > "$HELI_STAMP_FILE"
     echo "heli: environment ready" >&2
 fi

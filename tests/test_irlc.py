@@ -31,7 +31,7 @@ def test_eq37_known_answer_at_rest():
 
 
 def test_eq37_matches_vector_form_with_learned_weights():
-    """The scalar fast path equals (37) written with numpy vectors, for random states and weights."""
+    """The compiled step equals (37) written with numpy vectors, for random states and weights."""
     rng = np.random.default_rng(1)
     p = IRLCParams(voltage_limit=math.inf)
     c = IRLCController(p, PAPER)
@@ -45,11 +45,81 @@ def test_eq37_matches_vector_form_with_learned_weights():
         z2 = y[2:] - (-k1 * z1 + r.xd_dot)
         a1dot = -k1 * (y[2:] - r.xd_dot) + r.xd_ddot
         L, B = nominal_terms(y, PAPER)
-        nu_a = np.exp(-np.sum((np.concatenate([y, a1dot]) - c.actor_basis.centres) ** 2, axis=1))
+        nu_a = np.exp(-np.sum((np.concatenate([y, a1dot]) - c.actor_centres) ** 2, axis=1))
         xi = L + c.Wa.T @ nu_a + np.tanh(z2 / p.b1) * c.zeta + kc**2 * z1 / (kc**2 - y[:2] ** 2) + k2 * z2
         num = z2 * c.kappa**2 * (xi @ xi)
         expected = -np.linalg.solve(B, num / math.sqrt(c.kappa**2 * (z2 @ z2) * (xi @ xi) + p.delta_bar**2))
         np.testing.assert_allclose(c.update(0.0, 0.0, y, r), expected, rtol=1e-9, atol=1e-12)
+
+
+def _numpy_step(s: dict, p: IRLCParams, c: IRLCController, dt: float, y, r):
+    """(37)-(41) with (16)/(18)/(22)/(25) written with numpy vectors (docs/algorithm.md), updating ``s``."""
+    k1, k2, kc = np.array(p.k1), np.array(p.k2), np.array(p.kc)
+    z1 = y[:2] - r.xd
+    z2 = y[2:] - (-k1 * z1 + r.xd_dot)
+    a1dot = -k1 * (y[2:] - r.xd_dot) + r.xd_ddot
+    L, B = nominal_terms(y, PAPER)
+    ratio = np.minimum(np.abs(y[:2]) / kc, p.barrier_ratio_max)
+    beta = z1 / (1.0 - ratio**2) if p.barrier else z1
+    nu_c = np.exp(-np.sum((np.concatenate([y[:2], z1]) - c.critic_centres) ** 2, axis=1) / p.width_c**2)
+    nu_a = np.exp(-np.sum((np.concatenate([y, a1dot]) - c.actor_centres) ** 2, axis=1) / p.width_a**2)
+    q = s["Wc"].T @ nu_c if p.use_critic else np.zeros(2)
+    tz = np.tanh(z2 / p.b1)
+    xi = L + s["Wa"].T @ nu_a + tz * s["zeta"] + beta + k2 * z2
+    gain = s["kappa"] ** 2 * (xi @ xi) / math.sqrt(s["kappa"] ** 2 * (xi @ xi) * (z2 @ z2) + p.delta_bar**2)
+    u = -np.linalg.solve(B, gain * z2)
+    saturated = np.max(np.abs(u)) > p.voltage_limit
+    if saturated:
+        u = u * p.voltage_limit / np.max(np.abs(u))
+    if dt > 0.0:
+        if p.use_critic and s["prev"] is not None:
+            gamma = p.discount ** (dt / p.integration_interval)
+            scale = p.integration_interval * (gamma - 1.0) / math.log(p.discount)
+            pe = scale * ((np.abs(z1) > p.cost_threshold) if p.cost == "threshold" else (z1 / p.cost_threshold) ** 2)
+            dnu = gamma * nu_c - s["prev"] if p.critic_form == "standard" else nu_c - gamma * s["prev"]
+            e_c = s["Wc"].T @ dnu + pe
+            s["Wc"] = s["Wc"] + dt * p.lambda_c * (-np.outer(dnu, e_c) - p.sigma_c * s["Wc"])
+        dk = p.lambda_1 * (z2 @ xi - p.sigma_1 * s["kappa"])
+        dz = p.lambda_2 * (z2 @ tz - p.sigma_2 * s["zeta"])
+        dWa = p.lambda_a * (np.outer(nu_a, z2 + q) - p.sigma_a * s["Wa"])
+        if saturated and p.anti_windup:
+            dWa = np.where(dWa * s["Wa"] < 0.0, dWa, 0.0)
+            dk = dk if dk * s["kappa"] < 0.0 else 0.0
+            dz = dz if dz * s["zeta"] < 0.0 else 0.0
+        s["Wa"] = s["Wa"] + dt * dWa
+        s["kappa"] += dt * dk
+        s["zeta"] += dt * dz
+    s["prev"] = nu_c
+    return u
+
+
+@pytest.mark.parametrize("overrides", [
+    {}, {"voltage_limit": 2.0}, {"voltage_limit": 2.0, "anti_windup": False}, {"critic_form": "printed"},
+    {"cost": "quadratic", "barrier": False}, {"use_critic": False}, {"width_c": 0.3, "width_a": 2.0},
+])
+def test_compiled_step_equals_the_numpy_equations_while_learning(overrides):
+    """400 learning steps over random states and step lengths: u, W_c, W_a, kappa_hat, zeta_hat and the
+    critic's Q_hat equal the numpy form of the equations (the first step, dt = 0, learns nothing)."""
+    rng = np.random.default_rng(7)
+    p = IRLCParams(lambda_c=50.0, **overrides)
+    c = IRLCController(p, PAPER)
+    c.Wc[:] = rng.normal(0.0, 0.01, c.Wc.shape)  # learned weights, so that anti-windup has something to shrink
+    c.Wa[:] = rng.normal(0.0, 0.01, c.Wa.shape)
+    s = {"Wc": c.Wc.copy(), "Wa": c.Wa.copy(), "kappa": p.kappa_0, "zeta": p.zeta_0, "prev": None}
+    start = (c.Wc.copy(), c.Wa.copy())
+    y = np.zeros(4)
+    for k in range(400):
+        y = np.clip(y + rng.normal(0.0, 0.02, 4), [-0.35, -0.27, -1.0, -1.0], [0.35, 0.27, 1.0, 1.0])
+        r = ref_at(rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.3, 0.3, 2), rng.uniform(-0.3, 0.3, 2))
+        dt = rng.uniform(0.001, 0.003) if k else 0.0
+        expected = _numpy_step(s, p, c, dt, y, r)
+        np.testing.assert_allclose(c.update(0.0, dt, y, r), expected, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(s["Wa"], start[1]) and (not p.use_critic or not np.allclose(s["Wc"], start[0]))  # it learned
+    np.testing.assert_allclose(c.Wa, s["Wa"], rtol=1e-8, atol=1e-14)
+    np.testing.assert_allclose(c.Wc, s["Wc"], rtol=1e-8, atol=1e-14)
+    np.testing.assert_allclose((c.kappa, c.zeta), (s["kappa"], s["zeta"]), rtol=1e-9)
+    i = c.internals()
+    np.testing.assert_allclose(i[10:12], (np.linalg.norm(s["Wa"]), np.linalg.norm(s["Wc"])), rtol=1e-9)
 
 
 @pytest.mark.parametrize("form, sign", [("standard", 1.0), ("printed", -1.0)])
@@ -112,7 +182,7 @@ def test_bad_parameters_refused_with_name(name, value):
 
 def test_network_shape_read_only_after_start():
     c = IRLCController(IRLCParams(), PAPER)
-    assert c.critic_basis.size == 64 and c.actor_basis.size == 256  # n_c, n_a of Section IV
+    assert len(c.critic_centres) == 64 and len(c.actor_centres) == 256  # n_c, n_a of Section IV
     c.set_params(IRLCParams(k1=(12.0, 12.0)))
     assert c.params.k1 == (12.0, 12.0)
     with pytest.raises(ControllerConfigError, match="actor_counts"):

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from heli_control.rbf import RBFBasis, grid_centres
+from heli_control.irlc_kernel import _gaussians
+from heli_control.rbf import grid_centres
 
 
 def test_grid_shape_and_span():
@@ -15,8 +16,10 @@ def test_grid_shape_and_span():
 def test_basis_is_eq13():
     rng = np.random.default_rng(0)
     c = rng.uniform(-1, 1, (50, 4))
-    b = RBFBasis(c, width=0.7)
+    out = np.zeros(50)
     for _ in range(10):
         x = rng.uniform(-1, 1, 4)
-        np.testing.assert_allclose(b(x), np.exp(-np.sum((x - c) ** 2, axis=1) / 0.49), rtol=1e-12)
-    assert b(c[3])[3] == 1.0 or abs(b(c[3])[3] - 1.0) < 1e-12
+        _gaussians(x, c, 1.0 / 0.49, out)
+        np.testing.assert_allclose(out, np.exp(-np.sum((x - c) ** 2, axis=1) / 0.49), rtol=1e-12)
+    _gaussians(c[3], c, 1.0 / 0.49, out)
+    assert out[3] == 1.0

@@ -102,7 +102,7 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
         hk = quant(uk)
         x[k], xd[k], u[k], h[k] = state, ref.xd, uk, hk
         internals[k] = ctrl.internals()
-        if not np.all(np.isfinite(state)):
+        if not math.isfinite(sum(state.tolist())):  # NaN or inf anywhere (cheaper than np.isfinite)
             break
         state = rk4_step(tk, state, hk, T, plant)
     kc = getattr(ctrl.params, "kc", IRLCParams().kc)  # PD has no constraint: report against the paper's

@@ -20,7 +20,8 @@ import numpy as np
 
 from heli_sim.model import PlantParams, nominal_terms_scalar
 
-from .rbf import RBFBasis, grid_centres
+from .irlc_kernel import EST_KAPPA, EST_ZETA, irlc_step, pack
+from .rbf import grid_centres
 from .reference import Reference
 
 __all__ = [
@@ -144,10 +145,9 @@ class IRLCController:
         self.plant = plant
         self.params = params.validate()
         p = self.params
-        self.critic_basis = RBFBasis(grid_centres(p.critic_counts, p.critic_half_ranges), p.width_c)
-        self.actor_basis = RBFBasis(grid_centres(p.actor_counts, p.actor_half_ranges), p.width_a)
-        self._xc = np.zeros(4)
-        self._xa = np.zeros(6)
+        self.critic_centres = grid_centres(p.critic_counts, p.critic_half_ranges)  # n_c x 4, X_c = [x1, z1]
+        self.actor_centres = grid_centres(p.actor_counts, p.actor_half_ranges)  # n_a x 6, X_a = [x1, x2, a1_dot]
+        self._packed = pack(p)
         self.reset()
 
     # -- parameters -----------------------------------------------------------------
@@ -163,16 +163,34 @@ class IRLCController:
             if getattr(params, name) != getattr(self.params, name):
                 raise ControllerConfigError(f"{name} is read-only after start")
         self.params = params
+        self._packed = pack(params)
 
     # -- state ------------------------------------------------------------------------
     def reset(self) -> None:
         p = self.params
-        self.Wc = np.zeros((self.critic_basis.size, 2))
-        self.Wa = np.zeros((self.actor_basis.size, 2))
-        self.kappa = float(p.kappa_0)
-        self.zeta = float(p.zeta_0)
-        self._prev_nu_c: np.ndarray | None = None
+        n_c, n_a = len(self.critic_centres), len(self.actor_centres)
+        self.Wc = np.zeros((n_c, 2))  # critic weights, columns [pitch, yaw]: Q_hat = Wc' nu_c (20)
+        self.Wa = np.zeros((n_a, 2))  # actor weights: W_a' nu_a of (36)
+        self._est = np.array([p.kappa_0, p.zeta_0, 0.0])  # kappa_hat, zeta_hat, "nu_prev is set"
+        self._nu_prev = np.zeros(n_c)  # critic basis of the previous step, for (22)
+        self._nu = np.zeros(n_c + n_a)
         self._internals = np.zeros(len(INTERNAL_LABELS))
+
+    @property
+    def kappa(self) -> float:
+        return float(self._est[EST_KAPPA])
+
+    @kappa.setter
+    def kappa(self, value: float) -> None:
+        self._est[EST_KAPPA] = value
+
+    @property
+    def zeta(self) -> float:
+        return float(self._est[EST_ZETA])
+
+    @zeta.setter
+    def zeta(self, value: float) -> None:
+        self._est[EST_ZETA] = value
 
     def internals(self) -> np.ndarray:
         """Values named by :data:`INTERNAL_LABELS` after the last update."""
@@ -182,110 +200,17 @@ class IRLCController:
     def update(self, t: float, dt: float, y, ref: Reference) -> np.ndarray:
         """One step of (37) and, if ``dt > 0``, of the learning laws; returns ``u`` (V).
 
-        Two-vectors are handled as floats (cheaper than numpy on length 2);
-        only the networks use numpy.
+        The maths is :func:`heli_control.irlc_kernel.irlc_step` (compiled); the nominal model
+        comes from heli_sim.model, its one home.
         """
         p = self.params
-        th, ph, thd, phd = float(y[0]), float(y[1]), float(y[2]), float(y[3])
-        xd0, xd1 = float(ref.xd[0]), float(ref.xd[1])
-        v0, v1 = float(ref.xd_dot[0]), float(ref.xd_dot[1])
-        k10, k11 = p.k1
-        z10, z11 = th - xd0, ph - xd1
-        z20 = thd - (-k10 * z10 + v0)  # z2 = x2 - alpha_1, alpha_1 = -K1 z1 + xd_dot (32)
-        z21 = phd - (-k11 * z11 + v1)
-        a0 = -k10 * (thd - v0) + float(ref.xd_ddot[0])  # alpha_1_dot, analytic (paper-notes 9)
-        a1 = -k11 * (phd - v1) + float(ref.xd_ddot[1])
-        l0, l1, b00, b01, b10, b11 = nominal_terms_scalar(th, thd, phd, self.plant)
-
-        guard = 0.0
-        if p.barrier:  # K_ci^2 z_1i / (K_ci^2 - x_1i^2) of (33)/(37), guarded (paper-notes 10)
-            r0, r1 = abs(th) / p.kc[0], abs(ph) / p.kc[1]
-            if max(r0, r1) >= p.barrier_ratio_max:
-                guard = 1.0
-                r0, r1 = min(r0, p.barrier_ratio_max), min(r1, p.barrier_ratio_max)
-            beta0, beta1 = z10 / (1.0 - r0 * r0), z11 / (1.0 - r1 * r1)
-        else:  # quadratic Lyapunov function: the cross term is z1 itself
-            beta0, beta1 = z10, z11
-
-        xc = self._xc
-        xc[0], xc[1], xc[2], xc[3] = th, ph, z10, z11
-        nu_c = self.critic_basis(xc)
-        xa = self._xa
-        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5] = th, ph, thd, phd, a0, a1
-        nu_a = self.actor_basis(xa)
-
-        if p.use_critic:
-            q0, q1 = self.Wc.T @ nu_c  # Q_hat (20)
-        else:
-            q0 = q1 = 0.0
-        wa0, wa1 = self.Wa.T @ nu_a
-        tz0, tz1 = math.tanh(z20 / p.b1), math.tanh(z21 / p.b1)
-        xi0 = l0 + wa0 + tz0 * self.zeta + beta0 + p.k2[0] * z20  # xi of (37)
-        xi1 = l1 + wa1 + tz1 * self.zeta + beta1 + p.k2[1] * z21
-        k2xx = self.kappa * self.kappa * (xi0 * xi0 + xi1 * xi1)
-        gain = k2xx / math.sqrt(k2xx * (z20 * z20 + z21 * z21) + p.delta_bar * p.delta_bar)
-        det = b00 * b11 - b01 * b10
-        w0, w1 = gain * z20, gain * z21
-        u0 = -(b11 * w0 - b01 * w1) / det  # u = -B^-1 z2 gain (37)
-        u1 = -(-b10 * w0 + b00 * w1) / det
-
-        peak = max(abs(u0), abs(u1))
-        saturated = peak > p.voltage_limit
-        if saturated:  # scale the vector: keep the direction (37) asks for
-            s = p.voltage_limit / peak
-            u0, u1 = u0 * s, u1 * s
-
-        e_c = (0.0, 0.0)
-        if dt > 0.0:
-            e_c = self._learn(dt, (z10, z11), (z20, z21), z20 * xi0 + z21 * xi1,
-                              z20 * tz0 + z21 * tz1, nu_c, nu_a, (q0, q1), saturated)
-        self._prev_nu_c = nu_c
-
-        out = self._internals
-        out[0], out[1], out[2], out[3] = z10, z11, z20, z21
-        out[4], out[5] = self.kappa, self.zeta
-        out[6], out[7] = q0, q1
-        out[8], out[9] = e_c
-        out[10] = math.sqrt(float(np.vdot(self.Wa, self.Wa)))
-        out[11] = math.sqrt(float(np.vdot(self.Wc, self.Wc)))
-        out[12] = 1.0 if saturated else 0.0
-        out[13] = guard
-        return np.array([u0, u1])
-
-    def _learn(self, dt, z1, z2, z2_xi, z2_tz, nu_c, nu_a, q_hat, saturated):
-        """Euler step of (25), (41), (38), (39); returns the critic error e_c (22)."""
-        p = self.params
-        e_c = (0.0, 0.0)
-        if p.use_critic and self._prev_nu_c is not None:
-            gamma = p.discount ** (dt / p.integration_interval)
-            scale = p.integration_interval * (gamma - 1.0) / math.log(p.discount)  # (18)
-            if p.cost == "threshold":  # (16)
-                pe = (scale * (abs(z1[0]) > p.cost_threshold), scale * (abs(z1[1]) > p.cost_threshold))
-            else:  # continuous quadratic cost, normalised by e (RLC baseline)
-                pe = (scale * (z1[0] / p.cost_threshold) ** 2, scale * (z1[1] / p.cost_threshold) ** 2)
-            if p.critic_form == "standard":  # Q(t-T) = p_e + varsigma Q(t)
-                dnu = gamma * nu_c - self._prev_nu_c
-            else:  # (22) as printed
-                dnu = nu_c - gamma * self._prev_nu_c
-            ec0, ec1 = self.Wc.T @ dnu
-            e_c = (ec0 + pe[0], ec1 + pe[1])
-            self.Wc *= 1.0 - dt * p.lambda_c * p.sigma_c  # (25)
-            self.Wc -= (dt * p.lambda_c) * np.multiply.outer(dnu, e_c)
-
-        dkappa = p.lambda_1 * (z2_xi - p.sigma_1 * self.kappa)  # (38)
-        dzeta = p.lambda_2 * (z2_tz - p.sigma_2 * self.zeta)  # (39)
-        ea = (z2[0] + q_hat[0], z2[1] + q_hat[1])  # e_a of (40)
-        if saturated and p.anti_windup:  # conditional integration: estimates may only shrink
-            dWa = p.lambda_a * (np.multiply.outer(nu_a, ea) - p.sigma_a * self.Wa)
-            self.Wa += dt * np.where(dWa * self.Wa < 0.0, dWa, 0.0)
-            dkappa = dkappa if dkappa * self.kappa < 0.0 else 0.0
-            dzeta = dzeta if dzeta * self.zeta < 0.0 else 0.0
-        else:  # (41)
-            self.Wa *= 1.0 - dt * p.lambda_a * p.sigma_a
-            self.Wa += (dt * p.lambda_a) * np.multiply.outer(nu_a, ea)
-        self.kappa += dt * dkappa
-        self.zeta += dt * dzeta
-        return e_c
+        y = np.asarray(y, dtype=float)
+        lb = nominal_terms_scalar(float(y[0]), float(y[2]), float(y[3]), self.plant)
+        u = irlc_step(y, ref.xd, ref.xd_dot, ref.xd_ddot, float(dt), lb, self._packed,
+                      self.critic_centres, 1.0 / (p.width_c * p.width_c), self.actor_centres,
+                      1.0 / (p.width_a * p.width_a), self.Wc, self.Wa, self._nu_prev, self._est, self._nu,
+                      self._internals)
+        return np.array(u)
 
 
 #: Description of every IRLCParams field (the parameter spec's text) and the read-only set.

@@ -34,11 +34,13 @@ class SineReference:
 
     def __call__(self, t: float) -> Reference:
         w = self.frequency
-        a = np.asarray(self.amplitude, dtype=float)
+        a0, a1 = self.amplitude
         s, c = math.sin(w * t), math.cos(w * t)
         if 0.0 <= t < self.ramp:  # product rule with the envelope e(t)
             k = math.pi / self.ramp
             e, e1, e2 = 0.5 * (1.0 - math.cos(k * t)), 0.5 * k * math.sin(k * t), 0.5 * k * k * math.cos(k * t)
-            return Reference(xd=a * (e * s), xd_dot=a * (e1 * s + e * w * c),
-                             xd_ddot=a * (e2 * s + 2.0 * e1 * w * c - e * w * w * s))
-        return Reference(xd=a * s, xd_dot=a * (w * c), xd_ddot=a * (-w * w * s))
+            p, v, acc = e * s, e1 * s + e * w * c, e2 * s + 2.0 * e1 * w * c - e * w * w * s
+        else:
+            p, v, acc = s, w * c, -w * w * s
+        return Reference(xd=np.array((a0 * p, a1 * p)), xd_dot=np.array((a0 * v, a1 * v)),
+                         xd_ddot=np.array((a0 * acc, a1 * acc)))

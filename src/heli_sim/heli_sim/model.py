@@ -130,30 +130,44 @@ def nominal_terms(x, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
     return np.array([l0, l1]), np.array([[b00, b01], [b10, b11]])
 
 
-def f(t: float, x, u, plant: TruePlant) -> np.ndarray:
-    """State derivative of the true plant (4): ``[x2, (1+c) L + B u + d(t)]``."""
+def _accel(t: float, theta: float, theta_dot: float, phi_dot: float, vp: float, vy: float, plant: TruePlant):
+    """``x2_dot`` of the true plant (4): ``(1+c) L + B u + d(t)``, as two floats."""
     p = plant.params
-    theta, theta_dot, phi_dot = float(x[0]), float(x[2]), float(x[3])
     f1, f2, g1, g2 = _terms(theta, theta_dot, phi_dot, p)
-    vp, vy = float(u[0]), float(u[1])
     d0, d1 = plant.disturbance(t)
     k = 1.0 + plant.uncertainty
-    return np.array([
-        theta_dot,
-        phi_dot,
-        (k * f2 + p.kpp * vp + p.kpy * vy) / f1 + d0,
-        (k * g2 + p.kyp * vp + p.kyy * vy) / g1 + d1,
-    ])
+    return (k * f2 + p.kpp * vp + p.kpy * vy) / f1 + d0, (k * g2 + p.kyp * vp + p.kyy * vy) / g1 + d1
+
+
+def f(t: float, x, u, plant: TruePlant) -> np.ndarray:
+    """State derivative of the true plant (4): ``[x2, (1+c) L + B u + d(t)]``."""
+    theta_dot, phi_dot = float(x[2]), float(x[3])
+    acc = _accel(t, float(x[0]), theta_dot, phi_dot, float(u[0]), float(u[1]), plant)
+    return np.array([theta_dot, phi_dot, *acc])
 
 
 def rk4_step(t: float, x, u, h: float, plant: TruePlant) -> np.ndarray:
-    """One classical Runge-Kutta step of length ``h`` with ``u`` held constant (ZOH)."""
-    x = np.asarray(x, dtype=float)
-    k1 = f(t, x, u, plant)
-    k2 = f(t + 0.5 * h, x + 0.5 * h * k1, u, plant)
-    k3 = f(t + 0.5 * h, x + 0.5 * h * k2, u, plant)
-    k4 = f(t + h, x + h * k3, u, plant)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    """One classical Runge-Kutta step of length ``h`` with ``u`` held constant (ZOH).
+
+    Written with floats (the yaw angle does not enter the dynamics): numpy calls on
+    4-vectors cost ~1-3 us each on a lab PC, a quarter of the loop's budget at 1 kHz.
+    """
+    th, ph, thd, phd = float(x[0]), float(x[1]), float(x[2]), float(x[3])
+    vp, vy = float(u[0]), float(u[1])
+    a1, b1 = _accel(t, th, thd, phd, vp, vy, plant)  # k1 = [thd, phd, a1, b1]
+    hh = 0.5 * h
+    t2 = t + hh
+    a2, b2 = _accel(t2, th + hh * thd, thd + hh * a1, phd + hh * b1, vp, vy, plant)
+    thd2, phd2 = thd + hh * a1, phd + hh * b1  # k2 = [thd2, phd2, a2, b2]
+    a3, b3 = _accel(t2, th + hh * thd2, thd + hh * a2, phd + hh * b2, vp, vy, plant)
+    thd3, phd3 = thd + hh * a2, phd + hh * b2  # k3
+    a4, b4 = _accel(t + h, th + h * thd3, thd + h * a3, phd + h * b3, vp, vy, plant)
+    thd4, phd4 = thd + h * a3, phd + h * b3  # k4
+    w = h / 6.0
+    return np.array([th + w * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4),
+                     ph + w * (phd + 2.0 * phd2 + 2.0 * phd3 + phd4),
+                     thd + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+                     phd + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)])
 
 
 def make_plant(preset: str = "paper", case: int = 2, disturbance_amplitude: float | None = None,

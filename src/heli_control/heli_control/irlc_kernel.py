@@ -1,0 +1,172 @@
+"""The IRLC step, compiled: control law (37), critic (18)/(22)/(25), actor (40)/(41), laws (38)/(39).
+
+Why compiled: the step is about 60 small vector operations on 2- to 256-element arrays; as
+numpy calls they cost 60-90 us on a 2-core lab PC (each call ~1-3 us of dispatch), as one
+numba function ~5 us (``scripts/heli bench``, README "Performance").  The function is
+compiled at import for one signature and kept in numba's cache (``__pycache__``), so only the
+first import on a machine pays the compile time (``scripts/bootstrap.sh`` does it at set-up).
+
+:class:`heli_control.irlc.IRLCController` owns the parameters and the state arrays and calls
+:func:`irlc_step`; ``tests/test_irlc.py`` checks it against the equations written with numpy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import float64, njit, types
+
+__all__ = ["CFG_FIELDS", "pack", "irlc_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV"]
+
+#: The numbers of IRLCParams the step reads, in the order of the packed vector ``c``.
+CFG_FIELDS = ("k1_p", "k1_y", "k2_p", "k2_y", "kc_p", "kc_y", "cost_threshold", "integration_interval",
+              "discount", "lambda_c", "sigma_c", "lambda_a", "sigma_a", "lambda_1", "lambda_2", "sigma_1",
+              "sigma_2", "b1", "delta_bar", "barrier_ratio_max", "voltage_limit", "use_critic",
+              "quadratic_cost", "printed_form", "barrier", "anti_windup")
+(K1P, K1Y, K2P, K2Y, KCP, KCY, E, T, VARSIGMA, LAMBDA_C, SIGMA_C, LAMBDA_A, SIGMA_A, LAMBDA_1, LAMBDA_2,
+ SIGMA_1, SIGMA_2, B1, DELTA_BAR, RATIO_MAX, U_LIMIT, USE_CRITIC, QUADRATIC, PRINTED, BARRIER,
+ ANTI_WINDUP) = range(len(CFG_FIELDS))
+#: Entries of the estimate vector ``est``.
+EST_KAPPA, EST_ZETA, EST_HAS_PREV = 0, 1, 2
+
+
+def pack(p) -> np.ndarray:
+    """The packed parameter vector of an IRLCParams (order: :data:`CFG_FIELDS`)."""
+    return np.array([p.k1[0], p.k1[1], p.k2[0], p.k2[1], p.kc[0], p.kc[1], p.cost_threshold,
+                     p.integration_interval, p.discount, p.lambda_c, p.sigma_c, p.lambda_a, p.sigma_a,
+                     p.lambda_1, p.lambda_2, p.sigma_1, p.sigma_2, p.b1, p.delta_bar, p.barrier_ratio_max,
+                     p.voltage_limit, float(p.use_critic), float(p.cost == "quadratic"),
+                     float(p.critic_form == "printed"), float(p.barrier), float(p.anti_windup)])
+
+
+_V = float64[:]
+_M = float64[:, :]
+_SIGNATURE = types.UniTuple(float64, 2)(_V, _V, _V, _V, float64, types.UniTuple(float64, 6), _V,
+                                        _M, float64, _M, float64, _M, _M, _V, _V, _V, _V)
+
+
+@njit(fastmath=False, cache=True)
+def _gaussians(x, centres, inv_w2, out):
+    """nu_i = exp(-|x - c_i|^2 / w^2) of (13) for every centre row c_i."""
+    for i in range(centres.shape[0]):
+        d2 = 0.0
+        for j in range(centres.shape[1]):
+            d = x[j] - centres[i, j]
+            d2 += d * d
+        out[i] = math.exp(-inv_w2 * d2)
+
+
+@njit(_SIGNATURE, fastmath=False, cache=True)
+def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa, nu_prev, est,
+              nu, out):
+    """One step: returns ``u`` (V); learns if ``dt > 0``; writes the internals into ``out``.
+
+    ``y = [theta, phi, theta_dot, phi_dot]``; ``lb = (L0, L1, B00, B01, B10, B11)`` the nominal
+    model (5) at ``y``; ``c`` the packed parameters; ``Wc (n_c, 2)``, ``Wa (n_a, 2)``, ``nu_prev``
+    (the previous critic basis), ``est = [kappa, zeta, has_prev]`` are updated in place; ``nu`` is
+    scratch of length ``n_c + n_a``.  ``out`` follows irlc.INTERNAL_LABELS.
+    """
+    th, ph, thd, phd = y[0], y[1], y[2], y[3]
+    z10, z11 = th - xd[0], ph - xd[1]
+    z20 = thd - (-c[K1P] * z10 + xd_dot[0])  # z2 = x2 - alpha_1, alpha_1 = -K1 z1 + xd_dot (32)
+    z21 = phd - (-c[K1Y] * z11 + xd_dot[1])
+    a0 = -c[K1P] * (thd - xd_dot[0]) + xd_ddot[0]  # alpha_1_dot, analytic (paper-notes 9)
+    a1 = -c[K1Y] * (phd - xd_dot[1]) + xd_ddot[1]
+    l0, l1, b00, b01, b10, b11 = lb
+    kappa, zeta = est[EST_KAPPA], est[EST_ZETA]
+
+    guard = 0.0
+    if c[BARRIER] > 0.0:  # K_ci^2 z_1i / (K_ci^2 - x_1i^2) of (33)/(37), guarded (paper-notes 10)
+        r0, r1 = abs(th) / c[KCP], abs(ph) / c[KCY]
+        if max(r0, r1) >= c[RATIO_MAX]:
+            guard = 1.0
+            r0, r1 = min(r0, c[RATIO_MAX]), min(r1, c[RATIO_MAX])
+        beta0, beta1 = z10 / (1.0 - r0 * r0), z11 / (1.0 - r1 * r1)
+    else:  # quadratic Lyapunov function: the cross term is z1 itself
+        beta0, beta1 = z10, z11
+
+    n_c = centres_c.shape[0]
+    nu_c, nu_a = nu[:n_c], nu[n_c:]
+    _gaussians(np.array((th, ph, z10, z11)), centres_c, inv_wc2, nu_c)  # X_c = [x1, z1]
+    _gaussians(np.array((th, ph, thd, phd, a0, a1)), centres_a, inv_wa2, nu_a)  # X_a = [x1, x2, alpha1_dot]
+    q0 = q1 = wa0 = wa1 = 0.0
+    if c[USE_CRITIC] > 0.0:
+        for i in range(n_c):  # Q_hat = W_c' nu_c (20)
+            q0 += Wc[i, 0] * nu_c[i]
+            q1 += Wc[i, 1] * nu_c[i]
+    for i in range(nu_a.shape[0]):
+        wa0 += Wa[i, 0] * nu_a[i]
+        wa1 += Wa[i, 1] * nu_a[i]
+
+    tz0, tz1 = math.tanh(z20 / c[B1]), math.tanh(z21 / c[B1])
+    xi0 = l0 + wa0 + tz0 * zeta + beta0 + c[K2P] * z20  # xi of (37)
+    xi1 = l1 + wa1 + tz1 * zeta + beta1 + c[K2Y] * z21
+    k2xx = kappa * kappa * (xi0 * xi0 + xi1 * xi1)
+    gain = k2xx / math.sqrt(k2xx * (z20 * z20 + z21 * z21) + c[DELTA_BAR] * c[DELTA_BAR])
+    det = b00 * b11 - b01 * b10
+    w0, w1 = gain * z20, gain * z21
+    u0 = -(b11 * w0 - b01 * w1) / det  # u = -B^-1 z2 gain (37)
+    u1 = -(-b10 * w0 + b00 * w1) / det
+    peak = max(abs(u0), abs(u1))
+    saturated = peak > c[U_LIMIT]
+    if saturated:  # scale the vector: keep the direction (37) asks for
+        s = c[U_LIMIT] / peak
+        u0, u1 = u0 * s, u1 * s
+
+    ec0 = ec1 = 0.0
+    if dt > 0.0:
+        # Critic (25) on the integral Bellman residual e_c (22) with the cost p_e of (16)/(18).
+        if c[USE_CRITIC] > 0.0 and est[EST_HAS_PREV] > 0.0:
+            gamma = c[VARSIGMA] ** (dt / c[T])
+            scale = c[T] * (gamma - 1.0) / math.log(c[VARSIGMA])  # (18)
+            if c[QUADRATIC] > 0.0:  # continuous quadratic cost, normalised by e (RLC baseline)
+                pe0, pe1 = scale * (z10 / c[E]) ** 2, scale * (z11 / c[E]) ** 2
+            else:  # threshold cost (16)
+                pe0 = scale if abs(z10) > c[E] else 0.0
+                pe1 = scale if abs(z11) > c[E] else 0.0
+            g_now, g_prev = (1.0, gamma) if c[PRINTED] > 0.0 else (gamma, 1.0)  # (22) as printed, or
+            for i in range(n_c):  # the standard Bellman residual Q(t-T) = p_e + varsigma Q(t)
+                dnu = g_now * nu_c[i] - g_prev * nu_prev[i]
+                ec0 += Wc[i, 0] * dnu
+                ec1 += Wc[i, 1] * dnu
+            ec0, ec1 = ec0 + pe0, ec1 + pe1
+            rate = dt * c[LAMBDA_C]
+            leak = 1.0 - rate * c[SIGMA_C]
+            for i in range(n_c):
+                dnu = g_now * nu_c[i] - g_prev * nu_prev[i]
+                Wc[i, 0] = Wc[i, 0] * leak - rate * dnu * ec0
+                Wc[i, 1] = Wc[i, 1] * leak - rate * dnu * ec1
+
+        dkappa = c[LAMBDA_1] * ((z20 * xi0 + z21 * xi1) - c[SIGMA_1] * kappa)  # (38)
+        dzeta = c[LAMBDA_2] * ((z20 * tz0 + z21 * tz1) - c[SIGMA_2] * zeta)  # (39)
+        ea0, ea1 = z20 + q0, z21 + q1  # e_a of (40)
+        if saturated and c[ANTI_WINDUP] > 0.0:  # conditional integration: estimates may only shrink
+            for i in range(nu_a.shape[0]):
+                d0 = c[LAMBDA_A] * (nu_a[i] * ea0 - c[SIGMA_A] * Wa[i, 0])
+                d1 = c[LAMBDA_A] * (nu_a[i] * ea1 - c[SIGMA_A] * Wa[i, 1])
+                if d0 * Wa[i, 0] < 0.0:
+                    Wa[i, 0] += dt * d0
+                if d1 * Wa[i, 1] < 0.0:
+                    Wa[i, 1] += dt * d1
+            dkappa = dkappa if dkappa * kappa < 0.0 else 0.0
+            dzeta = dzeta if dzeta * zeta < 0.0 else 0.0
+        else:  # (41)
+            rate = dt * c[LAMBDA_A]
+            leak = 1.0 - rate * c[SIGMA_A]
+            for i in range(nu_a.shape[0]):
+                Wa[i, 0] = Wa[i, 0] * leak + rate * nu_a[i] * ea0
+                Wa[i, 1] = Wa[i, 1] * leak + rate * nu_a[i] * ea1
+        est[EST_KAPPA] = kappa + dt * dkappa
+        est[EST_ZETA] = zeta + dt * dzeta
+    nu_prev[:] = nu_c
+    est[EST_HAS_PREV] = 1.0
+
+    out[0], out[1], out[2], out[3] = z10, z11, z20, z21
+    out[4], out[5] = est[EST_KAPPA], est[EST_ZETA]
+    out[6], out[7], out[8], out[9] = q0, q1, ec0, ec1
+    out[10] = math.sqrt(np.sum(Wa * Wa))
+    out[11] = math.sqrt(np.sum(Wc * Wc))
+    out[12] = 1.0 if saturated else 0.0
+    out[13] = guard
+    return u0, u1
