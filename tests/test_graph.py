@@ -103,8 +103,8 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
 
         def z2_matches(k1, values, ns):
             (pos, vel), (xd, xd_dot) = js[ns], ref[ns]
-            z1 = pos - xd
-            z2 = vel - (-k1 * z1 + xd_dot)
+            z1 = np.subtract(pos, xd)
+            z2 = np.subtract(vel, -k1 * z1 + xd_dot)
             return np.allclose(values[2:4], z2, atol=1e-9)
 
         # the probe may lag the graph (it takes every message of four 500 Hz topics), so the switch is
@@ -249,9 +249,17 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
 
 
 def test_composed_lockstep_equals_batch(tmp_path):
+    """Composed, the loop runs over the intra-process bus and the recorder (another process) still
+    gets every message over DDS."""
+    from heli_bag import published_vs_recorded
+    from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
+
     graph, batch = _graph_vs_batch(1, 1.0, composed=True, bag=tmp_path / "bag")
     assert len(graph.t) == len(batch.t) == 501
     np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
+    counts = published_vs_recorded(tmp_path / "bag")
+    for key in ("joint_states", "clock") + LOOP_TOPICS:
+        assert counts[TOPICS[key]][1] == counts[TOPICS[key]][0] >= 501, (key, counts[TOPICS[key]])
 
 
 def test_config_yaml_matches_the_parameter_specs():

@@ -1,7 +1,13 @@
-"""The sim graph composed in one process (one EventsExecutor): heli_sim, heli_controller, heli_quantizer."""
+"""The sim graph composed in one process (one EventsExecutor): heli_sim, heli_controller, heli_quantizer.
+
+The loop's messages between them go through an intra-process bus (heli_msgs_py.intra), and over
+DDS to every observer outside the process.
+"""
 
 import sys
+from functools import partial
 
+from heli_msgs_py.intra import IntraProcessBus
 from heli_msgs_py.runner import run_nodes
 from heli_sim.sim_node import SimNode
 
@@ -10,7 +16,8 @@ from .quantizer_node import QuantizerNode
 
 
 def main(args=None):
-    sys.exit(run_nodes([SimNode, ControllerNode, QuantizerNode], args=args))
+    bus = IntraProcessBus()
+    sys.exit(run_nodes([partial(n, bus=bus) for n in (SimNode, ControllerNode, QuantizerNode)], args=args, bus=bus))
 
 
 if __name__ == "__main__":

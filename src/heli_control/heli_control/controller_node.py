@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.health import Health
+from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import (COMMAND, CONTROL_QOS, NODE_NAMES, TOPICS, ArrayLayout, InvalidMessage,
                                     fill_joint_state, make_joint_state, read_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
@@ -79,7 +80,7 @@ def build_config(v: dict) -> Config:
 
 
 class ControllerNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, bus=None, **kwargs):
         super().__init__(NODE_NAMES["controller"], **kwargs)
         self.live = LiveParams(self, controller_specs(), build_config)
         self.health = Health(self)
@@ -93,10 +94,11 @@ class ControllerNode(Node):
 
         self._cmd = COMMAND.make()
         self._ref = make_joint_state()
-        self._pub_cmd = self.create_publisher(Float64MultiArray, TOPICS["voltage_command"], CONTROL_QOS)
-        self._pub_ref = self.create_publisher(JointState, TOPICS["reference"], CONTROL_QOS)
-        self._pub_state = self.create_publisher(Float64MultiArray, TOPICS["controller_state"], CONTROL_QOS)
-        self.create_subscription(JointState, TOPICS["joint_states"], self._on_joint_state, CONTROL_QOS)
+        sent = self.health.published
+        self._pub_cmd = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_command"], CONTROL_QOS, sent, bus)
+        self._pub_ref = LoopPublisher(self, JointState, TOPICS["reference"], CONTROL_QOS, sent, bus)
+        self._pub_state = LoopPublisher(self, Float64MultiArray, TOPICS["controller_state"], CONTROL_QOS, sent, bus)
+        loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, CONTROL_QOS, bus)
         self.create_timer(1.0, self._diagnostics)
 
     def _apply(self, cfg: Config, new_instance: bool) -> None:
@@ -122,7 +124,6 @@ class ControllerNode(Node):
         if ns == self._last_ns:  # a resent measurement: answer it again, learn nothing
             self.duplicates += 1
             self._pub_cmd.publish(self._cmd)
-            self.health.published[TOPICS["voltage_command"]] += 1
             return
         new = self.live.take()  # parameter changes land here, between two steps
         if new is not None:
@@ -146,10 +147,6 @@ class ControllerNode(Node):
         self._pub_ref.publish(fill_joint_state(self._ref, ns, ref.xd, ref.xd_dot))
         internals = self.ctrl.internals()
         self._pub_state.publish(self.state_layout.fill(self._state, internals, ns))
-        sent = self.health.published
-        sent[TOPICS["voltage_command"]] += 1
-        sent[TOPICS["reference"]] += 1
-        sent[TOPICS["controller_state"]] += 1
         self._z1_abs = (abs(internals[0]), abs(internals[1]))
 
     def _diagnostics(self) -> None:

@@ -8,6 +8,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.health import Health
+from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import COMMAND, CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.runner import main_for
@@ -32,15 +33,16 @@ def _build(v: dict) -> HysteresisQuantizer:
 
 
 class QuantizerNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, bus=None, **kwargs):
         super().__init__(NODE_NAMES["quantizer"], **kwargs)
         self.live = LiveParams(self, quantizer_specs(), _build)
         self.quantizer = self.live.snapshot
         self.health = Health(self)
         self.steps = 0
         self._out = QUANTIZED.make()
-        self._pub = self.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
-        self.create_subscription(Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS)
+        self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS,
+                                  self.health.published, bus)
+        loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS, bus)
         self.create_timer(1.0, self._diagnostics)
 
     def _on_command(self, msg: Float64MultiArray) -> None:
@@ -52,7 +54,6 @@ class QuantizerNode(Node):
         if new is not None:
             self.quantizer = new
         self._pub.publish(QUANTIZED.fill(self._out, self.quantizer(u), ns))
-        self.health.published[TOPICS["voltage_quantized"]] += 1
         self.steps += 1
 
     def _diagnostics(self) -> None:

@@ -127,16 +127,20 @@ class ArrayLayout:
 
     def fill(self, msg: Float64MultiArray, values, answered_ns: int) -> Float64MultiArray:
         sec, nsec = divmod(int(answered_ns), 1_000_000_000)
-        msg.data = [float(v) for v in values] + [float(sec), float(nsec)]
+        data = values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+        data += (float(sec), float(nsec))
+        msg.data = data
         return msg
 
-    def read(self, msg: Float64MultiArray) -> tuple[np.ndarray, int]:
-        """``(values, answered_stamp_ns)``; raises :class:`InvalidMessage` if malformed."""
+    def read(self, msg: Float64MultiArray) -> tuple[tuple[float, ...], int]:
+        """``(values, answered_stamp_ns)``; raises :class:`InvalidMessage` if malformed.
+
+        Plain floats, not numpy: numpy calls on a few elements cost ~1-3 us each (README "Performance")."""
         data = msg.data
         if len(data) != self.size:
             raise InvalidMessage("wrong_length", f"expected {self.size} elements ({self.label}), got {len(data)}")
-        values = np.asarray(data[: self.size - 2], dtype=float)
-        if not np.all(np.isfinite(values)):
+        values = tuple(data[: self.size - 2].tolist())  # the message holds an array('d')
+        if not math.isfinite(sum(values)):  # NaN or inf anywhere
             raise InvalidMessage("non_finite", f"non-finite value in {list(values)}")
         sec, nsec = data[-2], data[-1]
         if not (math.isfinite(sec) and math.isfinite(nsec) and sec >= 0 and 0 <= nsec < 1e9
@@ -166,20 +170,26 @@ def fill_joint_state(msg: JointState, ns: int, position, velocity) -> JointState
     return msg
 
 
-def read_joint_state(msg: JointState) -> tuple[int, np.ndarray, np.ndarray]:
-    """``(stamp_ns, position[pitch, yaw], velocity[pitch, yaw])``; joints may come in any order.
+_JOINTS = list(JOINT_NAMES)
+_JOINTS_SWAPPED = _JOINTS[::-1]
+
+
+def read_joint_state(msg: JointState) -> tuple[int, tuple[float, float], tuple[float, float]]:
+    """``(stamp_ns, position (pitch, yaw), velocity (pitch, yaw))``; joints may come in any order.
 
     Raises :class:`InvalidMessage` for unknown or missing joints, wrong lengths and NaN/Inf.
     """
-    names = list(msg.name)
-    if sorted(names) != sorted(JOINT_NAMES) or len(names) != 2:
-        raise InvalidMessage("unknown_joints", f"expected joints {list(JOINT_NAMES)}, got {names}")
-    if len(msg.position) != 2 or len(msg.velocity) != 2:
+    names = msg.name
+    if names != _JOINTS and names != _JOINTS_SWAPPED:
+        raise InvalidMessage("unknown_joints", f"expected joints {_JOINTS}, got {list(names)}")
+    position, velocity = msg.position, msg.velocity
+    if len(position) != 2 or len(velocity) != 2:
         raise InvalidMessage("wrong_length", f"position/velocity need 2 entries, got "
-                                             f"{len(msg.position)}/{len(msg.velocity)}")
-    order = [names.index(j) for j in JOINT_NAMES]
-    pos = np.array([msg.position[i] for i in order], dtype=float)
-    vel = np.array([msg.velocity[i] for i in order], dtype=float)
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
-        raise InvalidMessage("non_finite", f"non-finite joint state {list(pos)} {list(vel)}")
-    return stamp_ns(msg.header.stamp), pos, vel
+                                             f"{len(position)}/{len(velocity)}")
+    p0, p1 = position
+    v0, v1 = velocity
+    if not math.isfinite(p0 + p1 + v0 + v1):  # NaN or inf anywhere
+        raise InvalidMessage("non_finite", f"non-finite joint state {list(position)} {list(velocity)}")
+    if names[0] != _JOINTS[0]:
+        p0, p1, v0, v1 = p1, p0, v1, v0
+    return stamp_ns(msg.header.stamp), (float(p0), float(p1)), (float(v0), float(v1))

@@ -39,10 +39,11 @@ def _executor(kind: str):
     return SingleThreadedExecutor()
 
 
-def run_nodes(factories, args=None, executor: str = "events") -> int:
+def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
     """Create the nodes, spin them in one executor until SIGINT/SIGTERM or until a node that has a
     ``finished`` attribute reports it, then clean up.  Returns the exit code (a node may set
-    ``exit_code``)."""
+    ``exit_code``).  With an :class:`~heli_msgs_py.intra.IntraProcessBus` (composed nodes), the
+    loop delivers the bus's messages after every executor callback."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []
     old = {}
@@ -56,12 +57,19 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
         ex = _executor(executor)
         for n in nodes:
             ex.add_node(n)
-        while rclpy.ok() and not stop and not any(getattr(n, "finished", False) for n in nodes):
-            ex.spin_once(timeout_sec=0.1)
+        finishing = [n for n in nodes if hasattr(n, "finished")]
+        while not stop and not any(n.finished for n in finishing) and rclpy.ok():
+            if bus is not None:
+                bus.drain()
+                ex.spin_once(timeout_sec=0.0 if bus.pending() else 0.1)
+            else:
+                ex.spin_once(timeout_sec=0.1)
         # composed: let the other nodes answer the last measurement; the recorder drains its queues
         drain = max([0.3 if len(nodes) > 1 else 0.0] + [getattr(n, "drain_seconds", 0.0) for n in nodes])
         end = time.monotonic() + drain
         while rclpy.ok() and time.monotonic() < end:
+            if bus is not None:
+                bus.drain()
             ex.spin_once(timeout_sec=0.05)
         code = max((getattr(n, "exit_code", 0) for n in nodes), default=0)
     except (KeyboardInterrupt, ExternalShutdownException):

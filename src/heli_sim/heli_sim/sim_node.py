@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.health import Health
+from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state, make_joint_state,
                                     stamp_from_ns)
 from heli_msgs_py.params import ParamSpec, declare
@@ -59,7 +60,7 @@ def sim_specs() -> list[ParamSpec]:
 
 
 class SimNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, bus=None, **kwargs):
         super().__init__(NODE_NAMES["sim"], **kwargs)
         p = declare(self, sim_specs())
         amp = p["disturbance_amplitude"]
@@ -87,13 +88,15 @@ class SimNode(Node):
         self._last_tick = None
         self._sent_at = 0.0
         self._started_wall = None
+        self._finished_wall = None  # steps_per_s counts from the start to the last step
 
         self._js = make_joint_state()
         self._clock_msg = ClockMsg()
-        self._pub_js = self.create_publisher(JointState, TOPICS["joint_states"], CONTROL_QOS)
-        self._pub_clock = self.create_publisher(ClockMsg, TOPICS["clock"], CONTROL_QOS) if self.lockstep else None
-        self._sub = self.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
-                                             CONTROL_QOS)
+        sent = self.health.published
+        self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], CONTROL_QOS, sent, bus)
+        self._pub_clock = LoopPublisher(self, ClockMsg, TOPICS["clock"], CONTROL_QOS, sent) if self.lockstep else None
+        self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
+                                      CONTROL_QOS, bus)
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # the plant is the time source: never sim time
         if self.lockstep:
             self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
@@ -107,13 +110,11 @@ class SimNode(Node):
 
     def _publish(self) -> None:
         ns = self.k * self.period_ns
-        if self._pub_clock is not None:
+        self._sent_at = time.monotonic()
+        self._pub_js.publish(fill_joint_state(self._js, ns, self.x[:2], self.x[2:]))
+        if self._pub_clock is not None:  # after the measurement: the controller is not kept waiting
             stamp_from_ns(ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
-            self.health.published[TOPICS["clock"]] += 1
-        self._pub_js.publish(fill_joint_state(self._js, ns, self.x[:2], self.x[2:]))
-        self.health.published[TOPICS["joint_states"]] += 1
-        self._sent_at = time.monotonic()
 
     def _advance(self) -> None:
         """Integrate [t_k, t_k+1] with the held command, then publish x_{k+1} (or finish)."""
@@ -126,6 +127,7 @@ class SimNode(Node):
         if self.duration > 0.0 and self.k * self.T >= self.duration - 1e-12:
             self.get_logger().info(f"finished {self.duration:g} s of plant time ({self.k} steps)")
             self.finished = True
+            self._finished_wall = time.monotonic()
         self._publish()
 
     def _start(self) -> bool:
@@ -178,7 +180,7 @@ class SimNode(Node):
 
     def _diagnostics(self) -> None:
         steps = max(self.k, 0)
-        wall = time.monotonic() - self._started_wall if self._started_wall else 0.0
+        wall = (self._finished_wall or time.monotonic()) - self._started_wall if self._started_wall else 0.0
         values = {"sim_time": steps * self.T, "steps": steps, "steps_per_s": steps / wall if wall > 0 else 0.0,
                   "fresh": self.fresh, "stale": self.stale,
                   "stale_fraction": self.stale / max(self.fresh + self.stale, 1),

@@ -1,0 +1,99 @@
+"""The loop's publishers and subscriptions, with intra-process delivery when nodes are composed.
+
+Separate processes: plain rclpy publishers and subscriptions.  Composed (all nodes in one
+process, :func:`heli_msgs_py.runner.run_nodes` with a bus): a loop message goes from publisher
+to the subscribing callbacks of the same process as the Python object, without DDS — what
+rclcpp's intra-process communication does for C++ components — and the executor's loop
+delivers it (:meth:`IntraProcessBus.drain`) right after the callback that published it.
+Observers in other processes (recorder, ``ros2 topic echo``, Foxglove) still get every message
+over DDS: the publisher publishes whenever a subscription outside the process matches it.
+
+In both modes a publisher with no matched subscription skips the DDS write (an unmatched
+volatile message reaches nobody) and each node counts what it publishes per topic
+(``published[<topic>]`` in its /diagnostics).
+
+Limits of the composed mode: the composed nodes do not hear messages published to their loop
+topics from other processes (rclpy cannot tell its own DDS echoes from them), and a message
+object must not be changed by its publisher before it is delivered (every node here fills
+its message once per callback, and the bus delivers before the next callback runs).
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+
+__all__ = ["IntraProcessBus", "LoopPublisher", "loop_subscription"]
+
+
+class IntraProcessBus:
+    """Same-process delivery of loop messages (one per composed process)."""
+
+    def __init__(self):
+        self._callbacks: dict[str, list] = {}
+        self._publishers: Counter[str] = Counter()
+        self._queue: deque = deque()
+
+    def subscribers(self, topic: str) -> int:
+        return len(self._callbacks.get(topic, ()))
+
+    def publishers(self, topic: str) -> int:
+        return self._publishers[topic]
+
+    def pending(self) -> bool:
+        return bool(self._queue)
+
+    def drain(self, limit: int = 1024) -> None:
+        """Run the callbacks of queued messages (and of what they publish), at most ``limit``, so
+        that the executor's timers and services get their turn between lockstep steps."""
+        q = self._queue
+        for _ in range(limit):
+            if not q:
+                return
+            callback, msg = q.popleft()
+            callback(msg)
+
+    def _deliver(self, topic: str, msg) -> None:
+        for callback in self._callbacks.get(topic, ()):
+            self._queue.append((callback, msg))
+
+
+class _IntraSubscription:
+    """What a node asks its loop subscription in composed mode (the sim's start-up check)."""
+
+    def __init__(self, bus: IntraProcessBus, topic: str):
+        self._bus, self.topic = bus, topic
+
+    def get_publisher_count(self) -> int:
+        return self._bus.publishers(self.topic)
+
+
+class LoopPublisher:
+    """A loop topic's publisher: DDS when something subscribes there, the bus if composed; counts
+    every message into ``counter[topic]``."""
+
+    def __init__(self, node, msg_type, topic: str, qos, counter: Counter, bus: IntraProcessBus | None = None):
+        self.topic = topic
+        self._dds = node.create_publisher(msg_type, topic, qos)
+        self._bus = bus
+        self._counter = counter
+        if bus is not None:
+            bus._publishers[topic] += 1
+
+    def get_subscription_count(self) -> int:
+        """Matched subscriptions: over DDS plus, composed, in this process."""
+        return self._dds.get_subscription_count() + (self._bus.subscribers(self.topic) if self._bus else 0)
+
+    def publish(self, msg) -> None:
+        if self._dds.get_subscription_count():
+            self._dds.publish(msg)
+        if self._bus is not None:
+            self._bus._deliver(self.topic, msg)
+        self._counter[self.topic] += 1
+
+
+def loop_subscription(node, msg_type, topic: str, callback, qos, bus: IntraProcessBus | None = None):
+    """A subscription to a loop topic: rclpy's, or the bus's when composed."""
+    if bus is None:
+        return node.create_subscription(msg_type, topic, callback, qos)
+    bus._callbacks.setdefault(topic, []).append(callback)
+    return _IntraSubscription(bus, topic)

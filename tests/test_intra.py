@@ -1,0 +1,76 @@
+"""The intra-process bus of the composed graph (heli_msgs_py.intra), on a real rclpy node."""
+
+from collections import Counter
+
+import pytest
+import rclpy
+from std_msgs.msg import Float64MultiArray
+
+from heli_msgs_py.interface import CONTROL_QOS
+from heli_msgs_py.intra import IntraProcessBus, LoopPublisher, loop_subscription
+from conftest import BASE_DOMAIN
+
+
+@pytest.fixture
+def node():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=BASE_DOMAIN + 9)
+    n = rclpy.create_node("test_intra", context=ctx)
+    yield n
+    n.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+def test_bus_delivers_in_order_after_the_publishing_callback_and_counts(node):
+    """A message published inside a callback is delivered after that callback returns, in FIFO order; the
+    publisher counts every message; a drain runs at most ``limit`` callbacks."""
+    bus = IntraProcessBus()
+    sent = Counter()
+    pub_a = LoopPublisher(node, Float64MultiArray, "/t/a", CONTROL_QOS, sent, bus)
+    pub_b = LoopPublisher(node, Float64MultiArray, "/t/b", CONTROL_QOS, sent, bus)
+    log = []
+
+    def on_a(msg):
+        log.append(("a", msg.data[0]))
+        if msg.data[0] < 3:
+            nxt = Float64MultiArray(data=[msg.data[0] + 1.0])
+            pub_b.publish(nxt)
+            log.append(("a done", msg.data[0]))
+
+    def on_b(msg):
+        log.append(("b", msg.data[0]))
+        pub_a.publish(msg)
+
+    sub = loop_subscription(node, Float64MultiArray, "/t/a", on_a, CONTROL_QOS, bus)
+    loop_subscription(node, Float64MultiArray, "/t/b", on_b, CONTROL_QOS, bus)
+    assert sub.get_publisher_count() == 1 and pub_a.get_subscription_count() == 1
+    pub_a.publish(Float64MultiArray(data=[0.0]))
+    assert log == [] and bus.pending()  # nothing runs inside publish()
+    bus.drain(limit=2)
+    assert log == [("a", 0.0), ("a done", 0.0), ("b", 1.0)]
+    bus.drain()
+    assert log[3:] == [("a", 1.0), ("a done", 1.0), ("b", 2.0), ("a", 2.0), ("a done", 2.0), ("b", 3.0), ("a", 3.0)]
+    assert not bus.pending()
+    assert sent == {"/t/a": 4, "/t/b": 3}
+
+
+def test_without_bus_messages_go_over_dds(node):
+    """Separate processes: a plain rclpy subscription gets what the LoopPublisher publishes once matched."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    sent, got = Counter(), []
+    pub = LoopPublisher(node, Float64MultiArray, "/t/c", CONTROL_QOS, sent)
+    loop_subscription(node, Float64MultiArray, "/t/c", lambda m: got.append(list(m.data)), CONTROL_QOS)
+    ex = SingleThreadedExecutor(context=node.context)
+    ex.add_node(node)
+    end = time.monotonic() + 10.0
+    while pub.get_subscription_count() < 1 and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    for k in range(3):
+        pub.publish(Float64MultiArray(data=[float(k)]))
+    while len(got) < 3 and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    assert got == [[0.0], [1.0], [2.0]] and sent["/t/c"] == 3
+    ex.shutdown()
