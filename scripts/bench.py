@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -75,10 +77,94 @@ def _recorder(duration: float) -> dict:
     return g
 
 
+_PING, _PONG = "/heli_bench/ping", "/heli_bench/pong"
+
+
+def _spin_until(ex, cond, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+
+
+def _echo(seconds: float) -> None:
+    """Child process of :func:`_round_trip`: answer every ping with the same message."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import CONTROL_QOS
+
+    rclpy.init()
+    node = rclpy.create_node("heli_bench_echo")
+    pub = node.create_publisher(Float64MultiArray, _PONG, CONTROL_QOS)
+    node.create_subscription(Float64MultiArray, _PING, pub.publish, CONTROL_QOS)
+    ex = EventsExecutor()
+    ex.add_node(node)
+    try:
+        _spin_until(ex, lambda: False, seconds)
+    except ExternalShutdownException:  # SIGTERM from _round_trip
+        pass
+    rclpy.try_shutdown()
+
+
+def _round_trip(seconds: float) -> dict:
+    """The floor under the separate-process graph: rclpy ping-pong with another process (a 4-element
+    Float64MultiArray, the loop's QoS and executor, nothing computed).  Lockstep needs three one-way
+    hops per step (plant -> controller -> quantizer -> plant), so it cannot beat 1 / (1.5 RTT)."""
+    import subprocess
+    import sys
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import CONTROL_QOS
+
+    child = subprocess.Popen([sys.executable, __file__, "echo", str(seconds + 30.0)])
+    rclpy.init()
+    try:
+        node = rclpy.create_node("heli_bench_ping")
+        pub = node.create_publisher(Float64MultiArray, _PING, CONTROL_QOS)
+        msg = Float64MultiArray(data=[0.0, 0.0, 0.0, 0.0])
+        rtt: list[float] = []
+        sent = [0.0]
+
+        def back(_m):
+            now = time.perf_counter()
+            rtt.append(now - sent[0])
+            sent[0] = now
+            pub.publish(msg)
+
+        node.create_subscription(Float64MultiArray, _PONG, back, CONTROL_QOS)
+        ex = EventsExecutor()
+        ex.add_node(node)
+        _spin_until(ex, lambda: pub.get_subscription_count() > 0 and node.count_publishers(_PONG) > 0, 30.0)
+        _spin_until(ex, lambda: False, 1.0)  # let discovery settle
+        sent[0] = time.perf_counter()
+        pub.publish(msg)
+        _spin_until(ex, lambda: False, seconds)
+    finally:
+        rclpy.try_shutdown()
+        child.terminate()
+        try:
+            child.wait(10)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+    us = np.array(rtt) * 1e6
+    if not len(us):
+        return {"round_trips": 0, "rtt_us_p50": math.nan, "rtt_us_p99": math.nan, "lockstep_ceiling_steps_per_s": math.nan}
+    p50 = float(np.percentile(us, 50))
+    return {"round_trips": len(us), "rtt_us_p50": p50, "rtt_us_p99": float(np.percentile(us, 99)),
+            "lockstep_ceiling_steps_per_s": 1e6 / (1.5 * p50)}
+
+
 def run_bench(quick: bool = False) -> dict:
     d = 4.0 if quick else 20.0
     res = {"machine": {"cpus": os.cpu_count()}, "duration_s": d, "quick": quick}
     res["controllers"] = _controllers(2.0 if quick else 10.0)
+    res["dds_round_trip"] = _round_trip(2.0 if quick else 5.0)
     for rate in (500.0, 1000.0):
         for composed in (False, True):
             key = f"realtime_{int(rate)}_{'composed' if composed else 'separate'}"
@@ -112,6 +198,10 @@ def table(res: dict) -> str:
                      + ("" if g["exit_code"] == 0 else f"  (exit {g['exit_code']})"))
     for key in ("lockstep_separate", "lockstep_composed"):
         lines.append(f"{key}: {res[key]['ratio_to_real_time']:.2f} x real time")
+    rt = res["dds_round_trip"]
+    lines.append(f"rclpy round trip between two processes (nothing computed): p50 {_fmt(rt['rtt_us_p50'], '{:.0f}')} us, "
+                 f"p99 {_fmt(rt['rtt_us_p99'], '{:.0f}')} us -> lockstep ceiling in separate processes "
+                 f"1 / (1.5 RTT) = {_fmt(rt['lockstep_ceiling_steps_per_s'], '{:.0f}')} steps/s")
     lines.append("")
     c = res["controllers"]
     lines.append("controller step (batch loop): " + ", ".join(
@@ -132,3 +222,9 @@ def cmd_bench(args) -> int:
         Path(args.json).write_text(json.dumps(res, indent=2, default=lambda v: None) + "\n")
         print(f"wrote {args.json}")
     return 0
+
+
+if __name__ == "__main__":  # "bench.py echo SECONDS": the other process of _round_trip
+    if sys.argv[1:2] != ["echo"]:
+        sys.exit("usage: bench.py echo SECONDS (run by scripts/heli bench)")
+    _echo(float(sys.argv[2]))

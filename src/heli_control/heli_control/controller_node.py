@@ -99,7 +99,7 @@ class ControllerNode(Node):
         self._pub_ref = LoopPublisher(self, JointState, TOPICS["reference"], CONTROL_QOS, sent, bus)
         self._pub_state = LoopPublisher(self, Float64MultiArray, TOPICS["controller_state"], CONTROL_QOS, sent, bus)
         loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, CONTROL_QOS, bus)
-        self.create_timer(1.0, self._diagnostics)
+        self.health.periodic(1.0, self._diagnostics)
 
     def _apply(self, cfg: Config, new_instance: bool) -> None:
         if new_instance:
@@ -124,6 +124,7 @@ class ControllerNode(Node):
         if ns == self._last_ns:  # a resent measurement: answer it again, learn nothing
             self.duplicates += 1
             self._pub_cmd.publish(self._cmd)
+            self.health.answered()
             return
         new = self.live.take()  # parameter changes land here, between two steps
         if new is not None:
@@ -148,6 +149,7 @@ class ControllerNode(Node):
         internals = self.ctrl.internals()
         self._pub_state.publish(self.state_layout.fill(self._state, internals, ns))
         self._z1_abs = (abs(internals[0]), abs(internals[1]))
+        self.health.answered()
 
     def _diagnostics(self) -> None:
         self.health.publish({"controller": self.cfg.controller, "steps": self.steps,

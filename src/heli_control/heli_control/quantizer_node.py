@@ -43,7 +43,7 @@ class QuantizerNode(Node):
         self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS,
                                   self.health.published, bus)
         loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS, bus)
-        self.create_timer(1.0, self._diagnostics)
+        self.health.periodic(1.0, self._diagnostics)
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         parsed = self.health.parse(TOPICS["voltage_command"], COMMAND.read, msg)
@@ -55,6 +55,7 @@ class QuantizerNode(Node):
             self.quantizer = new
         self._pub.publish(QUANTIZED.fill(self._out, self.quantizer(u), ns))
         self.steps += 1
+        self.health.answered()
 
     def _diagnostics(self) -> None:
         q = self.quantizer

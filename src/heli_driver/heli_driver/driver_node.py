@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from heli_msgs_py.health import Health
+from heli_msgs_py.health import Health, Window
 from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state,
                                     make_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
@@ -127,8 +127,8 @@ class DriverNode(Node):
         self.exit_code = 0
         self.board_status = "opening"
         self._last_iteration = None
-        self._periods: deque[float] = deque(maxlen=5000)
-        self._latency: deque[float] = deque(maxlen=5000)  # sample read -> its command arrived, s
+        self._periods = Window()
+        self._latency = Window()  # sample read -> its command arrived, s
         self._applied = np.zeros(2)
         self._armed_time = 0.0
         self._js = make_joint_state()
@@ -270,7 +270,7 @@ class DriverNode(Node):
             sample = board.read()
             now = time.monotonic()
             if self._last_iteration is not None:
-                self._periods.append(now - self._last_iteration)
+                self._periods.add(now - self._last_iteration)
             self._last_iteration = now
             sample_time, lag = clock.update(self.samples, now)
             if lag > self.period:
@@ -299,7 +299,7 @@ class DriverNode(Node):
                     self._answer.wait(wait)
                 if self._cmd[1] == ns:
                     self.fresh += 1
-                    self._latency.append(self._arrived - sample_time)
+                    self._latency.add(self._arrived - sample_time)
                 else:
                     self.stale += 1
                 self._armed_time += self.period
@@ -380,7 +380,7 @@ class DriverNode(Node):
                     self.get_logger().error(f"software watchdog could not write: {e}")
 
     def _diagnostics(self) -> None:
-        rate = 1.0 / float(np.mean(self._periods)) if self._periods else 0.0
+        rate = 1.0 / self._periods.mean() if len(self._periods) else 0.0
         values = {"board": self.board_status, "armed": self.safety.armed, "trip": self.safety.trip or "-",
                   "samples": self.samples, "loop_rate_hz": rate, "overruns": self.overruns,
                   "board_overflows": self.board.overflows() if self.board.is_open else -1,
@@ -390,14 +390,8 @@ class DriverNode(Node):
                   "hil_watchdog": "on" if self.board.hardware_watchdog else "software",
                   "applied_V_p": float(self._applied[0]), "applied_V_y": float(self._applied[1]),
                   "sim_time": self._armed_time, "steps": max(self.samples - (self._first_sample or self.samples), 0)}
-        if self._periods:
-            d = np.asarray(self._periods) * 1e3
-            values["period_ms_p50"] = float(np.percentile(d, 50))
-            values["period_ms_p99"] = float(np.percentile(d, 99))
-        if self._latency:
-            d = np.asarray(self._latency) * 1e3
-            values["latency_ms_p50"] = float(np.percentile(d, 50))
-            values["latency_ms_p99"] = float(np.percentile(d, 99))
+        values.update(self._periods.summary_ms("period"))
+        values.update(self._latency.summary_ms("latency"))
         level = DiagnosticStatus.ERROR if self.safety.trip or self.exit_code else None
         self.health.publish(values, level=level, message=self.safety.trip or self.board_status)
 

@@ -2,13 +2,46 @@
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from .interface import DIAGNOSTICS_QOS, TOPICS, InvalidMessage
 
-__all__ = ["Health"]
+__all__ = ["Health", "Window"]
+
+
+class Window:
+    """The last ``size`` samples of a duration (s) for the diagnostics' statistics: a ring buffer, so
+    adding costs nothing in the loop and a summary is one numpy call (a deque of 5000 floats
+    took 1.2 ms to summarise, long enough to delay a 500 Hz step)."""
+
+    def __init__(self, size: int = 5000):
+        self._buf = np.empty(size)
+        self._count = 0
+
+    def add(self, seconds: float) -> None:
+        self._buf[self._count % len(self._buf)] = seconds
+        self._count += 1
+
+    def __len__(self) -> int:
+        return min(self._count, len(self._buf))
+
+    def mean(self) -> float:
+        return float(np.mean(self._buf[:len(self)]))
+
+    def summary_ms(self, name: str, with_max: bool = False) -> dict[str, float]:
+        """``{name_ms_p50, name_ms_p99[, name_ms_max]}`` in milliseconds (empty without samples)."""
+        d = self._buf[:len(self)]
+        if not len(d):
+            return {}
+        p50, p99 = np.percentile(d, (50.0, 99.0)) * 1e3
+        out = {f"{name}_ms_p50": float(p50), f"{name}_ms_p99": float(p99)}
+        if with_max:
+            out[f"{name}_ms_max"] = float(d.max() * 1e3)
+        return out
 
 
 class Health:
@@ -21,6 +54,28 @@ class Health:
         #: messages published per topic (nodes count their own), reported as ``published[<topic>]``
         self.published: Counter[str] = Counter()
         self._pub = node.create_publisher(DiagnosticArray, TOPICS["diagnostics"], DIAGNOSTICS_QOS)
+        self._report = None
+        self._pending = False
+        self._answered_at = -1.0
+
+    def periodic(self, period: float, report, clock=None) -> None:
+        """Call ``report`` every ``period`` s in the loop's slack: while loop messages flow, right after
+        the node has answered one (:meth:`answered`), so that no measurement waits for a report."""
+        self._report = report
+        self._node.create_timer(period, self._due, clock=clock)
+
+    def _due(self) -> None:
+        if time.monotonic() - self._answered_at < 0.1:
+            self._pending = True
+        else:  # no loop traffic: report now
+            self._report()
+
+    def answered(self) -> None:
+        """The node has published its answer to a loop message."""
+        self._answered_at = time.monotonic()
+        if self._pending:
+            self._pending = False
+            self._report()
 
     def reject(self, topic: str, err: InvalidMessage) -> None:
         self.rejected[f"{topic}:{err.reason}"] += 1

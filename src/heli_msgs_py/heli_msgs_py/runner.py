@@ -12,6 +12,7 @@ receiving that long first.
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -54,6 +55,8 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
     code = 0
     try:
         nodes = [f() for f in factories]
+        gc.collect()
+        gc.freeze()  # start-up objects leave the collector's generations: shorter pauses in the loop
         ex = _executor(executor)
         for n in nodes:
             ex.add_node(n)

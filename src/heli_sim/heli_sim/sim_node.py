@@ -18,8 +18,8 @@ seconds of plant time (0: run until stopped).
 
 from __future__ import annotations
 
+import math
 import time
-from collections import deque
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -28,7 +28,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.health import Health
+from heli_msgs_py.health import Health, Window
 from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state, make_joint_state,
                                     stamp_from_ns)
@@ -83,8 +83,8 @@ class SimNode(Node):
         self.unexpected = 0
         self.finished = False
         self.exit_code = 0
-        self._periods: deque[float] = deque(maxlen=5000)  # the last 10 s at 500 Hz
-        self._latency: deque[float] = deque(maxlen=5000)  # measurement published -> its command arrived, s
+        self._periods = Window()  # the last 10 s at 500 Hz
+        self._latency = Window()  # measurement published -> its command arrived, s
         self._last_tick = None
         self._sent_at = 0.0
         self._started_wall = None
@@ -102,7 +102,7 @@ class SimNode(Node):
             self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
         else:
             self.create_timer(self.T, self._tick, clock=wall)
-        self.create_timer(1.0, self._diagnostics, clock=wall)
+        self.health.periodic(1.0, self._diagnostics, clock=wall)
 
     # -- both modes ---------------------------------------------------------------------
     def _ready(self) -> bool:
@@ -120,7 +120,7 @@ class SimNode(Node):
         """Integrate [t_k, t_k+1] with the held command, then publish x_{k+1} (or finish)."""
         self.x = rk4_step(self.k * self.T, self.x, self.h, self.T, self.plant)
         self.k += 1
-        if not np.all(np.isfinite(self.x)):
+        if not math.isfinite(sum(self.x.tolist())):  # NaN or inf anywhere
             self.get_logger().error(f"plant state diverged at t = {self.k * self.T:.3f} s: {self.x}")
             self.finished, self.exit_code = True, 3
             return
@@ -151,16 +151,17 @@ class SimNode(Node):
             self.unexpected += 1  # late, early or repeated: the held command stays
             return
         self.h, self.h_ns = h, ns
-        self._latency.append(time.monotonic() - self._sent_at)
+        self._latency.add(time.monotonic() - self._sent_at)
         if self.lockstep and not self.finished:
             self.fresh += 1
             self._advance()
+        self.health.answered()  # real time: the next tick is most of a period away
 
     # -- real time ------------------------------------------------------------------------
     def _tick(self) -> None:
         now = time.monotonic()
         if self._last_tick is not None and self.k >= 0:  # the plant's periods, not the start-up wait's
-            self._periods.append(now - self._last_tick)
+            self._periods.add(now - self._last_tick)
         self._last_tick = now
         if self.finished or not self._start():
             return
@@ -186,15 +187,8 @@ class SimNode(Node):
                   "stale_fraction": self.stale / max(self.fresh + self.stale, 1),
                   "resends": self.resends, "unexpected_commands": self.unexpected,
                   "mode": "lockstep" if self.lockstep else "realtime"}
-        if self._periods:
-            d = np.asarray(self._periods) * 1e3
-            values["period_ms_p50"] = float(np.percentile(d, 50))
-            values["period_ms_p99"] = float(np.percentile(d, 99))
-            values["period_ms_max"] = float(np.max(d))
-        if self._latency:
-            d = np.asarray(self._latency) * 1e3
-            values["latency_ms_p50"] = float(np.percentile(d, 50))
-            values["latency_ms_p99"] = float(np.percentile(d, 99))
+        values.update(self._periods.summary_ms("period", with_max=True))
+        values.update(self._latency.summary_ms("latency"))
         self.health.publish(values)
 
     def on_shutdown(self) -> None:
