@@ -169,9 +169,10 @@ def run_bench(quick: bool = False) -> dict:
         for composed in (False, True):
             key = f"realtime_{int(rate)}_{'composed' if composed else 'separate'}"
             res[key] = _graph(d, lockstep=False, composed=composed, rate=rate)
-    for composed in (False, True):
+    for composed in (False, True):  # plant time so that each lockstep run lasts about d of wall time or more
         key = f"lockstep_{'composed' if composed else 'separate'}"
-        res[key] = _graph(d, lockstep=True, composed=composed)
+        res[key] = _graph(d * (10.0 if composed else 3.0), lockstep=True, composed=composed)
+        res[key]["plant_time_s"] = d * (10.0 if composed else 3.0)
         res[key]["ratio_to_real_time"] = res[key]["steps_per_s"] / 500.0
     res["recorder_500"] = _recorder(d)
     return res
@@ -182,7 +183,9 @@ def _fmt(v, spec="{:.2f}") -> str:
 
 
 def table(res: dict) -> str:
-    lines = [f"bench on {res['machine']['cpus']} CPUs, {res['duration_s']:g} s per graph run"
+    lines = [f"bench on {res['machine']['cpus']} CPUs, {res['duration_s']:g} s of plant time per real-time run, "
+             f"{res['lockstep_separate']['plant_time_s']:g} / {res['lockstep_composed']['plant_time_s']:g} s "
+             f"in lockstep separate / composed"
              f"{' (quick)' if res['quick'] else ''}", ""]
     head = f"{'graph':26s} {'steps/s':>8s} {'fresh %':>8s} {'per p50':>8s} {'per p99':>8s} {'per max':>8s} " \
            f"{'lat p50':>8s} {'lat p99':>8s}  CPU % per node"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import time
 from collections import Counter
 
@@ -57,25 +58,35 @@ class Health:
         self._report = None
         self._pending = False
         self._answered_at = -1.0
+        self.gc_ms = 0.0  # the last garbage collection's duration
 
     def periodic(self, period: float, report, clock=None) -> None:
-        """Call ``report`` every ``period`` s in the loop's slack: while loop messages flow, right after
-        the node has answered one (:meth:`answered`), so that no measurement waits for a report."""
+        """Housekeeping every ``period`` s in the loop's slack — ``report()``, then a garbage collection
+        — while loop messages flow right after the node has answered one (:meth:`answered`), so that no
+        measurement waits for it.  Python's automatic collection is switched off for the process: its
+        own collections came every ~0.5 s at 500 Hz, whenever they fell due, and made a step late."""
         self._report = report
+        gc.disable()
         self._node.create_timer(period, self._due, clock=clock)
+
+    def _housekeeping(self) -> None:
+        self._report()
+        t0 = time.perf_counter()
+        gc.collect()
+        self.gc_ms = (time.perf_counter() - t0) * 1e3
 
     def _due(self) -> None:
         if time.monotonic() - self._answered_at < 0.1:
             self._pending = True
-        else:  # no loop traffic: report now
-            self._report()
+        else:  # no loop traffic: now
+            self._housekeeping()
 
     def answered(self) -> None:
         """The node has published its answer to a loop message."""
         self._answered_at = time.monotonic()
         if self._pending:
             self._pending = False
-            self._report()
+            self._housekeeping()
 
     def reject(self, topic: str, err: InvalidMessage) -> None:
         self.rejected[f"{topic}:{err.reason}"] += 1
@@ -103,6 +114,7 @@ class Health:
         status.level = level  # DiagnosticStatus.OK etc. are already bytes
         status.message = message if level == DiagnosticStatus.OK or message != "ok" else "rejected messages"
         kv = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+        kv.append(KeyValue(key="gc_ms", value=_fmt(self.gc_ms)))
         kv.append(KeyValue(key="rejected_total", value=str(self.rejected_total)))
         kv += [KeyValue(key=f"rejected[{k}]", value=str(n)) for k, n in sorted(self.rejected.items())]
         self.published[TOPICS["diagnostics"]] += 1  # this message included

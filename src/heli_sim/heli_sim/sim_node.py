@@ -13,7 +13,10 @@ repeated stamp without learning twice).
 
 Both modes start once ``wait_for_subscribers`` nodes subscribe to the
 measurements and a quantizer publishes commands, and stop after ``duration``
-seconds of plant time (0: run until stopped).
+seconds of plant time (0: run until stopped).  Real time takes its first step
+once the answer to x(0) has arrived: the loop's first messages are slow (10-30 ms
+here) and would otherwise count as a burst of stale steps that says nothing
+about the running loop.
 """
 
 from __future__ import annotations
@@ -54,7 +57,8 @@ def sim_specs() -> list[ParamSpec]:
                   read_only=True),
         ParamSpec("wait_for_subscribers", 1, "start once this many nodes subscribe to the measurements",
                   lo=0, hi=100, read_only=True),
-        ParamSpec("resend_timeout", 0.5, "lockstep: resend an unanswered measurement after this wall time, s",
+        ParamSpec("resend_timeout", 0.5, "resend an unanswered measurement after this wall time (lockstep; real "
+                  "time: the first one), s",
                   lo=0.01, hi=60.0, read_only=True),
     ]
 
@@ -164,6 +168,11 @@ class SimNode(Node):
             self._periods.add(now - self._last_tick)
         self._last_tick = now
         if self.finished or not self._start():
+            return
+        if self.k == 0 and self.h_ns != 0:  # waiting for the loop's first answer (module docstring)
+            if now - self._sent_at > self.resend_timeout:
+                self.resends += 1
+                self._publish()
             return
         if self.h_ns == self.k * self.period_ns:
             self.fresh += 1
