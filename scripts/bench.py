@@ -18,16 +18,34 @@ from pathlib import Path
 
 import numpy as np
 
-#: The targets of issue 6 (2-core machine).
+#: The targets of issue 6 (2-core machine): (what, measured value from the results, is it met).
 TARGETS = {
-    "realtime_500_separate": "fresh >= 99.5 %, p99 jitter <= 0.5 ms",
-    "realtime_1000_composed": "fresh >= 99.5 %",
-    "lockstep_separate": ">= 2000 steps/s",
-    "lockstep_composed": ">= 8000 steps/s",
-    "irlc_step": "<= 30 us",
-    "batch_30s": "<= 1 s",
-    "recorder": "no losses",
+    "500 Hz separate: fresh >= 99.5 %, p99 jitter <= 0.5 ms": lambda r: (
+        f"{r['realtime_500_separate']['fresh_pct']:.2f} %, {r['realtime_500_separate']['jitter_ms_p99']:.3f} ms",
+        r["realtime_500_separate"]["fresh_pct"] >= 99.5 and r["realtime_500_separate"]["jitter_ms_p99"] <= 0.5),
+    "1 kHz composed: fresh >= 99.5 %": lambda r: (
+        f"{r['realtime_1000_composed']['fresh_pct']:.2f} %", r["realtime_1000_composed"]["fresh_pct"] >= 99.5),
+    "lockstep separate >= 2000 steps/s": lambda r: (
+        f"{r['lockstep_separate']['steps_per_s']:.0f}", r["lockstep_separate"]["steps_per_s"] >= 2000),
+    "lockstep composed >= 8000 steps/s": lambda r: (
+        f"{r['lockstep_composed']['steps_per_s']:.0f}", r["lockstep_composed"]["steps_per_s"] >= 8000),
+    "IRLC step <= 30 us (p50)": lambda r: (
+        f"{r['controllers']['irlc']['p50_us']:.1f} us", r["controllers"]["irlc"]["p50_us"] <= 30.0),
+    "30 s batch <= 1 s": lambda r: (
+        f"{r['controllers']['batch_30s_wall_s']:.2f} s", r["controllers"]["batch_30s_wall_s"] <= 1.0),
+    "recorder: no losses": lambda r: (f"{r['recorder_500']['lost']} lost", r["recorder_500"]["lost"] == 0),
 }
+
+
+def verdicts(res: dict) -> dict[str, tuple[str, bool]]:
+    """Each target's measured value and whether it is met (a missing figure: not met)."""
+    out = {}
+    for name, judge in TARGETS.items():
+        try:
+            out[name] = judge(res)
+        except (KeyError, TypeError, ValueError):
+            out[name] = ("n/a", False)
+    return out
 
 
 def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0, record: str | None = None) -> dict:
@@ -214,12 +232,15 @@ def table(res: dict) -> str:
     lines.append("recorder at 500 Hz, published/recorded: " + ", ".join(
         f"{t} {p}/{n}" for t, (p, n) in r["published_recorded"].items()) + f"; lost {r['lost']}")
     lines.append("")
-    lines.append("targets: " + "; ".join(f"{k}: {v}" for k, v in TARGETS.items()))
+    lines.append("targets (issue 6):")
+    for name, (value, met) in verdicts(res).items():
+        lines.append(f"  {'met    ' if met else 'NOT MET'}  {name}: {value}")
     return "\n".join(lines)
 
 
 def cmd_bench(args) -> int:
     res = run_bench(quick=args.quick)
+    res["targets"] = {k: {"value": v, "met": m} for k, (v, m) in verdicts(res).items()}
     print(table(res))
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2, default=lambda v: None) + "\n")

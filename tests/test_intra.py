@@ -14,7 +14,7 @@ from conftest import BASE_DOMAIN
 @pytest.fixture
 def node():
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=BASE_DOMAIN + 9)
+    rclpy.init(context=ctx, domain_id=BASE_DOMAIN)
     n = rclpy.create_node("test_intra", context=ctx)
     yield n
     n.destroy_node()

@@ -1,0 +1,59 @@
+"""scripts/heli bench: the verdicts and the table from a result, and the round-trip probe (no timing asserted)."""
+
+import copy
+import os
+
+import pytest
+
+from conftest import BASE_DOMAIN
+
+import bench
+
+
+def _graph(steps=500.0, fresh=99.7, jitter=0.1):
+    return {"exit_code": 0, "steps_per_s": steps, "fresh_pct": fresh, "period_ms_p50": 2.0,
+            "period_ms_p99": 2.0 + jitter, "period_ms_max": 3.0, "jitter_ms_p99": jitter, "latency_ms_p50": 1.0,
+            "latency_ms_p99": 1.5, "cpu_pct": {"heli_sim": 20.0}}
+
+
+RESULT = {
+    "machine": {"cpus": 2}, "duration_s": 4.0, "quick": True,
+    "controllers": {"irlc": {"p50_us": 17.0, "p99_us": 33.0}, "pd": {"p50_us": 9.0, "p99_us": 18.0},
+                    "batch_30s_wall_s": 0.9},
+    "dds_round_trip": {"round_trips": 100, "rtt_us_p50": 300.0, "rtt_us_p99": 450.0,
+                       "lockstep_ceiling_steps_per_s": 2222.0},
+    "realtime_500_separate": _graph(), "realtime_500_composed": _graph(),
+    "realtime_1000_separate": _graph(1000.0, 98.0), "realtime_1000_composed": _graph(1000.0, 100.0),
+    "lockstep_separate": {**_graph(1200.0, 100.0), "ratio_to_real_time": 2.4, "plant_time_s": 12.0},
+    "lockstep_composed": {**_graph(5200.0, 100.0), "ratio_to_real_time": 10.4, "plant_time_s": 40.0},
+    "recorder_500": {**_graph(), "published_recorded": {"/heli/joint_states": [2001, 2001]}, "lost": 0},
+}
+
+
+def test_verdicts_follow_the_targets():
+    v = bench.verdicts(RESULT)
+    met = {name for name, (_value, ok) in v.items() if ok}
+    assert {n for n in v if n.startswith("lockstep")} == set(v) - met  # the two lockstep figures miss here
+    worse = copy.deepcopy(RESULT)
+    worse["realtime_500_separate"]["fresh_pct"] = 99.4
+    worse["recorder_500"]["lost"] = 3
+    del worse["controllers"]["irlc"]
+    v = bench.verdicts(worse)
+    assert not v["500 Hz separate: fresh >= 99.5 %, p99 jitter <= 0.5 ms"][1]
+    assert v["recorder: no losses"] == ("3 lost", False)
+    assert v["IRLC step <= 30 us (p50)"] == ("n/a", False)  # a missing figure is not a pass
+
+
+def test_table_has_every_graph_and_target():
+    text = bench.table(RESULT)
+    for key in ("realtime_500_separate", "realtime_1000_composed", "lockstep_composed", "recorder_500"):
+        assert key in text
+    assert "NOT MET  lockstep composed >= 8000 steps/s: 5200" in text
+    assert "1 / (1.5 RTT) = 2222 steps/s" in text
+
+
+def test_round_trip_between_two_processes():
+    assert os.environ["ROS_DOMAIN_ID"] == str(BASE_DOMAIN)  # the child inherits this run's domain
+    r = bench._round_trip(1.0)
+    assert r["round_trips"] > 100 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
+    assert r["lockstep_ceiling_steps_per_s"] == pytest.approx(1e6 / (1.5 * r["rtt_us_p50"]))
