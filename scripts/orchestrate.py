@@ -174,9 +174,9 @@ def build_children(opt: RunOptions) -> list[Child]:
         if not path.is_file():
             raise ValueError(f"--params: no such file {f}")
         extra_files += ["--params-file", str(path.resolve())]
-    if opt.lockstep:  # every node but the plant (the time source) runs on /clock
-        base["heli_controller"].append("use_sim_time:=true")
-        base["heli_quantizer"].append("use_sim_time:=true")
+    # lockstep: the plant is the time source and the recorder runs on /clock (log time = sim time); the
+    # controller and quantizer are driven by the measurements' stamps and keep wall time for their 1 s
+    # diagnostics -- on /clock, each would take a time-source callback every step (-25 % steps/s)
     per_node = {name: base[name] + sets.get(name, []) for name, _, _ in graph}
     py = sys.executable
     recorder = []

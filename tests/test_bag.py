@@ -111,7 +111,7 @@ def test_lockstep_bag_has_every_message_and_rosbag2_layout(lockstep_bag):
         assert counts[TOPICS[key]][1] == counts[TOPICS[key]][0] >= 3001, key
     for node in ("heli_sim", "heli_controller", "heli_quantizer"):
         sent, got = counts[f"/diagnostics {node}"]
-        assert got == sent >= 3, f"/diagnostics of {node}: published {sent}, recorded {got}"
+        assert got == sent >= 2, f"/diagnostics of {node}: published {sent}, recorded {got}"  # 1 s timers, ~2.5 s run
     recorded = {t["name"]: t["count"] for t in read_info(lockstep_bag).topics}
 
     mcap_file = lockstep_bag / f"{lockstep_bag.name}_0.mcap"

@@ -140,7 +140,7 @@ class ArrayLayout:
         if len(data) != self.size:
             raise InvalidMessage("wrong_length", f"expected {self.size} elements ({self.label}), got {len(data)}")
         values = tuple(data[: self.size - 2].tolist())  # the message holds an array('d')
-        if not math.isfinite(sum(values)):  # NaN or inf anywhere
+        if not all(map(math.isfinite, values)):
             raise InvalidMessage("non_finite", f"non-finite value in {list(values)}")
         sec, nsec = data[-2], data[-1]
         if not (math.isfinite(sec) and math.isfinite(nsec) and sec >= 0 and 0 <= nsec < 1e9
@@ -188,7 +188,7 @@ def read_joint_state(msg: JointState) -> tuple[int, tuple[float, float], tuple[f
                                              f"{len(position)}/{len(velocity)}")
     p0, p1 = position
     v0, v1 = velocity
-    if not math.isfinite(p0 + p1 + v0 + v1):  # NaN or inf anywhere
+    if not (math.isfinite(p0) and math.isfinite(p1) and math.isfinite(v0) and math.isfinite(v1)):
         raise InvalidMessage("non_finite", f"non-finite joint state {list(position)} {list(velocity)}")
     if names[0] != _JOINTS[0]:
         p0, p1, v0, v1 = p1, p0, v1, v0

@@ -114,11 +114,11 @@ class SimNode(Node):
 
     def _publish(self) -> None:
         ns = self.k * self.period_ns
-        self._sent_at = time.monotonic()
-        self._pub_js.publish(fill_joint_state(self._js, ns, self.x[:2], self.x[2:]))
-        if self._pub_clock is not None:  # after the measurement: the controller is not kept waiting
+        if self._pub_clock is not None:  # first: the recorder stamps the measurement with its time
             stamp_from_ns(ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
+        self._sent_at = time.monotonic()
+        self._pub_js.publish(fill_joint_state(self._js, ns, self.x[:2], self.x[2:]))
 
     def _advance(self) -> None:
         """Integrate [t_k, t_k+1] with the held command, then publish x_{k+1} (or finish)."""
