@@ -68,6 +68,22 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
     return out
 
 
+#: The real-time graphs with a target run this often: one 20 s run's fresh fraction varies by a few
+#: tenths of a percent with the host (stalls of 10-50 ms), so the row is the median run.
+REPEATS = 3
+REPEATED = ("realtime_500_separate", "realtime_1000_composed")
+
+
+def _median_run(n: int, duration: float, composed: bool, rate: float) -> dict:
+    """``n`` real-time runs; the one with the median fresh fraction, with every run's fraction."""
+    runs = [_graph(duration, lockstep=False, composed=composed, rate=rate) for _ in range(n)]
+    fresh = [r["fresh_pct"] for r in runs]
+    order = sorted(range(n), key=lambda i: (math.isnan(fresh[i]), fresh[i]))
+    out = dict(runs[order[n // 2]])
+    out["fresh_pct_runs"] = fresh
+    return out
+
+
 def _controllers(duration: float) -> dict:
     from heli_control.controllers import CONTROLLERS
     from heli_control.experiment import Scenario, run
@@ -186,7 +202,7 @@ def run_bench(quick: bool = False) -> dict:
     for rate in (500.0, 1000.0):
         for composed in (False, True):
             key = f"realtime_{int(rate)}_{'composed' if composed else 'separate'}"
-            res[key] = _graph(d, lockstep=False, composed=composed, rate=rate)
+            res[key] = _median_run(REPEATS if key in REPEATED else 1, d, composed=composed, rate=rate)
     for composed in (False, True):  # plant time so that each lockstep run lasts about d of wall time or more
         key = f"lockstep_{'composed' if composed else 'separate'}"
         res[key] = _graph(d * (10.0 if composed else 3.0), lockstep=True, composed=composed)
@@ -217,6 +233,11 @@ def table(res: dict) -> str:
                      f"{_fmt(g['period_ms_max'], '{:.3f}'):>8s} {_fmt(g['latency_ms_p50'], '{:.3f}'):>8s} "
                      f"{_fmt(g['latency_ms_p99'], '{:.3f}'):>8s}  {cpu}"
                      + ("" if g["exit_code"] == 0 else f"  (exit {g['exit_code']})"))
+    for key in REPEATED:
+        runs = res[key].get("fresh_pct_runs", [])
+        if len(runs) > 1:
+            lines.append(f"{key}: fresh % of {len(runs)} runs " + " / ".join(_fmt(v) for v in runs)
+                         + " (the row is the median run)")
     for key in ("lockstep_separate", "lockstep_composed"):
         lines.append(f"{key}: {res[key]['ratio_to_real_time']:.2f} x real time")
     rt = res["dds_round_trip"]

@@ -22,7 +22,7 @@ RESULT = {
                     "batch_30s_wall_s": 0.9},
     "dds_round_trip": {"round_trips": 100, "rtt_us_p50": 300.0, "rtt_us_p99": 450.0,
                        "lockstep_ceiling_steps_per_s": 2222.0},
-    "realtime_500_separate": _graph(), "realtime_500_composed": _graph(),
+    "realtime_500_separate": {**_graph(), "fresh_pct_runs": [99.6, 99.7, 99.8]}, "realtime_500_composed": _graph(),
     "realtime_1000_separate": _graph(1000.0, 98.0), "realtime_1000_composed": _graph(1000.0, 100.0),
     "lockstep_separate": {**_graph(1200.0, 100.0), "ratio_to_real_time": 2.4, "plant_time_s": 12.0},
     "lockstep_composed": {**_graph(5200.0, 100.0), "ratio_to_real_time": 10.4, "plant_time_s": 40.0},
@@ -50,6 +50,7 @@ def test_table_has_every_graph_and_target():
         assert key in text
     assert "NOT MET  lockstep composed >= 8000 steps/s: 5200" in text
     assert "1 / (1.5 RTT) = 2222 steps/s" in text
+    assert "realtime_500_separate: fresh % of 3 runs 99.60 / 99.70 / 99.80" in text
 
 
 def test_round_trip_between_two_processes():
