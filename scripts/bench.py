@@ -146,9 +146,6 @@ def _round_trip(seconds: float) -> dict:
     """The floor under the separate-process graph: rclpy ping-pong with another process (a 4-element
     Float64MultiArray, the loop's QoS and executor, nothing computed).  Lockstep needs three one-way
     hops per step (plant -> controller -> quantizer -> plant), so it cannot beat 1 / (1.5 RTT)."""
-    import subprocess
-    import sys
-
     import rclpy
     from rclpy.experimental import EventsExecutor
     from std_msgs.msg import Float64MultiArray
@@ -203,10 +200,11 @@ def run_bench(quick: bool = False) -> dict:
         for composed in (False, True):
             key = f"realtime_{int(rate)}_{'composed' if composed else 'separate'}"
             res[key] = _median_run(REPEATS if key in REPEATED else 1, d, composed=composed, rate=rate)
-    for composed in (False, True):  # plant time so that each lockstep run lasts about d of wall time or more
+    for composed in (False, True):
         key = f"lockstep_{'composed' if composed else 'separate'}"
-        res[key] = _graph(d * (10.0 if composed else 3.0), lockstep=True, composed=composed)
-        res[key]["plant_time_s"] = d * (10.0 if composed else 3.0)
+        plant_time = d * (10.0 if composed else 3.0)  # each lockstep run lasts about d of wall time or more
+        res[key] = _graph(plant_time, lockstep=True, composed=composed)
+        res[key]["plant_time_s"] = plant_time
         res[key]["ratio_to_real_time"] = res[key]["steps_per_s"] / 500.0
     res["recorder_500"] = _recorder(d)
     return res
