@@ -127,6 +127,7 @@ class DriverNode(Node):
         self.exit_code = 0
         self.board_status = "opening"
         self._last_iteration = None
+        self._supervised_at = None  # when _supervise last ran
         self._periods = Window()
         self._latency = Window()  # sample read -> its command arrived, s
         self._applied = np.zeros(2)
@@ -158,7 +159,7 @@ class DriverNode(Node):
         self.create_service(Trigger, "~/zero_encoders", self._srv_zero)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self._supervise, clock=wall)
-        self.create_timer(1.0, self._diagnostics, clock=wall)
+        self.health.periodic(1.0, self._diagnostics, clock=wall, in_slack=False)  # the loop has its own thread
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="aero2-loop", daemon=True)
         self._thread.start()
@@ -364,7 +365,11 @@ class DriverNode(Node):
     def _supervise(self) -> None:
         if self.finished or self._stop.is_set():
             return
-        if safety.overdue(time.monotonic(), self._last_iteration, self.stall_timeout):
+        now = time.monotonic()
+        last_look, self._supervised_at = self._supervised_at, now
+        if last_look is not None and now - last_look > self.stall_timeout:
+            return  # this thread was held up as long as the loop: the whole process stalled, not the board
+        if safety.overdue(now, self._last_iteration, self.stall_timeout):
             what = ("the HIL watchdog turns the outputs off" if self.board.hardware_watchdog
                     else "software watchdog: writing 0 V and disabling the amplifiers")
             self.get_logger().error(f"the board stopped answering (no sample for {self.stall_timeout * 1e3:.0f} ms)"

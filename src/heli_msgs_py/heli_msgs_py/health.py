@@ -60,14 +60,15 @@ class Health:
         self._answered_at = -1.0
         self.gc_ms = 0.0  # the last garbage collection's duration
 
-    def periodic(self, period: float, report, clock=None) -> None:
-        """Housekeeping every ``period`` s in the loop's slack — ``report()``, then a garbage collection
-        — while loop messages flow right after the node has answered one (:meth:`answered`), so that no
-        measurement waits for it.  Python's automatic collection is switched off for the process: its
+    def periodic(self, period: float, report, clock=None, in_slack: bool = True) -> None:
+        """Housekeeping every ``period`` s — ``report()``, then a garbage collection — in the loop's
+        slack: while loop messages flow, right after the node has answered one (:meth:`answered`), so
+        that no measurement waits for it (``in_slack=False``: on the timer, for a node whose loop runs
+        on a thread of its own).  Python's automatic collection is switched off for the process: its
         own collections came every ~0.5 s at 500 Hz, whenever they fell due, and made a step late."""
         self._report = report
         gc.disable()
-        self._node.create_timer(period, self._due, clock=clock)
+        self._node.create_timer(period, self._due if in_slack else self._housekeeping, clock=clock)
 
     def _housekeeping(self) -> None:
         self._report()
