@@ -20,11 +20,19 @@ DRIVER = "heli_driver.driver_node"
 HW = ["--params-file", str(ROOT / "config" / "hardware.yaml"), "-p", "board:=emulated"]
 
 
-def _trace(path) -> list[dict]:
+def _trace(path, retries: int = 3) -> list[dict]:
+    """The emulated board's trace so far.  The driver appends to it while we read: a line caught half
+    written is read again (a file that stays broken still raises)."""
     if not os.path.exists(path):
         return []
     with open(path) as f:
-        return [json.loads(line) for line in f if line.endswith("\n")]
+        try:
+            return [json.loads(line) for line in f if line.endswith("\n")]
+        except json.JSONDecodeError:
+            if not retries:
+                raise
+    time.sleep(0.05)
+    return _trace(path, retries - 1)
 
 
 def _wait(pred, timeout, what):
