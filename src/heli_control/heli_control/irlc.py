@@ -8,7 +8,8 @@ ANNC and RLC baselines (paper-notes 14; docs/algorithm.md):
 * action NN (36), (40), (41), control law (37), adaptive laws (38), (39),
 * an input limit with anti-windup (paper-notes 13).
 
-Every number the paper leaves open is a named field of :class:`IRLCParams`.
+Every number the paper leaves open is a named field of :class:`IRLCParams`.  This module holds
+the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled).
 """
 
 from __future__ import annotations
