@@ -329,3 +329,59 @@ def test_switch_controller_live(realtime_graph):
         assert _set(t, "heli_controller", P(name="controller", value=string))[0].successful
     finally:
         t.close()
+
+
+def test_real_time_takes_its_first_step_with_the_first_answer():
+    """The plant publishes x(0) and steps only once its answer has arrived (here 0.5 s later), then runs its
+    1 s of plant time."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
+    from rosutil import NodeProc
+
+    probe = RosProbe("first_answer_probe", domain=BASE_DOMAIN)
+    pub = probe.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
+    seen, answered_first = [], []
+    out = QUANTIZED.make()
+
+    def on_js(msg):
+        ns = read_joint_state(msg)[0]
+        seen.append((time.monotonic(), ns))
+        if ns > 0:
+            pub.publish(QUANTIZED.fill(out, [0.0, 0.0], ns))
+
+    probe.node.create_subscription(JointState, TOPICS["joint_states"], on_js, CONTROL_QOS)
+    sim = NodeProc("heli_sim.sim_node", "-p", "duration:=1.0", "-p", "resend_timeout:=5.0", domain=BASE_DOMAIN)
+    try:
+        end = time.monotonic() + 30
+        while not seen and time.monotonic() < end:
+            time.sleep(0.01)
+        assert seen and seen[0][1] == 0, seen[:3]
+        time.sleep(0.5)
+        assert [ns for _, ns in seen] == [0]  # no step while x(0) is unanswered
+        answered_first.append(time.monotonic())
+        pub.publish(QUANTIZED.fill(out, [0.0, 0.0], 0))
+        code = sim.proc.wait(30)
+    finally:
+        if sim.proc.poll() is None:
+            sim.stop()
+        probe.close()
+    assert code == 0, sim.output()[-2000:]
+    later = [t for t, ns in seen if ns > 0]
+    assert len(later) == 500 and min(later) > answered_first[0]
+
+
+def test_lockstep_puts_only_the_recorder_on_sim_time(tmp_path):
+    """Lockstep: the recorder runs on /clock; the controller and quantizer are driven by the measurements'
+    stamps (README, "Timing modes") unless the user asks for sim time."""
+    from orchestrate import RunOptions, build_children
+
+    def args(opt):
+        return {c.name: c.argv for c in build_children(opt)}
+
+    kids = args(RunOptions(lockstep=True, record=str(tmp_path / "bag")))
+    assert "use_sim_time:=true" in kids["heli_recorder"]
+    assert not any("use_sim_time" in a for n in ("heli_controller", "heli_quantizer") for a in kids[n])
+    asked = args(RunOptions(lockstep=True, sets=["heli_controller.use_sim_time=true"]))
+    assert "use_sim_time:=true" in asked["heli_controller"]

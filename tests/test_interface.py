@@ -1,0 +1,71 @@
+"""Message helpers (heli_msgs_py.interface) and the health helpers (heli_msgs_py.health) on real messages."""
+
+import gc
+import math
+
+import pytest
+import rclpy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from heli_msgs_py.health import Health, Window
+from heli_msgs_py.interface import COMMAND, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state
+from conftest import BASE_DOMAIN
+
+
+def test_read_joint_state_any_order_and_exact_finite_checks():
+    msg = fill_joint_state(make_joint_state(), 3_000_000_001, (0.1, 0.2), (0.3, 0.4))
+    assert read_joint_state(msg) == (3_000_000_001, (0.1, 0.2), (0.3, 0.4))
+    swapped = JointState(name=["yaw", "pitch"], position=[0.2, 0.1], velocity=[0.4, 0.3])
+    swapped.header.stamp = msg.header.stamp
+    assert read_joint_state(swapped) == read_joint_state(msg)
+    huge = JointState(name=["pitch", "yaw"], position=[1e308, 1e308], velocity=[1e308, 1e308])
+    assert read_joint_state(huge)[1] == (1e308, 1e308)  # finite, though their sum is not
+    for bad, reason in ((JointState(name=["pitch", "pitch"], position=[0.0, 0.0], velocity=[0.0, 0.0]),
+                         "unknown_joints"),
+                        (JointState(name=["pitch", "yaw"], position=[0.0, 0.0], velocity=[math.inf, 0.0]),
+                         "non_finite")):
+        with pytest.raises(InvalidMessage) as e:
+            read_joint_state(bad)
+        assert e.value.reason == reason
+
+
+def test_array_layout_round_trip_and_exact_finite_check():
+    msg = COMMAND.fill(COMMAND.make(), [1.5, -2.0], 7_000_000_123)
+    assert COMMAND.read(msg) == ((1.5, -2.0), 7_000_000_123)
+    assert COMMAND.read(COMMAND.fill(COMMAND.make(), [1e308, 1e308], 1))[0] == (1e308, 1e308)
+    bad = Float64MultiArray(data=[math.nan, 0.0, 0.0, 1.0])
+    with pytest.raises(InvalidMessage, match="non_finite"):
+        COMMAND.read(bad)
+
+
+def test_window_keeps_the_last_samples():
+    w = Window(size=4)
+    assert len(w) == 0 and w.summary_ms("x") == {}
+    for v in (0.010, 0.001, 0.002, 0.003, 0.004):  # the first one falls out
+        w.add(v)
+    assert len(w) == 4 and w.mean() == pytest.approx(0.0025)
+    s = w.summary_ms("x", with_max=True)
+    assert s["x_ms_max"] == pytest.approx(4.0) and s["x_ms_p50"] == pytest.approx(2.5)
+
+
+def test_periodic_housekeeping_waits_for_the_answer_and_owns_gc():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=BASE_DOMAIN)
+    node = rclpy.create_node("test_health", context=ctx)
+    reports = []
+    try:
+        h = Health(node)
+        h.periodic(3600.0, lambda: reports.append(1))
+        assert not gc.isenabled()  # the node collects in its slack instead
+        h._due()  # no loop traffic yet: report at once
+        assert reports == [1]
+        h.answered()  # loop traffic: a due report waits for the next answer
+        h._due()
+        assert reports == [1]
+        h.answered()
+        assert reports == [1, 1] and h.gc_ms >= 0.0
+    finally:
+        gc.enable()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
