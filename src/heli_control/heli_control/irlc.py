@@ -148,6 +148,7 @@ class IRLCController:
         p = self.params
         self.critic_centres = grid_centres(p.critic_counts, p.critic_half_ranges)  # n_c x 4, X_c = [x1, z1]
         self.actor_centres = grid_centres(p.actor_counts, p.actor_half_ranges)  # n_a x 6, X_a = [x1, x2, a1_dot]
+        self._inv_w2 = (1.0 / (p.width_c * p.width_c), 1.0 / (p.width_a * p.width_a))  # widths are read-only
         self._packed = pack(p)
         self.reset()
 
@@ -204,13 +205,11 @@ class IRLCController:
         The maths is :func:`heli_control.irlc_kernel.irlc_step` (compiled); the nominal model
         comes from heli_sim.model, its one home.
         """
-        p = self.params
         y = np.asarray(y, dtype=float)
         lb = nominal_terms_scalar(float(y[0]), float(y[2]), float(y[3]), self.plant)
         u = irlc_step(y, ref.xd, ref.xd_dot, ref.xd_ddot, float(dt), lb, self._packed,
-                      self.critic_centres, 1.0 / (p.width_c * p.width_c), self.actor_centres,
-                      1.0 / (p.width_a * p.width_a), self.Wc, self.Wa, self._nu_prev, self._est, self._nu,
-                      self._internals)
+                      self.critic_centres, self._inv_w2[0], self.actor_centres, self._inv_w2[1],
+                      self.Wc, self.Wa, self._nu_prev, self._est, self._nu, self._internals)
         return np.array(u)
 
 

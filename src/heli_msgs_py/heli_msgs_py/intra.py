@@ -42,6 +42,17 @@ class IntraProcessBus:
     def pending(self) -> bool:
         return bool(self._queue)
 
+    def add_publisher(self, topic: str) -> None:
+        self._publishers[topic] += 1
+
+    def subscribe(self, topic: str, callback) -> None:
+        self._callbacks.setdefault(topic, []).append(callback)
+
+    def deliver(self, topic: str, msg) -> None:
+        """Queue ``msg`` for every subscribing callback (run by :meth:`drain`)."""
+        for callback in self._callbacks.get(topic, ()):
+            self._queue.append((callback, msg))
+
     def drain(self, limit: int = 1024) -> None:
         """Run the callbacks of queued messages (and of what they publish), at most ``limit``, so
         that the executor's timers and services get their turn between lockstep steps."""
@@ -51,10 +62,6 @@ class IntraProcessBus:
                 return
             callback, msg = q.popleft()
             callback(msg)
-
-    def _deliver(self, topic: str, msg) -> None:
-        for callback in self._callbacks.get(topic, ()):
-            self._queue.append((callback, msg))
 
 
 class _IntraSubscription:
@@ -77,7 +84,7 @@ class LoopPublisher:
         self._bus = bus
         self._counter = counter
         if bus is not None:
-            bus._publishers[topic] += 1
+            bus.add_publisher(topic)
 
     def get_subscription_count(self) -> int:
         """Matched subscriptions: over DDS plus, composed, in this process."""
@@ -87,7 +94,7 @@ class LoopPublisher:
         if self._dds.get_subscription_count():
             self._dds.publish(msg)
         if self._bus is not None:
-            self._bus._deliver(self.topic, msg)
+            self._bus.deliver(self.topic, msg)
         self._counter[self.topic] += 1
 
 
@@ -95,5 +102,5 @@ def loop_subscription(node, msg_type, topic: str, callback, qos, bus: IntraProce
     """A subscription to a loop topic: rclpy's, or the bus's when composed."""
     if bus is None:
         return node.create_subscription(msg_type, topic, callback, qos)
-    bus._callbacks.setdefault(topic, []).append(callback)
+    bus.subscribe(topic, callback)
     return _IntraSubscription(bus, topic)
