@@ -48,7 +48,7 @@ if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)"
     fi
     (cd "$HELI_ROOT" && "$HELI_VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
         -r "$reqs" \
-        -e src/heli_msgs_py -e src/heli_sim -e src/heli_control -e src/heli_driver) 2>&1 \
+        -e src/heli_msgs_py -e src/heli_sim -e src/heli_control -e src/heli_driver -e src/heli_bringup) 2>&1 \
         | { grep -v "^WARNING: Location '.*' is ignored" || true; } >&2
     # compile the IRLC step once into numba's cache, so no node pays it at start-up
     "$HELI_VENV/bin/python" -c "import heli_control.irlc" >&2
@@ -56,3 +56,4 @@ if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)"
     echo "heli: environment ready" >&2
 fi
 HELI_PY="$HELI_VENV/bin/python"
+HELI_BIN="$HELI_VENV/bin/heli"  # the console entry point of heli_bringup

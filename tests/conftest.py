@@ -5,7 +5,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "scripts"))  # orchestrate.py
+#: The heli command, as the installed console entry point runs it (same interpreter as the tests).
+HELI = [sys.executable, "-m", "heli_bringup"]
 
 # Three domains per pytest process (Fast DDS allows 0..232; keep clear of 0, the default):
 # BASE for in-process graphs, BASE + 1 for the shared real-time graph, BASE + 2 for graphs a test kills.

@@ -93,10 +93,10 @@ class Proc:
 
 
 class Graph(Proc):
-    """``scripts/heli.py run <target> ...`` (target sim or hardware)."""
+    """``heli run <target> ...`` (target sim or hardware)."""
 
     def __init__(self, *args: str, domain: int | None = None, target: str = "sim"):
-        super().__init__([sys.executable, str(ROOT / "scripts" / "heli.py"), "run", target, *args], domain)
+        super().__init__([sys.executable, "-m", "heli_bringup", "run", target, *args], domain)
 
 
 class NodeProc(Proc):

@@ -15,13 +15,12 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from conftest import BASE_DOMAIN, ROOT
-from heli_bag import published_vs_recorded
+from conftest import BASE_DOMAIN, HELI
+from heli_bringup.bag_tools import published_vs_recorded
 from heli_msgs_py.bag import (BagError, BagWriter, iter_messages, message_definition, qos_yaml, read_info,
                               read_parameters, recover)
 from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
 
-HELI = [sys.executable, str(ROOT / "scripts" / "heli.py")]
 
 
 # -- pure: schemas, writer, reader ------------------------------------------------------------
@@ -149,7 +148,7 @@ def test_lockstep_bag_has_every_message_and_rosbag2_layout(lockstep_bag):
 
 
 def test_report_from_the_bag_equals_batch(lockstep_bag, tmp_path):
-    from heli_bag import report
+    from heli_bringup.bag_tools import report
     from heli_control.experiment import Scenario, metrics, run
 
     m, paths, steps = report(lockstep_bag, tmp_path / "report")
@@ -171,12 +170,12 @@ def test_rerun_reproduces_then_changes_the_commands(lockstep_bag, tmp_path):
     assert p.returncode == 0, p.stderr
     same = json.loads((tmp_path / "same" / "rerun.json").read_text())
     assert all(r["max_abs_diff"] < 1e-6 for r in same["rows"]) and same["reference_max_error"] == 0.0
-    p = _run(["rerun", str(lockstep_bag), "--set", "k1=[12.0,12.0]", "--out", str(tmp_path / "k1")], BASE_DOMAIN)
+    p = _run(["rerun", str(lockstep_bag), "--set", "heli_controller.k1=[12.0,12.0]", "--out", str(tmp_path / "k1")], BASE_DOMAIN)
     assert p.returncode == 0, p.stderr
     k1 = json.loads((tmp_path / "k1" / "rerun.json").read_text())
     assert k1["changed"] == {"k1": [12.0, 12.0]} and all(r["rms_diff"] > 0.1 for r in k1["rows"])
     assert (tmp_path / "k1" / "rerun.png").is_file()
-    p = _run(["rerun", str(lockstep_bag), "--set", "k1=[-1.0,2.0]"], BASE_DOMAIN)
+    p = _run(["rerun", str(lockstep_bag), "--set", "heli_controller.k1=[-1.0,2.0]"], BASE_DOMAIN)
     assert p.returncode == 2 and "k1 must be in" in p.stderr
 
 
@@ -190,20 +189,19 @@ def test_bag_info_lists_topics_and_counts(lockstep_bag):
     assert "Duration:" in p.stdout and "Messages:          " + str(sum(recorded.values())) in p.stdout
 
 
-def test_replay_delivers_same_messages_in_order_with_recorded_spacing(lockstep_bag):
-    """Replay at rate 2 into a subscriber: same bytes, same order, spacing = recorded / 2 within 2 ms (p99),
-    no drift beyond 5 ms (p99)."""
+def test_replay_delivers_same_messages_in_order(lockstep_bag):
+    """Replay at rate 2 into a subscriber in another process: same bytes, same order, and the player's
+    own account of how late it sent (no wall-clock figure is asserted: a loaded machine may stall)."""
     from rosutil import RosProbe
     from sensor_msgs.msg import JointState
 
-    topic = TOPICS["joint_states"]
-    want = [(log, data) for _t, log, _p, data in iter_messages(lockstep_bag, [topic])][:1500]  # 3 s of bag time
-    probe = RosProbe("replay_probe", domain=BASE_DOMAIN)
-    got = []
     from heli_msgs_py.interface import MONITOR_QOS
 
-    probe.node.create_subscription(JointState, topic, lambda d: got.append((time.monotonic(), bytes(d))),
-                                   MONITOR_QOS, raw=True)
+    topic = TOPICS["joint_states"]
+    want = [data for _t, _log, _p, data in iter_messages(lockstep_bag, [topic])][:1500]  # 3 s of bag time
+    probe = RosProbe("replay_probe", domain=BASE_DOMAIN)
+    got = []
+    probe.node.create_subscription(JointState, topic, lambda d: got.append(bytes(d)), MONITOR_QOS, raw=True)
     env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN))
     proc = subprocess.Popen(HELI + ["replay", str(lockstep_bag), "--topics", topic, "--rate", "2",
                                     "--wait-for-subscribers", "20"], env=env, stdout=subprocess.PIPE,
@@ -219,21 +217,59 @@ def test_replay_delivers_same_messages_in_order_with_recorded_spacing(lockstep_b
             proc.kill()
         probe.close()
     assert proc.returncode == 0, out
-    assert "replayed" in out
+    assert "replayed" in out and "sent after their time by p50" in out, out
     n = min(len(got), len(want))
     assert n >= len(want) - 1
-    assert [d for _, d in got[:n]] == [d for _, d in want[:n]]
-    rec = np.diff([log for log, _ in want[:n]]) * 1e-9 / 2.0
-    rep = np.diff([t for t, _ in got[:n]])
-    err = np.abs(rep - rec)
-    print(f"replay spacing error p50/p99/max {np.percentile(err, 50) * 1e3:.3f}/{np.percentile(err, 99) * 1e3:.3f}/"
-          f"{err.max() * 1e3:.3f} ms over {n} messages")
-    assert np.percentile(err, 99) < 2e-3, f"p99 spacing error {np.percentile(err, 99) * 1e3:.2f} ms"
-    # no drift: each arrival's offset from its scheduled time (recorded time / 2) stays within 5 ms of the
-    # median offset (the first message alone may be late while the new reader settles)
-    offset = np.array([t for t, _ in got[:n]]) - np.array([log for log, _ in want[:n]]) * 1e-9 / 2.0
-    spread = np.abs(offset - np.median(offset))
-    assert np.percentile(spread, 99) < 5e-3, f"p99 offset spread {np.percentile(spread, 99) * 1e3:.2f} ms"
+    assert got[:n] == want[:n]
+
+
+class VirtualClock:
+    """The player's clock in a test: ``sleep`` advances it, so the schedule is exact whatever the load."""
+
+    def __init__(self):
+        self.t = 1000.0
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.t += max(seconds, 0.0)
+
+
+@pytest.mark.parametrize("rate", [2.0, 0.5])
+def test_replay_sends_each_message_at_its_recorded_time_over_rate(lockstep_bag, rate):
+    """The schedule, measured on the player's own (virtual) clock: message k of the pass goes out exactly
+    (log_k - log_0) / rate after the start, never before, in order, through real publishers."""
+    from rosutil import RosProbe
+
+    from heli_msgs_py.player import PlayOptions, play
+
+    topic = TOPICS["joint_states"]
+    recorded = [(log, data) for _t, log, _p, data in iter_messages(lockstep_bag, [topic])]
+    clock = VirtualClock()
+    probe = RosProbe("replay_clock", domain=BASE_DOMAIN)
+    sent = []
+    real = probe.node.create_publisher
+
+    def recording_publisher(msg_type, name, qos):  # the real publisher, its sends timed on the virtual clock
+        pub = real(msg_type, name, qos)
+        publish = pub.publish
+        pub.publish = lambda data: (sent.append((clock.now(), name, bytes(data))), publish(data))
+        return pub
+
+    probe.node.create_publisher = recording_publisher
+    try:
+        t0 = clock.now()
+        done = play(probe.node, lockstep_bag, PlayOptions(rate=rate, topics=[topic]), threading.Event(),
+                    clock=clock)
+    finally:
+        probe.close()
+    assert done.sent == len(recorded) == len(sent) > 3000
+    assert [d for _t, _n, d in sent] == [d for _l, d in recorded] and {n for _t, n, _d in sent} == {topic}
+    want = (np.array([log for log, _ in recorded]) - recorded[0][0]) * 1e-9 / rate
+    got = np.array([t for t, _n, _d in sent]) - t0
+    assert np.max(np.abs(got - want)) < 1e-9
+    assert done.late.summary_ms("late", with_max=True)["late_ms_max"] < 1e-6
 
 
 def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path):
@@ -268,7 +304,7 @@ def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path
     _path, n = recover(bag)
     info = read_info(bag)
     assert n == info.message_count > 0
-    from heli_control.from_messages import messages_from_bag
+    from heli_bringup.from_messages import messages_from_bag
     from heli_msgs_py.interface import read_joint_state
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState

@@ -2,15 +2,13 @@
 
 import json
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from heli_control.experiment import Scenario, Trajectory, metrics, run
 
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import HELI
 
 
 def synthetic(z1, x1=None, n=15001):
@@ -56,11 +54,12 @@ def test_run_is_deterministic_and_applies_zoh_of_h():
 
 
 def test_batch_command_writes_table_metrics_and_figures(tmp_path):
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "heli.py"), "batch", "--case", "1",
+    r = subprocess.run([*HELI, "batch", "--case", "1",
                         "--controller", "all", "--duration", "1.0", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert "rms p [10,30]" in r.stdout and "irlc" in r.stdout and "pd" in r.stdout
+    assert "rms |z1| pitch [10,30] s" in r.stdout and "irlc" in r.stdout and "pd" in r.stdout
+    assert max(len(line) for line in r.stdout.splitlines()[:-1]) <= 100  # the table fits 100 columns
     data = json.loads((tmp_path / "metrics.json").read_text())
     assert [row["controller"] for row in data["runs"]] == ["irlc", "annc", "rlc", "pd"]
     assert data["scenario"]["case"] == 1
@@ -69,6 +68,6 @@ def test_batch_command_writes_table_metrics_and_figures(tmp_path):
 
 
 def test_batch_command_refuses_bad_arguments():
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "heli.py"), "batch", "--voltage-limit", "-3"],
+    r = subprocess.run([*HELI, "batch", "--voltage-limit", "-3"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "voltage limit must be > 0" in r.stderr

@@ -7,7 +7,7 @@ import pytest
 
 from conftest import BASE_DOMAIN
 
-import bench
+from heli_bringup import bench
 
 
 def _graph(steps=500.0, fresh=99.7, jitter=0.1):

@@ -8,9 +8,9 @@ import time
 import numpy as np
 import pytest
 
-from heli_driver.board import (ALL_ENCODERS, Aero2Board, BoardError, EmulatedAero2Board, QuanserAero2Board,
-                               WatchdogExpired)
-from heli_driver.emulated_hil import EmulatedHIL, EmulatedHILError
+from heli_driver.board import Aero2Board, BoardError, QuanserAero2Board, WatchdogExpired
+from heli_driver.emulated_hil import EmulatedAero2Board, EmulatedHIL, EmulatedHILError
+from heli_driver.hil_facts import ALL_ENCODERS
 
 
 def _board(**kw) -> Aero2Board:

@@ -3,17 +3,13 @@ trips, board failures.  The emulated board traces every output change (CLOCK_MON
 which is how these tests see the outputs from outside the driver's process."""
 
 import json
-import math
 import os
 import signal
 import subprocess
-import sys
 import time
 
-import numpy as np
-import pytest
 
-from conftest import BASE_DOMAIN, ROOT
+from conftest import BASE_DOMAIN, HELI, ROOT
 from rosutil import Graph, NodeProc, RosProbe
 
 DRIVER = "heli_driver.driver_node"
@@ -50,10 +46,10 @@ def _child(graph, module) -> int:
 
 
 def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
-    from heli_bag import published_vs_recorded, report
+    from heli_bringup.bag_tools import published_vs_recorded, report
 
     bag = tmp_path / "bag"
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "heli.py"), "run", "hardware", "--emulated",
+    p = subprocess.run([*HELI, "run", "hardware", "--emulated",
                         "--duration", "12", "--record", str(bag)], capture_output=True, text=True, timeout=120,
                        env=dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2)))
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]

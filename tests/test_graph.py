@@ -11,14 +11,14 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 
 from heli_control.experiment import Scenario, run
-from heli_control.from_messages import trajectory_from_bag
+from heli_bringup.from_messages import trajectory_from_bag
 from conftest import BASE_DOMAIN
 from rosutil import Graph, RosProbe
 
 
 def _graph_vs_batch(case, duration, composed, bag):
     """Run the graph in lockstep through the orchestrator, recorded, and the batch; return both trajectories."""
-    from orchestrate import RunOptions, run_graph
+    from heli_bringup.orchestrate import RunOptions, run_graph
 
     code = run_graph(RunOptions(case=case, controller="irlc", duration=duration, lockstep=True, composed=composed,
                                 record=str(bag), timeout=120.0))
@@ -251,7 +251,7 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
 def test_composed_lockstep_equals_batch(tmp_path):
     """Composed, the loop runs over the intra-process bus and the recorder (another process) still
     gets every message over DDS."""
-    from heli_bag import published_vs_recorded
+    from heli_bringup.bag_tools import published_vs_recorded
     from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
 
     graph, batch = _graph_vs_batch(1, 1.0, composed=True, bag=tmp_path / "bag")
@@ -375,7 +375,7 @@ def test_real_time_takes_its_first_step_with_the_first_answer():
 def test_lockstep_puts_only_the_recorder_on_sim_time(tmp_path):
     """Lockstep: the recorder runs on /clock; the controller and quantizer are driven by the measurements'
     stamps (README, "Timing modes") unless the user asks for sim time."""
-    from orchestrate import RunOptions, build_children
+    from heli_bringup.orchestrate import RunOptions, build_children
 
     def args(opt):
         return {c.name: c.argv for c in build_children(opt)}

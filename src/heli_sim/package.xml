@@ -11,6 +11,10 @@
   <exec_depend>heli_msgs_py</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

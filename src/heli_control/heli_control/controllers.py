@@ -14,7 +14,7 @@ __all__ = ["CONTROLLERS", "BASELINE_OVERRIDES", "make_controller", "make_params"
            "internal_labels"]
 
 CONTROLLERS = ("irlc", "annc", "rlc", "pd")
-#: The IRLCParams switches that define each baseline (paper-notes 14).
+#: The IRLCParams switches that define each baseline (docs/algorithm.md, "Baselines").
 BASELINE_OVERRIDES = {"annc": ANNC_OVERRIDES, "rlc": RLC_OVERRIDES}
 
 

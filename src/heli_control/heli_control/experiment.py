@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heli_sim.model import TruePlant, make_plant, rk4_step
+from heli_sim.model import VOLTAGE_LIMIT, TruePlant, make_plant, rk4_step
 
 from .controllers import internal_labels, make_controller
 from .irlc import IRLCParams
-from .quantizer import HysteresisQuantizer
+from .quantizer import DELTA, MODE, U_MIN, HysteresisQuantizer
 from .reference import SineReference
 
 #: Reference ramp-in (s) on the aero2 preset.
@@ -37,10 +37,10 @@ class Scenario:
     preset: str = "paper"
     duration: float = 30.0
     period: float = 0.002  # control period T = plant RK4 step
-    voltage_limit: float = 24.0
-    delta: float = 0.025
-    u_min: float = 0.6
-    quantizer_mode: str = "relay"
+    voltage_limit: float = VOLTAGE_LIMIT
+    delta: float = DELTA
+    u_min: float = U_MIN
+    quantizer_mode: str = MODE
     disturbance_amplitude: float | None = None  # None: the preset's default
     reference: SineReference | None = None  # None: the preset's default (ref())
 

@@ -1,12 +1,12 @@
 """Integral reinforcement learning control (IRLC), Sections II-E to II-G.
 
 One class implements the paper's controller and, by switching parts off, the
-ANNC and RLC baselines (paper-notes 14; docs/algorithm.md):
+ANNC and RLC baselines (docs/algorithm.md, "Baselines"):
 
 * critic NN (15)-(25) with the threshold cost (16)/(18),
 * IBLF virtual control and barrier term (26)-(33),
 * action NN (36), (40), (41), control law (37), adaptive laws (38), (39),
-* an input limit with anti-windup (paper-notes 13).
+* an input limit with anti-windup (docs/algorithm.md, "Input limit and anti-windup").
 
 Every number the paper leaves open is a named field of :class:`IRLCParams`.  This module holds
 the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled).
@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heli_sim.model import PlantParams, nominal_terms_scalar
+from heli_sim.model import VOLTAGE_LIMIT, PlantParams, nominal_terms_scalar
 
-from .irlc_kernel import EST_KAPPA, EST_ZETA, irlc_step, pack
+from .irlc_kernel import EST_KAPPA, EST_ZETA, INTERNAL_LABELS, irlc_step, pack  # labels: the step's output layout
 from .rbf import grid_centres
 from .reference import Reference
 
@@ -80,7 +80,7 @@ class IRLCParams:
     barrier: bool = True
     barrier_ratio_max: float = 0.995  # |x1i|/Kci is saturated here in the barrier term
     # Input limit applied to u before the quantizer (inf: the paper as printed).
-    voltage_limit: float = 24.0
+    voltage_limit: float = VOLTAGE_LIMIT
     anti_windup: bool = True
 
     def validate(self) -> "IRLCParams":
@@ -121,17 +121,10 @@ _RANGES: dict[str, tuple[float, float, bool]] = {
     "critic_half_ranges": (0.0, 1e3, False), "actor_half_ranges": (0.0, 1e3, False),
 }
 
-#: ANNC baseline: the same structure without the critic (paper-notes 14).
+#: ANNC baseline: the same structure without the critic (docs/algorithm.md, "Baselines").
 ANNC_OVERRIDES = {"use_critic": False}
-#: RLC baseline: actor-critic with a continuous quadratic cost and no IBLF (paper-notes 14).
+#: RLC baseline: actor-critic with a continuous quadratic cost and no IBLF (docs/algorithm.md, "Baselines").
 RLC_OVERRIDES = {"cost": "quadratic", "barrier": False}
-
-#: Labels of :meth:`IRLCController.internals`, in order.
-INTERNAL_LABELS = (
-    "z1_pitch", "z1_yaw", "z2_pitch", "z2_yaw", "kappa_hat", "zeta_hat",
-    "q_hat_pitch", "q_hat_yaw", "critic_error_pitch", "critic_error_yaw",
-    "actor_weight_norm", "critic_weight_norm", "saturated", "barrier_guard",
-)
 
 
 class IRLCController:
@@ -156,12 +149,11 @@ class IRLCController:
     def set_params(self, params: IRLCParams) -> None:
         """Swap in a new parameter snapshot (applied at the next step, never half).
 
-        Network sizes, centres and widths are fixed at construction.
+        The :data:`READ_ONLY` fields (network sizes, centres, widths, structural switches) are fixed
+        at construction.
         """
         params.validate()
-        fixed = ("critic_counts", "critic_half_ranges", "actor_counts", "actor_half_ranges",
-                 "width_c", "width_a")
-        for name in fixed:
+        for name in sorted(READ_ONLY):
             if getattr(params, name) != getattr(self.params, name):
                 raise ControllerConfigError(f"{name} is read-only after start")
         self.params = params

@@ -1,10 +1,10 @@
 """The IRLC step, compiled: control law (37), critic (18)/(22)/(25), actor (40)/(41), laws (38)/(39).
 
 Why compiled: the step is about 60 small vector operations on 2- to 256-element arrays; as
-numpy calls they cost 60-90 us on a 2-core lab PC (each call ~1-3 us of dispatch), as one
-numba function ~5 us (``scripts/heli bench``, README "Performance").  The function is
-compiled at import for one signature and kept in numba's cache (``__pycache__``), so only the
-first import on a machine pays the compile time (``scripts/bootstrap.sh`` does it at set-up).
+numpy calls each pays its dispatch cost, as one numba function they do not (``heli bench``
+measures the step; README "Performance" has the figures).  The function is compiled at import
+for one signature and kept in numba's cache (``__pycache__``), so only the first import on a
+machine pays the compile time (``scripts/bootstrap.sh`` does it at set-up).
 
 :class:`heli_control.irlc.IRLCController` owns the parameters and the state arrays and calls
 :func:`irlc_step`; ``tests/test_irlc.py`` checks it against the equations written with numpy.
@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import float64, njit, types
 
-__all__ = ["CFG_FIELDS", "pack", "irlc_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV"]
+__all__ = ["CFG_FIELDS", "pack", "irlc_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV", "INTERNAL_LABELS"]
 
 #: The numbers of IRLCParams the step reads, in the order of the packed vector ``c``.
 CFG_FIELDS = ("k1_p", "k1_y", "k2_p", "k2_y", "kc_p", "kc_y", "cost_threshold", "integration_interval",
@@ -29,6 +29,15 @@ CFG_FIELDS = ("k1_p", "k1_y", "k2_p", "k2_y", "kc_p", "kc_y", "cost_threshold", 
  ANTI_WINDUP) = range(len(CFG_FIELDS))
 #: Entries of the estimate vector ``est``.
 EST_KAPPA, EST_ZETA, EST_HAS_PREV = 0, 1, 2
+#: The step's output vector ``out`` (the controller's internals, /heli/controller/state), in order;
+#: the indices below are taken from this tuple, so a label and the value written under it cannot part.
+INTERNAL_LABELS = (
+    "z1_pitch", "z1_yaw", "z2_pitch", "z2_yaw", "kappa_hat", "zeta_hat",
+    "q_hat_pitch", "q_hat_yaw", "critic_error_pitch", "critic_error_yaw",
+    "actor_weight_norm", "critic_weight_norm", "saturated", "barrier_guard",
+)
+(O_Z1P, O_Z1Y, O_Z2P, O_Z2Y, O_KAPPA, O_ZETA, O_QP, O_QY, O_ECP, O_ECY, O_WA, O_WC, O_SAT,
+ O_GUARD) = (INTERNAL_LABELS.index(n) for n in INTERNAL_LABELS)
 
 
 def pack(p) -> np.ndarray:
@@ -65,19 +74,19 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
     ``y = [theta, phi, theta_dot, phi_dot]``; ``lb = (L0, L1, B00, B01, B10, B11)`` the nominal
     model (5) at ``y``; ``c`` the packed parameters; ``Wc (n_c, 2)``, ``Wa (n_a, 2)``, ``nu_prev``
     (the previous critic basis), ``est = [kappa, zeta, has_prev]`` are updated in place; ``nu`` is
-    scratch of length ``n_c + n_a``.  ``out`` follows irlc.INTERNAL_LABELS.
+    scratch of length ``n_c + n_a``.  ``out`` follows :data:`INTERNAL_LABELS`.
     """
     th, ph, thd, phd = y[0], y[1], y[2], y[3]
     z10, z11 = th - xd[0], ph - xd[1]
     z20 = thd - (-c[K1P] * z10 + xd_dot[0])  # z2 = x2 - alpha_1, alpha_1 = -K1 z1 + xd_dot (32)
     z21 = phd - (-c[K1Y] * z11 + xd_dot[1])
-    a0 = -c[K1P] * (thd - xd_dot[0]) + xd_ddot[0]  # alpha_1_dot, analytic (paper-notes 9)
+    a0 = -c[K1P] * (thd - xd_dot[0]) + xd_ddot[0]  # alpha_1_dot, analytic (docs/algorithm.md, "Reference")
     a1 = -c[K1Y] * (phd - xd_dot[1]) + xd_ddot[1]
     l0, l1, b00, b01, b10, b11 = lb
     kappa, zeta = est[EST_KAPPA], est[EST_ZETA]
 
     guard = 0.0
-    if c[BARRIER] > 0.0:  # K_ci^2 z_1i / (K_ci^2 - x_1i^2) of (33)/(37), guarded (paper-notes 10)
+    if c[BARRIER] > 0.0:  # K_ci^2 z_1i / (K_ci^2 - x_1i^2) of (33)/(37), guarded (docs/algorithm.md, "IBLF and virtual control")
         r0, r1 = abs(th) / c[KCP], abs(ph) / c[KCY]
         if max(r0, r1) >= c[RATIO_MAX]:
             guard = 1.0
@@ -162,11 +171,11 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
     nu_prev[:] = nu_c
     est[EST_HAS_PREV] = 1.0
 
-    out[0], out[1], out[2], out[3] = z10, z11, z20, z21
-    out[4], out[5] = est[EST_KAPPA], est[EST_ZETA]
-    out[6], out[7], out[8], out[9] = q0, q1, ec0, ec1
-    out[10] = math.sqrt(np.sum(Wa * Wa))
-    out[11] = math.sqrt(np.sum(Wc * Wc))
-    out[12] = 1.0 if saturated else 0.0
-    out[13] = guard
+    out[O_Z1P], out[O_Z1Y], out[O_Z2P], out[O_Z2Y] = z10, z11, z20, z21
+    out[O_KAPPA], out[O_ZETA] = est[EST_KAPPA], est[EST_ZETA]
+    out[O_QP], out[O_QY], out[O_ECP], out[O_ECY] = q0, q1, ec0, ec1
+    out[O_WA] = math.sqrt(np.sum(Wa * Wa))
+    out[O_WC] = math.sqrt(np.sum(Wc * Wc))
+    out[O_SAT] = 1.0 if saturated else 0.0
+    out[O_GUARD] = guard
     return u0, u1

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heli_sim.model import PlantParams, nominal_terms_scalar
+from heli_sim.model import VOLTAGE_LIMIT, PlantParams, nominal_terms_scalar
 
 from .irlc import ControllerConfigError
 from .reference import Reference
@@ -24,7 +24,7 @@ __all__ = ["PDParams", "PDController"]
 class PDParams:
     k1: tuple[float, float] = (10.0, 10.0)
     k2: tuple[float, float] = (8.0, 8.0)
-    voltage_limit: float = 24.0
+    voltage_limit: float = VOLTAGE_LIMIT
 
     def validate(self) -> "PDParams":
         for name in ("k1", "k2"):
@@ -57,7 +57,7 @@ class PDController:
         return self._internals.copy()
 
     def update(self, t: float, dt: float, y, ref: Reference) -> np.ndarray:
-        """Written with floats: numpy calls on 2-vectors cost ~1-3 us each here (README "Performance")."""
+        """Written with floats: every numpy call on a 2-vector pays its dispatch cost (README "Performance")."""
         p = self.params
         (k10, k11), (k20, k21) = p.k1, p.k2
         th, ph, thd, phd = float(y[0]), float(y[1]), float(y[2]), float(y[3])

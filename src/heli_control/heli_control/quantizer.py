@@ -40,6 +40,12 @@ __all__ = ["HysteresisQuantizer", "QuantizerConfigError", "levels"]
 
 #: Largest input magnitude the level table covers (V); beyond it the top level is held.
 TABLE_MAX = 1.0e6
+#: Section IV's quantizer: delta and u_min (V) of (6); the defaults of the node, batch and report.
+DELTA = 0.025
+U_MIN = 0.6
+#: The reading of (6) used by default (module docstring).
+MODE = "relay"
+MODES = ("relay", "literal")
 
 
 class QuantizerConfigError(ValueError):
@@ -53,7 +59,7 @@ def _check(delta: float, u_min: float, limit: float, mode: str) -> None:
         raise QuantizerConfigError(f"u_min must be in (0, {TABLE_MAX:g}), got {u_min!r}")
     if not (limit > 0.0):
         raise QuantizerConfigError(f"limit must be > 0 (inf for none), got {limit!r}")
-    if mode not in ("relay", "literal"):
+    if mode not in MODES:
         raise QuantizerConfigError(f"mode must be 'relay' or 'literal', got {mode!r}")
 
 
@@ -88,8 +94,8 @@ class HysteresisQuantizer:
         Output magnitude cap in V (``inf`` for none).
     """
 
-    def __init__(self, delta: float = 0.025, u_min: float = 0.6, channels: int = 2,
-                 mode: str = "relay", limit: float = math.inf):
+    def __init__(self, delta: float = DELTA, u_min: float = U_MIN, channels: int = 2,
+                 mode: str = MODE, limit: float = math.inf):
         _check(delta, u_min, limit, mode)
         self.delta = float(delta)
         self.u_min = float(u_min)

@@ -13,18 +13,20 @@ from heli_msgs_py.interface import COMMAND, CONTROL_QOS, NODE_NAMES, QUANTIZED, 
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.runner import main_for
 
-from .quantizer import HysteresisQuantizer
+from heli_sim.model import VOLTAGE_LIMIT
+
+from .quantizer import DELTA, MODE, MODES, U_MIN, HysteresisQuantizer
 
 __all__ = ["QuantizerNode", "quantizer_specs", "main"]
 
 
 def quantizer_specs() -> list[ParamSpec]:
     return [
-        ParamSpec("delta", 0.025, "delta of (6), in (0, 1)", lo=1e-6, hi=0.999),
-        ParamSpec("u_min", 0.6, "dead zone u_min of (6), V", lo=1e-6, hi=100.0),
-        ParamSpec("mode", "relay", "reading of (6) for sampled inputs: relay | literal",
-                  choices=("relay", "literal"), read_only=True),
-        ParamSpec("limit", 24.0, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6, hi=math.inf),
+        ParamSpec("delta", DELTA, "delta of (6), in (0, 1)", lo=1e-6, hi=0.999),
+        ParamSpec("u_min", U_MIN, "dead zone u_min of (6), V", lo=1e-6, hi=100.0),
+        ParamSpec("mode", MODE, "reading of (6) for sampled inputs: relay | literal",
+                  choices=MODES, read_only=True),
+        ParamSpec("limit", VOLTAGE_LIMIT, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6, hi=math.inf),
     ]
 
 

@@ -25,7 +25,7 @@ class SineReference:
 
     ``e(t)`` is a smooth ramp-in ``(1 - cos(pi t / ramp)) / 2`` over the first ``ramp``
     seconds (0: none, the paper's reference, whose velocity jumps at t = 0).
-    Its analytic derivatives feed ``alpha_1`` and ``alpha_1_dot`` (paper-notes 9).
+    Its analytic derivatives feed ``alpha_1`` and ``alpha_1_dot`` (docs/algorithm.md, "Reference").
     """
 
     amplitude: tuple[float, float] = (math.pi / 9.0, math.pi / 12.0)

@@ -1,7 +1,7 @@
 """The Aero 2 board: ``open / read / write / close`` over a Quanser HIL card, real or emulated.
 
 The same code drives both cards (ros2_control's split: the emulated board is the
-plant's mock behind the same interface).  Facts from ../shared/aero2-facts.md:
+plant's mock behind the same interface).  Facts (Quanser Aero 2 user manual, Quanser HIL API documentation):
 
 - board type ``quanser_aero2_usb``, identifier ``"0"`` (the first board);
 - encoder 2 = pitch (2880 counts/rev), 3 = yaw (4096 counts/rev), zeroed at open
@@ -26,24 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Aero2Board", "BoardError", "WatchdogExpired", "Sample", "QuanserAero2Board", "EmulatedAero2Board", "LED", "BOARD_TYPE",
-           "ENCODER_COUNTS", "DifferenceVelocity", "SampleClock"]
+__all__ = ["Aero2Board", "BoardError", "WatchdogExpired", "Sample", "QuanserAero2Board", "LED", "DifferenceVelocity",
+           "SampleClock"]
 
-BOARD_TYPE = "quanser_aero2_usb"
-#: Counts per revolution (quadrature 4X) of encoder channels 0-3: motor 0, motor 1, pitch, yaw (UM p.7).
-ENCODER_COUNTS = {0: 2048, 1: 2048, 2: 2880, 3: 4096}
-ENCODERS = np.array([2, 3], dtype=np.uint32)  # pitch, yaw
-TACHOMETER_BASE = 14000  # other channel 14000 + n: speed of encoder n, counts/s
-ALL_ENCODERS = np.array([0, 1, 2, 3], dtype=np.uint32)
-TACHOMETERS = TACHOMETER_BASE + ENCODERS  # pitch, yaw encoder speed, counts/s (uint32)
-CURRENTS = np.array([0, 1], dtype=np.uint32)  # motor 0 / 1 current, A
-MOTORS = np.array([0, 1], dtype=np.uint32)  # analog out: front (pitch) rotor, rear (yaw) rotor
-AMPLIFIERS = np.array([0, 1], dtype=np.uint32)  # digital out: amplifier enables
-LEDS = np.array([11000, 11001, 11002], dtype=np.uint32)
-HARDWARE_CLOCK_0 = 0  # quanser.hardware.Clock.HARDWARE_CLOCK_0
-OVERWRITE_ON_OVERFLOW = 1  # quanser.hardware.enumerations.BufferOverflowMode
-INFINITE = 0x7FFFFFFF  # HIL.INFINITE
-DIGITAL_LOW = 0  # quanser.hardware.DigitalState.LOW
+from .hil_facts import (ALL_ENCODERS, AMPLIFIERS, BOARD_TYPE, CURRENTS, DIGITAL_LOW, ENCODER_COUNTS, ENCODERS,
+                        HARDWARE_CLOCK_0, INFINITE, LEDS, MOTORS, OVERWRITE_ON_OVERFLOW, TACHOMETERS)
 
 #: LED colours (R, G, B); see README, "Running on the Aero 2".
 LED = {"standby": (1.0, 1.0, 0.0), "armed": (0.0, 1.0, 0.0), "holding": (1.0, 0.4, 0.0),
@@ -277,11 +264,3 @@ def QuanserAero2Board(identifier: str = "0", rate_hz: float = 500.0, watchdog_ti
     except ImportError as e:
         raise BoardError(_INSTALL_HINT) from e
     return Aero2Board(HIL(), (HILError,), identifier, rate_hz, watchdog_timeout)
-
-
-def EmulatedAero2Board(identifier: str = "0", rate_hz: float = 500.0, watchdog_timeout: float = 0.1,
-                       **emulation) -> Aero2Board:
-    """The same board on heli_driver.emulated_hil (heli_sim's model); ``emulation``: case, fault, trace, ..."""
-    from .emulated_hil import EmulatedHIL, EmulatedHILError
-
-    return Aero2Board(EmulatedHIL(**emulation), (EmulatedHILError,), identifier, rate_hz, watchdog_timeout)

@@ -1,7 +1,7 @@
 """An emulated Quanser Aero 2 HIL card: the calls of ``quanser.hardware.HIL`` the driver uses, with
 their arguments and dtypes checked, backed by heli_sim's model in real (wall-clock) time.
 
-What it emulates (facts: ../shared/aero2-facts.md, sections 2-5):
+What it emulates (facts: Quanser Aero 2 user manual and HIL API documentation):
 
 - ``open("quanser_aero2_usb", "0")``; another board type or identifier raises
   QERR_BOARD_NOT_FOUND (-108), a second open of the same board -1073;
@@ -41,11 +41,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from heli_sim.model import make_plant, rk4_step
+from heli_sim.model import VOLTAGE_LIMIT, make_plant, rk4_step
 
-from .board import BOARD_TYPE, ENCODER_COUNTS, HARDWARE_CLOCK_0, LEDS, TACHOMETER_BASE
+from .board import Aero2Board
+from .hil_facts import BOARD_TYPE, ENCODER_COUNTS, HARDWARE_CLOCK_0, LEDS, TACHOMETER_BASE
 
-__all__ = ["EmulatedHIL", "EmulatedHILError", "FAULTS"]
+__all__ = ["EmulatedHIL", "EmulatedHILError", "EmulatedAero2Board", "FAULTS"]
 
 FAULTS = ("", "stuck_encoder", "failing_reads", "hung_board")
 #: Error codes as the C API returns them (negative).
@@ -55,7 +56,6 @@ QERR_HIL_WATCHDOG_EXPIRED = -596
 QERR_BUFFER_OVERFLOW = -111
 QERR_NOT_OPEN = -1
 _STEP = 0.002  # longest RK4 step of the emulated plant, s
-_AMP_VOLTS = 24.0  # amplifier maximum (UM Table 2)
 _OHMS_EFFECTIVE = 18.0 / 0.54  # current estimate: nominal 0.54 A at 18 V with the rotor at speed (UM Table 2)
 _TACHO = {TACHOMETER_BASE + n: n for n in ENCODER_COUNTS}
 _LEDS = tuple(int(c) for c in LEDS)
@@ -148,7 +148,7 @@ class EmulatedHIL:
             raise EmulatedHILError(QERR_NOT_OPEN, "the board is not open")
 
     def _applied(self) -> np.ndarray:
-        return np.where(self.digital_out.astype(bool), np.clip(self.analog_out, -_AMP_VOLTS, _AMP_VOLTS), 0.0)
+        return np.where(self.digital_out.astype(bool), np.clip(self.analog_out, -VOLTAGE_LIMIT, VOLTAGE_LIMIT), 0.0)
 
     def _plant_time(self) -> float:
         """The model's own time: 0 when the amplifiers were first enabled (the run's start), so the
@@ -437,3 +437,9 @@ class EmulatedHIL:
         self._log("watchdog_stop")
         self.wd_deadline = math.inf
         self.wd_timeout = 0.0
+
+
+def EmulatedAero2Board(identifier: str = "0", rate_hz: float = 500.0, watchdog_timeout: float = 0.1,
+                       **emulation) -> Aero2Board:
+    """The driver's board on this emulated card (heli_sim's model); ``emulation``: case, fault, trace, ..."""
+    return Aero2Board(EmulatedHIL(**emulation), (EmulatedHILError,), identifier, rate_hz, watchdog_timeout)

@@ -22,10 +22,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from heli_sim.model import VOLTAGE_LIMIT
+
 __all__ = ["SafetyLimits", "SafetyState", "Output", "clamp", "command_fresh", "trip_reason", "step", "arm",
            "reset", "latch", "overdue", "MAX_VOLTAGE", "MAX_COMMAND_TIMEOUT"]
 
-MAX_VOLTAGE = 24.0  # amplifier maximum (Aero 2 user manual, Table 2)
+MAX_VOLTAGE = VOLTAGE_LIMIT  # the amplifiers' maximum
 MAX_COMMAND_TIMEOUT = 0.05
 
 

@@ -3,7 +3,7 @@
 No rclpy here: the writer takes serialized CDR bytes and plain QoS dicts, the
 reader gives bytes back (decode with ``rclpy.serialization`` or
 mcap-ros2-support).  The facts it follows are those of rosbag2's MCAP storage
-plugin (``../shared/rosbag2-mcap-facts.md``, summarised in docs/recording.md):
+plugin (``rosbag2_storage_mcap``, Jazzy):
 
 - header profile ``ros2``; one schema per type, named ``pkg/msg/Type``, encoding
   ``ros2msg``, data = the full definition text (:func:`message_definition`);

@@ -135,7 +135,7 @@ class ArrayLayout:
     def read(self, msg: Float64MultiArray) -> tuple[tuple[float, ...], int]:
         """``(values, answered_stamp_ns)``; raises :class:`InvalidMessage` if malformed.
 
-        Plain floats, not numpy: numpy calls on a few elements cost ~1-3 us each (README "Performance")."""
+        Plain floats, not numpy: a numpy call on a few elements costs more than the work (README "Performance")."""
         data = msg.data
         if len(data) != self.size:
             raise InvalidMessage("wrong_length", f"expected {self.size} elements ({self.label}), got {len(data)}")

@@ -20,8 +20,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .bag import iter_messages, read_info
 from .interface import MONITOR_QOS, TOPICS, message_class, stamp_from_ns
+from .stats import Window
 
-__all__ = ["PlayOptions", "play"]
+__all__ = ["PlayOptions", "Played", "WallClock", "play"]
 
 
 @dataclass
@@ -32,6 +33,22 @@ class PlayOptions:
     clock: bool = False
     clock_hz: float = 100.0
     wait_for_subscribers: float = 0.0  # wait up to this long for a subscriber on every topic, s
+
+
+@dataclass
+class Played:
+    """What :func:`play` did: messages sent, and when each was sent after its scheduled time (s, the
+    player's own clock: how far the replay fell behind the recorded spacing)."""
+
+    sent: int = 0
+    late: Window = field(default_factory=lambda: Window(100_000))  # the last 100 000 sends
+
+
+class WallClock:
+    """The player's clock: ``time.monotonic`` and ``time.sleep`` (a test gives it another)."""
+
+    now = staticmethod(time.monotonic)
+    sleep = staticmethod(time.sleep)
 
 
 def _qos(text: str) -> QoSProfile:
@@ -47,8 +64,11 @@ def _qos(text: str) -> QoSProfile:
                                   else DurabilityPolicy.VOLATILE))
 
 
-def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print) -> int:
-    """Publish the bag through ``node``'s publishers until done or ``stop`` is set; returns messages sent."""
+def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print, clock=WallClock) -> Played:
+    """Publish the bag through ``node``'s publishers until done or ``stop`` is set.
+
+    Message ``k`` of a pass is due ``(log_k - log_0) / rate`` after the pass starts on ``clock``
+    and is sent as soon as it is due, never before."""
     if not opt.rate > 0.0:
         raise ValueError(f"rate must be > 0, got {opt.rate}")
     info = read_info(bag)
@@ -64,14 +84,14 @@ def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print) -> int:
         from rosgraph_msgs.msg import Clock
 
         clock_pub, clock_msg = node.create_publisher(Clock, TOPICS["clock"], 10), Clock()
-    end = time.monotonic() + opt.wait_for_subscribers
-    while time.monotonic() < end and not stop.is_set() and any(p.get_subscription_count() < 1 for p in pubs.values()):
-        time.sleep(0.01)
-    # in memory first: unpacking a chunk on the way takes ~30 ms here and would delay what is due meanwhile
+    end = clock.now() + opt.wait_for_subscribers
+    while clock.now() < end and not stop.is_set() and any(p.get_subscription_count() < 1 for p in pubs.values()):
+        clock.sleep(0.01)
+    # in memory first: unpacking a chunk on the way would delay the messages due meanwhile
     messages = [(topic, log_ns, data) for topic, log_ns, _pub, data in iter_messages(bag, list(pubs))]
-    sent = 0
+    done = Played()
     while not stop.is_set():
-        t0_wall = time.monotonic()
+        t0_wall = clock.now()
         t0_bag = None
         next_clock = 0.0
         for topic, log_ns, data in messages:
@@ -79,7 +99,7 @@ def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print) -> int:
                 t0_bag = log_ns
             due = t0_wall + (log_ns - t0_bag) * 1e-9 / opt.rate
             while True:  # sleep in short slices: Ctrl-C and the clock stay responsive
-                now = time.monotonic()
+                now = clock.now()
                 if clock_pub is not None and now >= next_clock:
                     bag_now = t0_bag + int((now - t0_wall) * opt.rate * 1e9)
                     stamp_from_ns(min(bag_now, log_ns), clock_msg.clock)
@@ -87,12 +107,13 @@ def play(node, bag, opt: PlayOptions, stop: threading.Event, log=print) -> int:
                     next_clock = now + 1.0 / opt.clock_hz
                 if now >= due or stop.is_set():
                     break
-                time.sleep(min(due - now, 0.005))
+                clock.sleep(min(due - now, 0.005))
             if stop.is_set():
                 break
             pubs[topic].publish(data)
-            sent += 1
+            done.sent += 1
+            done.late.add(now - due)
         if not opt.loop or stop.is_set():
             break
-        log(f"heli: replay: looping ({sent} messages so far)")
-    return sent
+        log(f"heli: replay: looping ({done.sent} messages so far)")
+    return done

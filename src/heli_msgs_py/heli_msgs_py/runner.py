@@ -1,7 +1,7 @@
 """The Jazzy node idiom (STYLE.md pattern 4), shared by every node's ``main()``.
 
-rclpy 7.1.6's ``EventsExecutor.spin()`` never runs a callback here (measured:
-a 500 Hz timer fires 0 times in 4 s and SIGINT does not stop it), while
+rclpy 7.1.6's ``EventsExecutor.spin()`` runs no callback at all (a 500 Hz timer
+never fires and SIGINT does not stop it; README "The graph: running it"), while
 ``spin_once`` works and holds 500 Hz; so the loop spins once at a time.
 
 SIGINT and SIGTERM end the loop with the context still valid, so every node

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
+    "VOLTAGE_LIMIT",
     "PlantParams",
     "PRESETS",
     "CASE_UNCERTAINTY",
@@ -29,6 +30,11 @@ __all__ = [
     "rk4_step",
     "make_plant",
 ]
+
+
+#: The Aero 2 amplifiers' output range, +/-24 V (Aero 2 user manual, Table 2): the default input
+#: limit of the controllers and the quantizer, and the most the driver may ever apply.
+VOLTAGE_LIMIT = 24.0
 
 
 @dataclass(frozen=True)
@@ -149,8 +155,8 @@ def f(t: float, x, u, plant: TruePlant) -> np.ndarray:
 def rk4_step(t: float, x, u, h: float, plant: TruePlant) -> np.ndarray:
     """One classical Runge-Kutta step of length ``h`` with ``u`` held constant (ZOH).
 
-    Written with floats (the yaw angle does not enter the dynamics): numpy calls on
-    4-vectors cost ~1-3 us each on a lab PC, a quarter of the loop's budget at 1 kHz.
+    Written with floats (the yaw angle does not enter the dynamics): every numpy call on a
+    4-vector pays its dispatch cost, and a step makes dozens (README "Performance").
     """
     th, ph, thd, phd = float(x[0]), float(x[1]), float(x[2]), float(x[3])
     vp, vy = float(u[0]), float(u[1])

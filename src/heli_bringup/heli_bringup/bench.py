@@ -1,4 +1,4 @@
-"""scripts/heli bench: how close the project is to what this machine allows (reports; asserts nothing).
+"""``heli bench``: how close the project is to what the machine it runs on allows (reports; asserts nothing).
 
 Every figure comes from a real run: graphs through the orchestrator (real processes, real DDS), the
 plant's and the nodes' own /diagnostics, CPU from /proc, the controller timed in the batch loop, and
@@ -7,7 +7,6 @@ the recorder's bag against the publishers' own counts.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import subprocess
@@ -49,7 +48,7 @@ def verdicts(res: dict) -> dict[str, tuple[str, bool]]:
 
 
 def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0, record: str | None = None) -> dict:
-    from orchestrate import RunOptions, run_graph
+    from .orchestrate import RunOptions, run_graph
 
     sets = [f"heli_sim.rate_hz={rate!r}"] if rate != 500.0 else []
     result: dict = {}
@@ -100,7 +99,7 @@ def _controllers(duration: float) -> dict:
 
 
 def _recorder(duration: float) -> dict:
-    from heli_bag import published_vs_recorded
+    from .bag_tools import published_vs_recorded
 
     with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp:
         bag = str(Path(tmp) / "bag")
@@ -152,7 +151,7 @@ def _round_trip(seconds: float) -> dict:
 
     from heli_msgs_py.interface import CONTROL_QOS
 
-    child = subprocess.Popen([sys.executable, __file__, "echo", str(seconds + 30.0)])
+    child = subprocess.Popen([sys.executable, "-m", __name__, "echo", str(seconds + 30.0)])
     rclpy.init()
     try:
         node = rclpy.create_node("heli_bench_ping")
@@ -257,17 +256,7 @@ def table(res: dict) -> str:
     return "\n".join(lines)
 
 
-def cmd_bench(args) -> int:
-    res = run_bench(quick=args.quick)
-    res["targets"] = {k: {"value": v, "met": m} for k, (v, m) in verdicts(res).items()}
-    print(table(res))
-    if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=2, default=lambda v: None) + "\n")
-        print(f"wrote {args.json}")
-    return 0
-
-
-if __name__ == "__main__":  # "bench.py echo SECONDS": the other process of _round_trip
+if __name__ == "__main__":  # "python -m heli_bringup.bench echo SECONDS": the other process of _round_trip
     if sys.argv[1:2] != ["echo"]:
-        sys.exit("usage: bench.py echo SECONDS (run by scripts/heli bench)")
+        sys.exit("usage: python -m heli_bringup.bench echo SECONDS (run by heli bench)")
     _echo(float(sys.argv[2]))

@@ -1,4 +1,4 @@
-"""Rebuild a batch :class:`~heli_control.experiment.Trajectory` from the graph's messages or a bag.
+"""Rebuild a batch :class:`heli_control.experiment.Trajectory` from the graph's messages or a bag.
 
 Measurements, references, commands, quantized commands and controller internals
 are joined on the measurement stamp every command carries (heli_msgs_py.interface).
@@ -16,9 +16,10 @@ from std_msgs.msg import Float64MultiArray
 from heli_msgs_py.bag import iter_messages, read_parameters
 from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, read_joint_state
 
-from .experiment import Scenario, Trajectory
-from .irlc import IRLCParams
-from .reference import SineReference
+from heli_control.experiment import Scenario, Trajectory
+from heli_control.irlc import IRLCParams
+from heli_control.quantizer import DELTA, MODE, U_MIN
+from heli_control.reference import SineReference
 
 __all__ = ["trajectory_from_messages", "messages_from_bag", "scenario_from_parameters", "trajectory_from_bag",
            "LOOP_KEYS"]
@@ -103,8 +104,8 @@ def scenario_from_parameters(params: dict[str, dict]) -> tuple[str, Scenario, tu
     scenario = Scenario(
         case=int(plant.get("case", 2)), preset=str(plant.get("preset", ctl.get("preset", "paper"))),
         duration=float(plant.get("duration", 0.0)), period=1.0 / float(plant.get("rate_hz", 500.0)),
-        voltage_limit=float(ctl["voltage_limit"]), delta=float(quant.get("delta", 0.025)),
-        u_min=float(quant.get("u_min", 0.6)), quantizer_mode=str(quant.get("mode", "relay")),
+        voltage_limit=float(ctl["voltage_limit"]), delta=float(quant.get("delta", DELTA)),
+        u_min=float(quant.get("u_min", U_MIN)), quantizer_mode=str(quant.get("mode", MODE)),
         disturbance_amplitude=None if amp < 0 else amp,
         reference=SineReference(amplitude=tuple(ctl["reference_amplitude"]),
                                 frequency=float(ctl["reference_frequency"]), ramp=float(ctl["reference_ramp"])))

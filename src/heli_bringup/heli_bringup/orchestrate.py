@@ -1,7 +1,8 @@
 """The graph orchestrator (`ros2 launch` is not available): start, watch and stop the nodes.
 
-Each node runs as its own process (or all in one with --composed), with its
-YAML from config/ and the command line's overrides.  The orchestrator waits
+Each node of the graph (``graphs.py``) runs as its own process (or all in one with
+--composed), with its YAML from the config directory (``paths.config_dir``) and the
+command line's overrides.  The orchestrator waits
 until the graph is discovered, shows a status line from /diagnostics, and
 stops the nodes in order — plant first, so its input goes to 0 before the
 controller disappears — on the end of the run, Ctrl-C or SIGTERM.  If a node
@@ -21,26 +22,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-CONFIG = ROOT / "config"
-
-#: (node name, module, config files); the stop order is this order (plant first).
-SIM_GRAPH = [
-    ("heli_sim", "heli_sim.sim_node", ("sim.yaml",)),
-    ("heli_controller", "heli_control.controller_node", ("controller.yaml",)),
-    ("heli_quantizer", "heli_control.quantizer_node", ("quantizer.yaml",)),
-]
-#: The hardware graph: the driver replaces the sim; hardware.yaml overrides the others' defaults.
-HARDWARE_GRAPH = [
-    ("heli_driver", "heli_driver.driver_node", ("hardware.yaml",)),
-    ("heli_controller", "heli_control.controller_node", ("controller.yaml", "hardware.yaml")),
-    ("heli_quantizer", "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml")),
-]
-COMPOSED_MODULE = "heli_control.composed"
-#: Seconds between "graph up" and arming the driver (run hardware --arm / --emulated).
-ARM_SETTLE = 1.0
-#: The recorder: started first (so it hears every node from its first message) and stopped last.
-RECORDER = ("heli_recorder", "heli_msgs_py.recorder_node")
+from .graphs import ARM_SETTLE, COMPOSED_MODULE, GRAPHS, RECORDER, node_names
+from .paths import config_dir
 
 
 def _die_with_parent() -> None:
@@ -134,11 +117,11 @@ class RunOptions:
     timeout: float | None = None  # wall seconds before the run is aborted as failed
 
 
-def graph_of(opt: RunOptions) -> list[tuple[str, str, tuple[str, ...]]]:
-    return HARDWARE_GRAPH if opt.hardware else SIM_GRAPH
+def graph_of(opt: RunOptions):
+    return GRAPHS["hardware" if opt.hardware else "sim"]
 
 
-def parse_sets(sets: list[str], graph=SIM_GRAPH) -> dict[str, list[str]]:
+def parse_sets(sets: list[str], graph=GRAPHS["sim"]) -> dict[str, list[str]]:
     """``node.param=value`` -> ``{node: ["param:=value", ...]}`` (ROS -p syntax)."""
     out: dict[str, list[str]] = {}
     for s in sets:
@@ -146,7 +129,7 @@ def parse_sets(sets: list[str], graph=SIM_GRAPH) -> dict[str, list[str]]:
         node, dot, param = key.partition(".")
         if not sep or not dot or not node or not param:
             raise ValueError(f"--set wants node.param=value, got {s!r}")
-        known = [n for n, _, _ in graph] + [RECORDER[0]]
+        known = [*node_names(graph), RECORDER.name]
         if node not in known:
             raise ValueError(f"--set: unknown node {node!r} (known: {', '.join(known)})")
         out.setdefault(node, []).append(f"{param}:={value}")
@@ -177,33 +160,34 @@ def build_children(opt: RunOptions) -> list[Child]:
     # lockstep: the plant is the time source and the recorder runs on /clock (log time = sim time); the
     # controller and quantizer are driven by the measurements' stamps and keep wall time for their 1 s
     # diagnostics -- on /clock, each would take a time-source callback every step (-25 % steps/s)
-    per_node = {name: base[name] + sets.get(name, []) for name, _, _ in graph}
+    per_node = {n.name: base[n.name] + sets.get(n.name, []) for n in graph}
+    config = config_dir()
     py = sys.executable
     recorder = []
     if opt.record:
         bag = Path(opt.record).resolve()
         if bag.exists() and any(bag.iterdir()):
             raise ValueError(f"--record: {bag} exists and is not empty")
-        argv = [py, "-m", RECORDER[1], "--ros-args", "-p", f"output:={bag}"]
-        for item in (["use_sim_time:=true"] if opt.lockstep else []) + sets.get(RECORDER[0], []):
+        argv = [py, "-m", RECORDER.module, "--ros-args", "-p", f"output:={bag}"]
+        for item in (["use_sim_time:=true"] if opt.lockstep else []) + sets.get(RECORDER.name, []):
             argv += ["-p", item]
-        recorder = [Child(RECORDER[0], argv, nodes=(RECORDER[0],))]
+        recorder = [Child(RECORDER.name, argv, nodes=(RECORDER.name,))]
     if opt.composed:  # one process: node-scoped overrides go through a generated params file
         argv = [py, "-m", COMPOSED_MODULE, "--ros-args"]
-        for cfg in dict.fromkeys(c for _, _, cfgs in graph for c in cfgs):
-            argv += ["--params-file", str(CONFIG / cfg)]
+        for cfg in dict.fromkeys(c for n in graph for c in n.configs):
+            argv += ["--params-file", str(config / cfg)]
         overrides = _override_file(per_node)
         argv += extra_files + ["--params-file", str(overrides)]
-        return [Child("heli_composed", argv, nodes=tuple(n for n, _, _ in graph), temp_files=[overrides])] + recorder
+        return [Child("heli_composed", argv, nodes=node_names(graph), temp_files=[overrides])] + recorder
     children = []
-    for name, module, cfgs in graph:
-        argv = [py, "-m", module, "--ros-args"]
-        for cfg in cfgs:
-            argv += ["--params-file", str(CONFIG / cfg)]
+    for n in graph:
+        argv = [py, "-m", n.module, "--ros-args"]
+        for cfg in n.configs:
+            argv += ["--params-file", str(config / cfg)]
         argv += extra_files
-        for item in per_node[name]:
+        for item in per_node[n.name]:
             argv += ["-p", item]
-        children.append(Child(name, argv, nodes=(name,)))
+        children.append(Child(n.name, argv, nodes=(n.name,)))
     return children + recorder
 
 
@@ -329,7 +313,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
         monitor = Monitor(arm_client=opt.arm)
         env = dict(os.environ)
         t0 = time.monotonic()
-        recorder = [c for c in children if c.name == RECORDER[0]]
+        recorder = [c for c in children if c.name == RECORDER.name]
         for c in recorder:  # first, so it hears every node from its first message
             c.start(env)
             while not monitor.discovered(c.nodes) and c.proc.poll() is None and not stop_requested:

@@ -1,0 +1,453 @@
+"""``heli``: the project's command (a console entry point; ``scripts/heli`` bootstraps the venv and runs it).
+
+    heli demo                      case 2 IRLC through the graph (lockstep), recorded; metrics and figures
+    heli batch [options]           batch reproduction of Section IV (no ROS)
+    heli run sim|hardware ...      the simulated graph, or the Aero 2 graph (--emulated: the emulated board)
+    heli report | rerun | replay BAG, heli bag info | recover BAG
+    heli bench [--quick] [--json FILE]   measurements against the performance targets
+    heli param list|get|set|dump NODE ...; heli arm | disarm | reset | zero-encoders
+
+Thin verbs: each parses its arguments, calls the library (orchestrate, batch, bag_tools, bench,
+services) and prints.  Nothing imports this module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from heli_control.controllers import CONTROLLERS
+from heli_sim.model import PRESETS, VOLTAGE_LIMIT
+
+from .graphs import GRAPHS, RECORDER
+
+#: Exit code of a refused command line, a bad file or a missing service.
+EXIT_USAGE = 2
+
+
+# -- argument types --------------------------------------------------------------------------
+def _number(text: str, what: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
+
+
+def voltage(text: str) -> float:
+    v = _number(text, "voltage limit")
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"voltage limit must be > 0 (or inf), got {text}")
+    return v
+
+
+def duration(text: str) -> float:
+    v = _number(text, "duration")
+    if not (0.0 < v <= 3600.0):
+        raise argparse.ArgumentTypeError(f"duration must be in (0, 3600] s, got {text}")
+    return v
+
+
+def armed_duration(text: str) -> float:
+    v = _number(text, "duration")
+    if not (0.0 <= v <= 1e6):
+        raise argparse.ArgumentTypeError(f"duration must be in [0, 1e6] s (0: until stopped), got {text}")
+    return v
+
+
+def rate(text: str) -> float:
+    v = _number(text, "rate")
+    if not (0.0 < v <= 1000.0):
+        raise argparse.ArgumentTypeError(f"rate must be in (0, 1000], got {text}")
+    return v
+
+
+def seconds(text: str) -> float:
+    v = _number(text, "time")
+    if not (0.0 <= v <= 3600.0):
+        raise argparse.ArgumentTypeError(f"time must be in [0, 3600] s, got {text}")
+    return v
+
+
+# -- verbs -----------------------------------------------------------------------------------
+def cmd_batch(args) -> int:
+    from heli_control.experiment import Scenario
+
+    from .batch import limit_text, run_batch
+    from .paths import new_run_dir
+    from .tables import format_table
+
+    names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration, voltage_limit=args.voltage_limit)
+    out = Path(args.out) if args.out else new_run_dir(f"batch-case{args.case}-")
+    rows, paths = run_batch(names, scenario, out)
+    print(f"case {args.case}, preset {args.preset}, {args.duration:g} s, voltage limit {limit_text(args.voltage_limit)}")
+    print(format_table(rows))
+    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
+    return 0 if all(r["finite"] for r in rows) else 1
+
+
+def cmd_run(args) -> int:
+    from .orchestrate import RunOptions, run_graph
+    from .paths import config_dir, new_run_dir
+
+    record = args.record
+    if args.report and not record:
+        record = str(new_run_dir())
+    hardware = args.target == "hardware"
+    opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
+                     lockstep=not hardware and args.lockstep, composed=not hardware and args.composed,
+                     params=args.params, sets=args.sets, record=record, hardware=hardware,
+                     emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated))
+    mode = "lockstep" if opt.lockstep else "real time"
+    what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
+            f"{', armed once the graph is up' if opt.arm else ', disarmed: arm with heli arm'})" if hardware
+            else "sim graph")
+    print(f"heli: {what}, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
+          f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
+    print(f"heli: config from {config_dir()}", flush=True)
+    try:
+        code = run_graph(opt)
+    except ValueError as e:
+        print(f"heli: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    if record:
+        print(f"heli: bag in {record} (heli bag info {record})")
+    if code != 0 or not args.report:
+        return code
+    return cmd_report(argparse.Namespace(bag=record, out=args.out))
+
+
+def cmd_demo(_args) -> int:
+    return cmd_run(argparse.Namespace(target="sim", case=2, controller="irlc", duration=30.0, lockstep=True,
+                                      composed=False, params=[], sets=[], out=None, report=True, record=None))
+
+
+def cmd_report(args) -> int:
+    from .bag_tools import report
+    from .tables import format_table
+
+    bag = Path(args.bag)
+    out = Path(args.out) if args.out else (bag if bag.is_dir() else bag.parent) / "report"
+    m, paths, steps = report(bag, out)
+    print(f"{steps} steps from {bag}")
+    print(format_table([m]))
+    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
+    return 0
+
+
+def cmd_rerun(args) -> int:
+    from heli_control.figures import write_rerun_figure
+
+    from .bag_tools import rerun
+
+    r = rerun(Path(args.bag), args.sets, args.controller)
+    print(f"rerun of {r.bag}: {r.steps} recorded steps through {r.controller}"
+          f"{' with ' + ', '.join(f'{k}={v}' for k, v in r.changed.items()) if r.changed else ' (recorded parameters)'}")
+    print("open loop: the recorded measurements are replayed; the plant does not react to the new commands")
+    print(f"reference recomputed from the recorded parameters: max |x_d - recorded| = {r.reference_max_error:.2e} rad")
+    print(f"{'axis':5s}  {'rms u rec':>10s}  {'rms u new':>10s}  {'rms diff':>10s}  {'max diff':>10s}  (V)")
+    for row in r.rows:
+        print(f"{row['axis']:5s}  {row['rms_recorded']:10.4f}  {row['rms_rerun']:10.4f}  {row['rms_diff']:10.4f}  "
+              f"{row['max_abs_diff']:10.4f}")
+    out = Path(args.out) if args.out else (r.bag if r.bag.is_dir() else r.bag.parent) / "rerun"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "rerun.json").write_text(json.dumps({"bag": str(r.bag), "controller": r.controller, "changed": r.changed,
+                                                "rows": r.rows, "reference_max_error": r.reference_max_error},
+                                               indent=2) + "\n")
+    fig = write_rerun_figure(r.t, r.u_recorded, r.u_rerun, out / "rerun.png", title=f"{r.controller} vs recorded")
+    print(f"wrote {out / 'rerun.json'} and {fig.name} in {out}")
+    return 0
+
+
+def cmd_replay(args) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from heli_msgs_py.player import PlayOptions, play
+
+    opt = PlayOptions(rate=args.rate, topics=args.topics, loop=args.loop, clock=args.clock,
+                      wait_for_subscribers=args.wait_for_subscribers)
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("heli_player")
+    try:
+        t0 = time.monotonic()
+        done = play(node, Path(args.bag), opt, stop)
+        late = done.late.summary_ms("late", with_max=True)
+        behind = (f"; sent after their time by p50 {late['late_ms_p50']:.2f}, p99 {late['late_ms_p99']:.2f}, "
+                  f"max {late['late_ms_max']:.2f} ms" if late else "")
+        print(f"heli: replayed {done.sent} messages in {time.monotonic() - t0:.2f} s"
+              f"{' (stopped)' if stop.is_set() else ''}{behind}", flush=True)
+        time.sleep(0.2)  # reliable delivery of the last messages
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return 0
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}"
+        n /= 1024
+    return ""
+
+
+def _when(ns: int) -> str:
+    """A log time as ``ros2 bag info`` shows it: the date (UTC) and the seconds."""
+    stamp = datetime.datetime.fromtimestamp(ns * 1e-9, tz=datetime.timezone.utc)
+    return f"{stamp:%b %d %Y %H:%M:%S}.{ns % 1_000_000_000:09d} UTC ({ns * 1e-9:.9f} s)"
+
+
+def cmd_bag_info(args) -> int:
+    from heli_msgs_py.bag import read_info, read_parameters
+
+    from .bag_tools import published_vs_recorded
+
+    bag = Path(args.bag)
+    info = read_info(bag)
+    files = [info.path] if bag.is_file() else sorted(bag.glob("*.mcap"))
+    print(f"Files:             {', '.join(f.name for f in files)}")
+    print(f"Bag size:          {_size(sum(f.stat().st_size for f in files))}")
+    print("Storage id:        mcap")
+    print(f"Compression:       {info.compression} (per chunk)")
+    print(f"Duration:          {(info.end_ns - info.start_ns) * 1e-9:.3f} s")
+    print(f"Start:             {_when(info.start_ns)}")
+    print(f"End:               {_when(info.end_ns)}")
+    print(f"Messages:          {info.message_count}")
+    w = max(len(t["name"]) for t in info.topics) if info.topics else 0
+    tw = max(len(t["type"]) for t in info.topics) if info.topics else 0
+    for i, t in enumerate(info.topics):
+        head = "Topic information: " if i == 0 else " " * 19
+        print(f"{head}Topic: {t['name']:{w}s} | Type: {t['type']:{tw}s} | Count: {t['count']} | "
+              f"Serialization Format: cdr")
+    params = read_parameters(bag)
+    if params:
+        print(f"Parameters of:     {', '.join(sorted(params))}")
+    if args.published:
+        rows = published_vs_recorded(bag)
+        lost = {t: p - r for t, (p, r) in rows.items() if p != r}
+        print("Published/recorded (publishers' own counts, from their last /diagnostics in the bag):")
+        for t, (p, r) in rows.items():
+            print(f"  {t:{max(map(len, rows))}s}  {p:7d} / {r:7d}{'' if p == r else f'  ({p - r:+d})'}")
+        print("  every published message recorded" if not lost else f"  missing: {lost}")
+    return 0
+
+
+def cmd_bag_recover(args) -> int:
+    from heli_msgs_py.bag import recover
+
+    path, n = recover(Path(args.bag))
+    print(f"heli: recovered {n} messages into {path} (original kept as {path.name}.orig); metadata.yaml rewritten")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench, table, verdicts
+
+    res = run_bench(quick=args.quick)
+    res["targets"] = {k: {"value": v, "met": m} for k, (v, m) in verdicts(res).items()}
+    print(table(res))
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2, default=lambda v: None) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_param(args) -> int:
+    import yaml
+
+    from .services import ServiceClient
+
+    with ServiceClient(timeout=args.timeout) as c:
+        if args.param_cmd == "list":
+            names = c.list_parameters(args.node)
+            if args.describe:
+                for name, d in c.describe(args.node, names).items():
+                    ro = " (read-only)" if d.read_only else ""
+                    print(f"  {name}{ro}: {d.description}  {d.additional_constraints}".rstrip())
+            else:
+                print("\n".join(f"  {n}" for n in names))
+        elif args.param_cmd == "get":
+            values = c.get_parameters(args.node, args.names)
+            missing = [n for n, v in values.items() if v is None]
+            for n, v in values.items():
+                if v is not None:
+                    print(f"{n}: {v}" if len(args.names) > 1 else v)
+            if missing:
+                print(f"heli: {args.node} has no parameter {', '.join(missing)}", file=sys.stderr)
+                return EXIT_USAGE
+        elif args.param_cmd == "set":
+            r = c.set_parameter(args.node, args.name, args.value)
+            if not r.successful:
+                print(f"heli: {args.node} refused {args.name}: {r.reason or 'no reason given'}", file=sys.stderr)
+                return 1
+            print(f"Set parameter {args.name} successful")
+        else:  # dump
+            print(yaml.safe_dump(c.dump(args.node), sort_keys=False), end="")
+    return 0
+
+
+def cmd_driver(args) -> int:
+    from .services import ServiceClient
+
+    with ServiceClient(timeout=args.timeout) as c:
+        ok, message = c.driver(args.verb, args.node)
+    print(f"heli: {args.node}: {message}", file=sys.stdout if ok else sys.stderr)
+    return 0 if ok else 1
+
+
+# -- the parser ------------------------------------------------------------------------------
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """--help shows every option's default (except where there is none)."""
+
+
+def _sub(sub, name: str, **kw) -> argparse.ArgumentParser:
+    return sub.add_parser(name, formatter_class=_Formatter, **kw)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="heli", formatter_class=_Formatter,
+                                 description="IRLC control of the Quanser Aero 2 (ROS 2 graph).")
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="VERB")
+
+    d = _sub(sub, "demo", help="the main job: case 2 IRLC through the graph in lockstep, recorded to runs/<time>/, "
+                                "metrics and figures from the bag")
+    d.set_defaults(func=cmd_demo)
+
+    b = _sub(sub, "batch", help="batch reproduction of the paper's Section IV (no ROS)")
+    b.add_argument("--case", type=int, choices=(1, 2), default=2, help="uncertainty case")
+    b.add_argument("--controller", choices=(*CONTROLLERS, "all"), default="all", help="controller(s) to run")
+    b.add_argument("--duration", type=duration, default=30.0, help="simulated seconds")
+    b.add_argument("--voltage-limit", type=voltage, default=VOLTAGE_LIMIT, help="V before the quantizer; inf for none")
+    b.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="plant parameters")
+    b.add_argument("--out", help="output directory (default: runs/batch-case<N>-<time>/ in the current directory)")
+    b.set_defaults(func=cmd_batch)
+
+    r = _sub(sub, "run", help="run the ROS 2 graph")
+    rs = r.add_subparsers(dest="target", required=True, metavar="GRAPH")
+    sim = _sub(rs, "sim", help="the simulated graph: heli_sim, heli_controller, heli_quantizer")
+    hw = _sub(rs, "hardware", help="the hardware graph: heli_driver (Aero 2), heli_controller, heli_quantizer")
+    for target, p in (("sim", sim), ("hardware", hw)):
+        nodes = ", ".join([n.name for n in GRAPHS[target]] + [RECORDER.name])
+        p.add_argument("--case", type=int, choices=(1, 2), default=2,
+                       help="uncertainty case of the plant (hardware: of the emulated board)")
+        p.add_argument("--controller", choices=CONTROLLERS, default="irlc", help="controller")
+        p.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
+        p.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
+                       help=f"parameter overrides, e.g. heli_controller.k1=[12.0,12.0] (nodes: {nodes})")
+        p.add_argument("--record", metavar="DIR", help="record every topic to a rosbag2 MCAP bag in DIR (new)")
+        p.add_argument("--report", action="store_true",
+                       help="metrics and figures from the bag (records to runs/<time>/ unless --record)")
+        p.add_argument("--out", help="with --report: directory for metrics and figures (default: BAG/report)")
+        p.set_defaults(func=cmd_run, lockstep=False, composed=False, emulated=False, arm=False)
+    sim.add_argument("--duration", type=duration, default=30.0, help="seconds of plant time")
+    mode = sim.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", help="the plant waits for each command (deterministic)")
+    mode.add_argument("--realtime", action="store_true", help="the plant's timer paces the graph (the default mode)")
+    sim.add_argument("--composed", action="store_true", help="all nodes in one process")
+    hw.add_argument("--duration", type=armed_duration, default=0.0,
+                    help="seconds of armed time, then stop (0: until Ctrl-C)")
+    hw.add_argument("--emulated", action="store_true",
+                    help="the emulated Aero 2 board (heli_sim's model; runs anywhere; armed once the graph is up)")
+    hw.add_argument("--arm", action="store_true", help="arm the driver once the graph is up (otherwise: heli arm)")
+
+    rp = _sub(sub, "report", help="metrics table and figures of a recorded run, from the bag alone")
+    rp.add_argument("bag")
+    rp.add_argument("--out", help="output directory (default: BAG/report)")
+    rp.set_defaults(func=cmd_report)
+
+    rr = _sub(sub, "rerun", help="offline what-if: recorded measurements through another controller")
+    rr.add_argument("bag")
+    rr.add_argument("--controller", choices=CONTROLLERS, help="another controller (default: the recorded one)")
+    rr.add_argument("--set", nargs="+", default=[], metavar="heli_controller.PARAM=VALUE", dest="sets",
+                    help="controller parameters, as for run --set, e.g. heli_controller.k1=[12.0,12.0]")
+    rr.add_argument("--out", help="output directory (default: BAG/rerun)")
+    rr.set_defaults(func=cmd_rerun)
+
+    pl = _sub(sub, "replay", help="republish a bag's messages with their recorded spacing")
+    pl.add_argument("bag")
+    pl.add_argument("--rate", type=rate, default=1.0, help="speed factor")
+    pl.add_argument("--topics", nargs="+", default=[], help="only these topics (default: all)")
+    pl.add_argument("--loop", action="store_true", help="start again at the end")
+    pl.add_argument("--clock", action="store_true", help="publish the bag's time on /clock (100 Hz)")
+    pl.add_argument("--wait-for-subscribers", type=seconds, default=0.0, metavar="S",
+                    help="wait up to S seconds for a subscriber on every topic before starting")
+    pl.set_defaults(func=cmd_replay)
+
+    bg = _sub(sub, "bag", help="bag tools: info, recover")
+    bs = bg.add_subparsers(dest="bag_cmd", required=True, metavar="TOOL")
+    bi = _sub(bs, "info", help="topics, types, counts and duration (like ros2 bag info)")
+    bi.add_argument("bag")
+    bi.add_argument("--published", action="store_true",
+                    help="also compare with what each node reports it published (from /diagnostics in the bag)")
+    bi.set_defaults(func=cmd_bag_info)
+    br = _sub(bs, "recover", help="rebuild the summary and metadata.yaml of a bag whose recorder was killed")
+    br.add_argument("bag")
+    br.set_defaults(func=cmd_bag_recover)
+
+    bn = _sub(sub, "bench", help="measure the graph, the controllers and the recorder on this machine")
+    bn.add_argument("--quick", action="store_true", help="4 s per graph run instead of 20 s")
+    bn.add_argument("--json", metavar="FILE", help="also write every figure to FILE")
+    bn.set_defaults(func=cmd_bench)
+
+    pa = _sub(sub, "param", help="a running node's parameters (like ros2 param), through its standard services")
+    ps = pa.add_subparsers(dest="param_cmd", required=True, metavar="ACTION")
+    for name, text in (("list", "the node's parameter names"), ("get", "parameter values"),
+                       ("set", "set one parameter live (the node may refuse, with its reason)"),
+                       ("dump", "every parameter, as a params file (YAML)")):
+        q = _sub(ps, name, help=text)
+        q.add_argument("node", help="node name, e.g. heli_controller")
+        q.add_argument("--timeout", type=seconds, default=5.0, help="seconds to wait for the node's services")
+        q.set_defaults(func=cmd_param)
+        if name == "list":
+            q.add_argument("--describe", action="store_true", help="with descriptions and allowed ranges")
+        elif name == "get":
+            q.add_argument("names", nargs="+", metavar="NAME")
+        elif name == "set":
+            q.add_argument("name")
+            q.add_argument("value", help="YAML, as ros2 param set takes it: 0.05, true, \"[12.0, 12.0]\"")
+
+    from .services import DRIVER_SERVICES
+
+    texts = {"arm": "arm the driver (amplifiers on, commands applied)", "disarm": "disarm the driver (0 V, "
+             "amplifiers off)", "reset": "clear a latched trip (refused while its cause persists)",
+             "zero-encoders": "take the current attitude as pitch = yaw = 0 (disarmed only)"}
+    for verb in DRIVER_SERVICES:
+        q = _sub(sub, verb, help=texts[verb])
+        q.add_argument("--node", default="heli_driver", help="the driver node's name")
+        q.add_argument("--timeout", type=seconds, default=5.0, help="seconds to wait for the service")
+        q.set_defaults(func=cmd_driver, verb=verb)
+    return ap
+
+
+def main(argv=None) -> int:
+    from heli_msgs_py.bag import BagError
+
+    from .paths import ConfigNotFound
+    from .services import ServiceError
+
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (BagError, ValueError, ConfigNotFound, FileNotFoundError, ServiceError) as e:
+        print(f"heli: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # `heli bag info ... | head`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+
+
+if __name__ == "__main__":
+    sys.exit(main())

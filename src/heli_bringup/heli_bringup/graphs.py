@@ -1,0 +1,50 @@
+"""The graphs, as data: which nodes, from which modules, with which config files, in which stop order.
+
+This module replaces launch files.  The orchestrator starts the recorder first, then every node
+but the plant, then the plant; it stops them in the order listed here (plant first, so its input
+goes to 0 before the controller disappears), the recorder last.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from heli_msgs_py.interface import NODE_NAMES
+
+__all__ = ["NodeDef", "SIM_GRAPH", "HARDWARE_GRAPH", "GRAPHS", "COMPOSED_MODULE", "RECORDER", "ARM_SETTLE",
+           "node_names"]
+
+
+@dataclass(frozen=True)
+class NodeDef:
+    """One node of a graph: its ROS name, the module whose ``main`` runs it, its params files (in order)."""
+
+    name: str
+    module: str
+    configs: tuple[str, ...]
+
+
+#: The simulated graph; the first node is the plant.
+SIM_GRAPH = (
+    NodeDef(NODE_NAMES["sim"], "heli_sim.sim_node", ("sim.yaml",)),
+    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml",)),
+    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml",)),
+)
+#: The hardware graph: the driver replaces the sim; hardware.yaml overrides the others' defaults.
+HARDWARE_GRAPH = (
+    NodeDef(NODE_NAMES["driver"], "heli_driver.driver_node", ("hardware.yaml",)),
+    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml", "hardware.yaml")),
+    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml")),
+)
+GRAPHS = {"sim": SIM_GRAPH, "hardware": HARDWARE_GRAPH}
+#: The sim graph's three nodes in one process (``--composed``).
+COMPOSED_MODULE = "heli_control.composed"
+#: The recorder: started first (so it hears every node from its first message), stopped last.
+RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_msgs_py.recorder_node", ())
+#: Seconds between "graph up" and arming the driver (run hardware --arm / --emulated).
+ARM_SETTLE = 1.0
+
+
+def node_names(graph) -> tuple[str, ...]:
+    """The names of ``graph``'s nodes, plant first."""
+    return tuple(n.name for n in graph)

@@ -1,0 +1,135 @@
+"""Thin clients of the standard services, for users without the ``ros2`` CLI (the PyPI-wheel venv).
+
+``heli param list|get|set|dump`` call ``/<node>/list_parameters``, ``get_parameters``,
+``set_parameters`` and ``describe_parameters`` exactly as ``ros2 param`` does; ``heli arm|disarm|
+reset|zero-encoders`` call the driver's ``~/arm`` (std_srvs/SetBool) and ``~/reset`` /
+``~/zero_encoders`` (std_srvs/Trigger).  The node's own refusal reasons come back unchanged.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+__all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES"]
+
+#: ``heli <verb>`` -> (driver service, type, request data); the driver is heli_driver.driver_node.
+DRIVER_SERVICES = {
+    "arm": ("arm", "SetBool", True),
+    "disarm": ("arm", "SetBool", False),
+    "reset": ("reset", "Trigger", None),
+    "zero-encoders": ("zero_encoders", "Trigger", None),
+}
+
+
+class ServiceError(RuntimeError):
+    """A service that did not appear or did not answer in time."""
+
+
+@dataclass
+class SetResult:
+    name: str
+    successful: bool
+    reason: str
+
+
+class ServiceClient:
+    """A short-lived node in its own context that calls one node's services; use as a context manager."""
+
+    def __init__(self, timeout: float = 5.0):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.timeout = timeout
+        self._ctx = rclpy.Context()
+        rclpy.init(context=self._ctx)
+        self.node = rclpy.create_node("heli_cli", context=self._ctx, start_parameter_services=False)
+        self._ex = SingleThreadedExecutor(context=self._ctx)
+        self._ex.add_node(self.node)
+
+    def __enter__(self) -> "ServiceClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import rclpy
+
+        self._ex.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self._ctx)
+
+    def call(self, srv_type, name: str, request):
+        """Call service ``name`` and return its response (:class:`ServiceError` if it is absent or mute)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            end = time.monotonic() + self.timeout
+            while not client.service_is_ready():
+                if time.monotonic() > end:
+                    raise ServiceError(f"no service {name} (is the node running, in this ROS_DOMAIN_ID?)")
+                self._ex.spin_once(timeout_sec=0.05)
+            future = client.call_async(request)
+            while not future.done():
+                if time.monotonic() > end:
+                    raise ServiceError(f"no answer from {name} within {self.timeout:g} s")
+                self._ex.spin_once(timeout_sec=0.05)
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    # -- parameters ------------------------------------------------------------------------
+    def list_parameters(self, node: str) -> list[str]:
+        from rcl_interfaces.srv import ListParameters
+
+        return sorted(self.call(ListParameters, f"/{node}/list_parameters", ListParameters.Request()).result.names)
+
+    def get_parameters(self, node: str, names: list[str]) -> dict:
+        """``{name: python value}``; a name the node does not have maps to ``None``."""
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        res = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=list(names)))
+        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+
+    def describe(self, node: str, names: list[str]) -> dict:
+        """``{name: ParameterDescriptor}``."""
+        from rcl_interfaces.srv import DescribeParameters
+
+        res = self.call(DescribeParameters, f"/{node}/describe_parameters", DescribeParameters.Request(names=list(names)))
+        return {n: d for n, d in zip(names, res.descriptors)}
+
+    def set_parameter(self, node: str, name: str, text: str) -> SetResult:
+        """Set ``name`` from its text (YAML, as ``ros2 param set`` reads it); an integer given for a
+        double parameter is sent as a double.  The node's verdict comes back as it gave it."""
+        from rcl_interfaces.msg import Parameter, ParameterType
+        from rcl_interfaces.srv import GetParameters, SetParameters
+        from rclpy.parameter import get_parameter_value
+
+        value = get_parameter_value(text)
+        current = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=[name]))
+        kind = current.values[0].type if current.values else ParameterType.PARAMETER_NOT_SET
+        if kind == ParameterType.PARAMETER_DOUBLE and value.type == ParameterType.PARAMETER_INTEGER:
+            value.type, value.double_value = ParameterType.PARAMETER_DOUBLE, float(value.integer_value)
+        elif kind == ParameterType.PARAMETER_DOUBLE_ARRAY and value.type == ParameterType.PARAMETER_INTEGER_ARRAY:
+            value.type, value.double_array_value = (ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                                    [float(v) for v in value.integer_array_value])
+        res = self.call(SetParameters, f"/{node}/set_parameters",
+                        SetParameters.Request(parameters=[Parameter(name=name, value=value)]))
+        r = res.results[0]
+        return SetResult(name, r.successful, r.reason)
+
+    def dump(self, node: str) -> dict:
+        """Every parameter of ``node`` in params-file form: ``{node: {ros__parameters: {...}}}``."""
+        names = self.list_parameters(node)
+        values = self.get_parameters(node, names)
+        return {node: {"ros__parameters": {n: values[n] for n in names}}}
+
+    # -- the driver ------------------------------------------------------------------------
+    def driver(self, verb: str, node: str = "heli_driver") -> tuple[bool, str]:
+        """``heli arm|disarm|reset|zero-encoders``: (success, the driver's message)."""
+        from std_srvs.srv import SetBool, Trigger
+
+        service, kind, data = DRIVER_SERVICES[verb]
+        if kind == "SetBool":
+            res = self.call(SetBool, f"/{node}/{service}", SetBool.Request(data=data))
+        else:
+            res = self.call(Trigger, f"/{node}/{service}", Trigger.Request())
+        return bool(res.success), res.message

@@ -1,0 +1,20 @@
+"""Facts of the Aero 2's HIL card that the driver's board and the emulated card share (channels,
+counts, clock and enumeration values; Quanser Aero 2 user manual and HIL API documentation)."""
+
+import numpy as np
+
+BOARD_TYPE = "quanser_aero2_usb"
+#: Counts per revolution (quadrature 4X) of encoder channels 0-3: motor 0, motor 1, pitch, yaw (UM p.7).
+ENCODER_COUNTS = {0: 2048, 1: 2048, 2: 2880, 3: 4096}
+ENCODERS = np.array([2, 3], dtype=np.uint32)  # pitch, yaw
+TACHOMETER_BASE = 14000  # other channel 14000 + n: speed of encoder n, counts/s
+ALL_ENCODERS = np.array([0, 1, 2, 3], dtype=np.uint32)
+TACHOMETERS = TACHOMETER_BASE + ENCODERS  # pitch, yaw encoder speed, counts/s (uint32)
+CURRENTS = np.array([0, 1], dtype=np.uint32)  # motor 0 / 1 current, A
+MOTORS = np.array([0, 1], dtype=np.uint32)  # analog out: front (pitch) rotor, rear (yaw) rotor
+AMPLIFIERS = np.array([0, 1], dtype=np.uint32)  # digital out: amplifier enables
+LEDS = np.array([11000, 11001, 11002], dtype=np.uint32)
+HARDWARE_CLOCK_0 = 0  # quanser.hardware.Clock.HARDWARE_CLOCK_0
+OVERWRITE_ON_OVERFLOW = 1  # quanser.hardware.enumerations.BufferOverflowMode
+INFINITE = 0x7FFFFFFF  # HIL.INFINITE
+DIGITAL_LOW = 0  # quanser.hardware.DigitalState.LOW

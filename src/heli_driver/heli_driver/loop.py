@@ -1,0 +1,311 @@
+"""The Aero 2's read -> safety -> write loop, free of ROS (ros2_control's hardware interface).
+
+:class:`BoardLoop` owns the board, the safety state and the loop's timing; it runs on its own
+thread, the only user of the board:
+
+    read the sample (blocks until the board's clock ticks)
+    publish the measurement (through the node's callback), wait up to ``command_wait`` after the
+    sample for the command answering it
+    safety.step(...)  ->  amplifiers, 0 V or the clamped command, LED
+    write (reloads the HIL watchdog)
+
+The node (``driver_node.py``) wires it to topics, parameters and services: it hands in commands
+(:meth:`command`), requests (arm, reset, zero: run by the loop between two samples), new safety
+limits (``take_limits``), calls :meth:`supervise` from a timer, and publishes what
+:meth:`diagnostics` returns.  Stamps are board time, ``k / rate_hz`` from the first published
+sample, so a re-arm after a disarm shows as a gap (the controller then restarts).
+
+Every way out of the loop (end of ``duration``, :meth:`stop`, a board error, a bug) ends in
+``Aero2Board.close()``: 0 V, amplifiers off, LED red, task stopped, board closed.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from heli_msgs_py.stats import Window
+
+from . import safety
+from .board import LED, Aero2Board, BoardError, DifferenceVelocity, SampleClock, WatchdogExpired
+
+__all__ = ["BoardLoop", "LoopHooks", "EXIT_BOARD", "EXIT_CRASH"]
+
+#: Exit codes of the driver: the board failed or hung; the loop itself crashed (a bug).
+EXIT_BOARD, EXIT_CRASH = 4, 5
+
+
+@dataclass
+class LoopHooks:
+    """What the loop needs from its node (all called on the loop thread except ``log``, any thread)."""
+
+    publish: Callable[[int, np.ndarray, np.ndarray], None]  # (stamp ns, position, velocity)
+    may_publish: Callable[[], bool]  # enough subscribers and a command publisher
+    log: Callable[[str, str], None]  # (level: info | warning | error, text)
+    disarmed: Callable[[], None]  # the loop disarmed itself (a refusal or a trip): update ``armed``
+    take_limits: Callable[[], safety.SafetyLimits | None]  # a new limits snapshot, once, or None
+
+
+class BoardLoop:
+    """The driver's loop on ``board`` (opened by the caller); :meth:`start` runs it on its own thread."""
+
+    def __init__(self, board: Aero2Board, limits: safety.SafetyLimits, hooks: LoopHooks, *, rate_hz: float,
+                 command_wait: float, duration: float = 0.0, stall_timeout: float = 0.1,
+                 velocity_source: str = "tachometer", realtime_priority: int = 0):
+        self.board = board
+        self.limits = limits
+        self.hooks = hooks
+        self.period = 1.0 / rate_hz
+        self.period_ns = int(round(1e9 / rate_hz))
+        self.command_wait = command_wait
+        self.duration = duration
+        # the software watchdog's limit: as the HIL watchdog's (Python can pause for a few ms, so the
+        # period itself would be too tight)
+        self.stall_timeout = stall_timeout
+        self.realtime_priority = realtime_priority
+        self._velocity = DifferenceVelocity() if velocity_source == "difference" else None
+        self.safety = safety.SafetyState()
+        self._requests: deque = deque()  # actions for the loop thread (it owns the board and the state)
+        self._lock = threading.Lock()
+        self._cmd = (np.zeros(2), -1, None)  # (H, answered stamp, time of the sample it answers)
+        self._arrived = 0.0  # when the last command arrived
+        self._sample_times: dict[int, float] = {}  # stamp -> when its sample was taken (the last 100)
+        self._answer = threading.Event()
+        self._pub_ns = -1  # stamp of the last published measurement
+        self._first_sample = None  # sample index of stamp 0
+        self.samples = 0
+        self.fresh = self.stale = self.overruns = 0
+        self.finished = False
+        self.exit_code = 0
+        self.board_status = "open"
+        self._last_iteration = None
+        self._supervised_at = None  # when supervise() last ran
+        self._periods = Window()
+        self._latency = Window()  # sample read -> its command arrived, s
+        self._applied = np.zeros(2)
+        self._armed_time = 0.0
+        self.last_sample = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="aero2-loop", daemon=True)
+
+    # -- from the node (any thread) ------------------------------------------------------------
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 1.0) -> None:
+        """End the loop (0 V, board closed); closes from this thread if the loop is stuck in a read."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=timeout)
+        if self._thread.is_alive():  # stuck in a read: the loop returns once the task stops
+            self._shutdown_board()
+        elif not self._thread.ident:  # never started
+            self._shutdown_board()
+
+    def request(self, action: Callable[[], None]) -> None:
+        """Run ``action`` on the loop thread before the next sample is used."""
+        self._requests.append(action)
+
+    def command(self, h, ns: int, arrived: float) -> None:
+        """A quantized command ``h`` answering the measurement stamped ``ns``, received at ``arrived``."""
+        with self._lock:
+            if ns <= self._cmd[1] or ns > self._pub_ns:
+                return  # repeated, old, or answering a measurement never published
+            # its age counts from the sample it answers: a command from a dead controller expires
+            # command_timeout after the controller's last measurement, whatever was still in flight
+            self._cmd = (h, ns, self._sample_times.get(ns, arrived))
+            self._arrived = arrived
+            if ns == self._pub_ns:
+                self._answer.set()
+
+    def arm(self, on: bool) -> None:
+        """Arm or disarm (loop thread: through :meth:`request`)."""
+        self.safety, refusal = safety.arm(self.safety, on)
+        if refusal:
+            self.hooks.log("warning", f"arming refused: {refusal}")
+            self.hooks.disarmed()
+        else:
+            self.hooks.log("info", "armed" if on else "disarmed")
+
+    def reset_refusal(self) -> str:
+        """Why a reset would be refused now ("" if it would not)."""
+        s = self.last_sample
+        if s is None:
+            return "no sample from the board yet"
+        return safety.reset(self.safety, s.position, s.current, self.limits)[1]
+
+    def reset(self) -> None:
+        """Clear a latched trip if its cause is gone (loop thread: through :meth:`request`)."""
+        s = self.last_sample
+        self.safety, refusal = safety.reset(self.safety, s.position, s.current, self.limits)
+        self.hooks.log("info", f"reset refused: {refusal}" if refusal else "trip cleared, disarmed")
+
+    # -- the loop (its own thread) -----------------------------------------------------------
+    def _run(self) -> None:
+        ended = False
+        try:
+            self._loop()
+            ended = True
+        except BoardError as e:
+            self.board_status = f"error: {e}"
+            self.hooks.log("error", f"board failure, outputs off: {e}")
+            self.exit_code = EXIT_BOARD
+        finally:  # whatever ended the loop (a bug included: its traceback follows), the outputs go off
+            if not ended and self.exit_code == 0:
+                self.board_status = "driver loop crashed"
+                self.exit_code = EXIT_CRASH
+            self._shutdown_board()
+            self.finished = True
+
+    def _loop(self) -> None:
+        board, hooks = self.board, self.hooks
+        led = None
+        self._realtime()
+        board.start()
+        if not board.hardware_watchdog:
+            self.board_status = "open, software watchdog"
+            hooks.log("warning", f"{board.watchdog_problem}: using the driver's software watchdog "
+                                 f"(outputs off if the loop stalls for {self.stall_timeout * 1e3:.0f} ms)")
+        self._last_iteration = time.monotonic()  # a board that never answers is caught by supervise()
+        clock = SampleClock(self.period)
+        while not self._stop.is_set():
+            sample = board.read()
+            now = time.monotonic()
+            if self._last_iteration is not None:
+                self._periods.add(now - self._last_iteration)
+            self._last_iteration = now
+            sample_time, lag = clock.update(self.samples, now)
+            if lag > self.period:
+                self.overruns += 1  # behind the board: this iteration waits for nothing
+            self.samples += 1
+            self.last_sample = sample
+            while self._requests:
+                self._requests.popleft()()
+            new = hooks.take_limits()
+            if new is not None:
+                self.limits = new
+            velocity = sample.velocity if self._velocity is None else self._velocity(sample.position, self.period)
+            if self.safety.armed and not self.safety.trip and hooks.may_publish():
+                self._measure(sample, velocity, sample_time)
+            h, _ns, arrived = self._cmd
+            self.safety, out = safety.step(self.safety, time.monotonic(), h, arrived, sample.position,
+                                           sample.current, sample.counts, self._applied, self.limits,
+                                           hold=self.period)
+            if out.event:
+                hooks.log("error" if out.led == "tripped" else "info", out.event)
+            try:
+                self._apply(out)
+            except WatchdogExpired as e:  # the loop was late: the board has put the outputs off
+                board.recover_watchdog()
+                self.safety = safety.latch(self.safety, f"HIL watchdog expired ({e})")
+                hooks.log("error", f"tripped: {self.safety.trip}")
+                self._applied = np.zeros(2)
+                out = safety.Output(np.zeros(2), False, "tripped")
+            if out.led != led:
+                board.set_led(LED[out.led])
+                led = out.led
+            if out.led == "tripped":
+                hooks.disarmed()
+            if self.duration > 0.0 and self._armed_time >= self.duration - 1e-9:
+                hooks.log("info", f"finished {self.duration:g} s of armed time")
+                return
+
+    def _measure(self, sample, velocity, sample_time: float) -> None:
+        """Publish the measurement, then wait (never past the sample's deadline) for its command."""
+        if self._first_sample is None:
+            self._first_sample = self.samples
+        ns = (self.samples - self._first_sample) * self.period_ns
+        with self._lock:
+            self._pub_ns = ns
+            self._answer.clear()
+            self._sample_times[ns] = sample_time
+            self._sample_times.pop(ns - 100 * self.period_ns, None)
+        self.hooks.publish(ns, sample.position, velocity)
+        wait = sample_time + self.command_wait - time.monotonic()
+        if wait > 0:  # never past the sample's deadline, so the loop cannot fall behind
+            self._answer.wait(wait)
+        if self._cmd[1] == ns:
+            self.fresh += 1
+            self._latency.add(self._arrived - sample_time)
+        else:
+            self.stale += 1
+        self._armed_time += self.period
+
+    def _realtime(self) -> None:
+        """SCHED_FIFO for this thread when ``realtime_priority`` > 0 (off by default: on a machine with
+        few cores the loop thread then competes with the controller's process; README, "Running on the
+        Aero 2")."""
+        if self.realtime_priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
+            self.hooks.log("info", f"board loop at SCHED_FIFO priority {self.realtime_priority}")
+        except (PermissionError, OSError) as e:
+            self.hooks.log("warning", f"no real-time priority for the board loop ({e}): give the user rtprio "
+                                      f"(README, \"Running on the Aero 2\") or set realtime_priority 0")
+
+    def _apply(self, out: safety.Output) -> None:
+        board = self.board
+        if out.amplifiers != board.amplifiers:
+            if out.amplifiers:
+                board.write(np.zeros(2))  # enable with 0 V on the outputs, then watch the loop
+                board.start_watchdog()
+            board.enable(out.amplifiers)
+        board.write(out.volts)
+        self._applied = out.volts
+
+    def _shutdown_board(self) -> None:
+        with self._lock:
+            if not self.board.is_open:
+                return
+            failed = self.board.close()
+        if failed:
+            self.hooks.log("error", f"while closing the board: {failed}")
+        self.board_status = "closed" if not failed else f"closed with errors: {failed}"
+
+    # -- supervision (the node's timer) ------------------------------------------------------
+    def supervise(self) -> None:
+        """The software check that the board still answers: a loop without a sample for
+        ``stall_timeout`` ends the driver (exit 4); without a HIL watchdog, it writes 0 V itself."""
+        if self.finished or self._stop.is_set():
+            return
+        now = time.monotonic()
+        last_look, self._supervised_at = self._supervised_at, now
+        if last_look is not None and now - last_look > self.stall_timeout:
+            return  # the supervisor was held up as long as the loop: the whole process stalled, not the board
+        if safety.overdue(now, self._last_iteration, self.stall_timeout):
+            what = ("the HIL watchdog turns the outputs off" if self.board.hardware_watchdog
+                    else "software watchdog: writing 0 V and disabling the amplifiers")
+            self.hooks.log("error", f"the board stopped answering (no sample for {self.stall_timeout * 1e3:.0f} "
+                                    f"ms): {what}; stopping")
+            self.board_status = "hung"
+            self.exit_code = EXIT_BOARD
+            self.finished = True
+            if not self.board.hardware_watchdog:
+                try:
+                    self.board.write(np.zeros(2))
+                    self.board.enable(False)
+                except BoardError as e:
+                    self.hooks.log("error", f"software watchdog could not write: {e}")
+
+    def diagnostics(self) -> dict:
+        """The loop's figures for /diagnostics."""
+        rate = 1.0 / self._periods.mean() if len(self._periods) else 0.0
+        values = {"board": self.board_status, "armed": self.safety.armed, "trip": self.safety.trip or "-",
+                  "samples": self.samples, "loop_rate_hz": rate, "overruns": self.overruns,
+                  "board_overflows": self.board.overflows() if self.board.is_open else -1,
+                  "fresh": self.fresh, "stale": self.stale,
+                  "stale_fraction": self.stale / max(self.fresh + self.stale, 1),
+                  "command_watchdog_expiries": self.safety.holding_events, "command_faults": self.safety.faults,
+                  "hil_watchdog": "on" if self.board.hardware_watchdog else "software",
+                  "applied_V_p": float(self._applied[0]), "applied_V_y": float(self._applied[1]),
+                  "sim_time": self._armed_time, "steps": max(self.samples - (self._first_sample or self.samples), 0)}
+        values.update(self._periods.summary_ms("period"))
+        values.update(self._latency.summary_ms("latency"))
+        return values
