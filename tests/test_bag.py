@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -187,6 +188,8 @@ def test_bag_info_lists_topics_and_counts(lockstep_bag):
         assert f"Topic: {name}" in p.stdout and f"Count: {count} " in p.stdout
     assert "every published message recorded" in p.stdout
     assert "Duration:" in p.stdout and "Messages:          " + str(sum(recorded.values())) in p.stdout
+    # lockstep bags are stamped with sim time: the date is 1970, shown with the seconds, as ros2 bag info does
+    assert re.search(r"Start: +Jan 01 1970 00:00:00\.\d{9} UTC \(0\.\d{9} s\)", p.stdout), p.stdout
 
 
 def test_replay_delivers_same_messages_in_order(lockstep_bag):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import os
 import re
+import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -334,9 +335,14 @@ def test_installed_packages_run_from_another_directory_with_their_installed_conf
     prefix, run from a directory outside the checkout: the config comes from the prefix's
     share/heli_bringup/config, the run writes its bag under ./runs of that directory."""
     prefix = tmp_path / "prefix"
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+    copy = tmp_path / "checkout"  # pip builds in the source tree: build from a copy, leave the checkout clean
+    skip = shutil.ignore_patterns("build", "*.egg-info", "__pycache__")
+    shutil.copytree(SRC, copy / "src", ignore=skip)
+    shutil.copytree(ROOT / "config", copy / "config")
+    # --ignore-installed: never uninstall the venv's own (editable) copies of the packages
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--ignore-installed",
                         "--disable-pip-version-check", "--prefix", str(prefix),
-                        *[str(SRC / p) for p in PACKAGES]], capture_output=True, text=True, timeout=300)
+                        *[str(copy / "src" / p) for p in PACKAGES]], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     site = next(prefix.glob("lib/python*/site-packages"))
     config = prefix / "share" / "heli_bringup" / "config"

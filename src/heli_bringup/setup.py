@@ -13,6 +13,8 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         # the project's config/ (top level of the checkout), installed for runs without the checkout
         ("share/" + package_name + "/config", sorted(glob("../../config/*.yaml"))),
+        # colcon: a hook (listed in colcon.pkg) that puts lib/heli_bringup, where heli lands, on PATH
+        ("share/" + package_name + "/hook", ["hook/heli_path.dsv", "hook/heli_path.sh"]),
     ],
     install_requires=["setuptools", "numpy", "PyYAML", "heli_msgs_py", "heli_sim", "heli_control", "heli_driver"],
     zip_safe=True,

@@ -88,6 +88,7 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
 
     from .from_messages import trajectory_from_bag
 
+    parse_controller_sets(sets)  # the command line first, before the bag is read
     tr = trajectory_from_bag(bag)
     recorded = read_parameters(bag).get(CONTROLLER_NODE)
     if recorded is None:

@@ -432,6 +432,15 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # `heli bag info ... | head`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+
+
+def _main(argv) -> int:
     from heli_msgs_py.bag import BagError
 
     from .paths import ConfigNotFound
@@ -439,14 +448,12 @@ def main(argv=None) -> int:
 
     args = parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # here, not at exit: a reader that left (| head) is a BrokenPipeError for main()
+        return code
     except (BagError, ValueError, ConfigNotFound, FileNotFoundError, ServiceError) as e:
         print(f"heli: {e}", file=sys.stderr)
         return EXIT_USAGE
-    except BrokenPipeError:  # `heli bag info ... | head`: the reader left; say nothing more
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 141
 
 
 if __name__ == "__main__":

@@ -87,6 +87,9 @@ class ServiceClient:
         from rclpy.parameter import parameter_value_to_python
 
         res = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=list(names)))
+        if len(res.values) != len(names):  # rclpy answers nothing at all when one name is undeclared
+            known = set(self.list_parameters(node))
+            return {n: (self.get_parameters(node, [n])[n] if n in known else None) for n in names}
         return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
 
     def describe(self, node: str, names: list[str]) -> dict:

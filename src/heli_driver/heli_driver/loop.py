@@ -305,7 +305,7 @@ class BoardLoop:
                   "command_watchdog_expiries": self.safety.holding_events, "command_faults": self.safety.faults,
                   "hil_watchdog": "on" if self.board.hardware_watchdog else "software",
                   "applied_V_p": float(self._applied[0]), "applied_V_y": float(self._applied[1]),
-                  "sim_time": self._armed_time, "steps": max(self.samples - (self._first_sample or self.samples), 0)}
+                  "sim_time": self._armed_time, "steps": self.fresh + self.stale}  # measurements published
         values.update(self._periods.summary_ms("period"))
         values.update(self._latency.summary_ms("latency"))
         return values

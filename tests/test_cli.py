@@ -1,0 +1,126 @@
+"""The heli command itself: the console entry point, the service verbs (param, arm, ...) against real
+nodes, and the rough edges a new user meets (broken pipes, bad numbers, hidden defaults)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import BASE_DOMAIN, HELI, ROOT
+from heli_bringup.cli import main
+from rosutil import NodeProc
+
+HW = ["--params-file", str(ROOT / "config" / "hardware.yaml"), "-p", "board:=emulated"]
+
+
+def heli(capsys, *argv) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_the_console_entry_point_is_installed_next_to_python():
+    exe = Path(sys.executable).parent / "heli"
+    r = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "param" in r.stdout and "zero-encoders" in r.stdout
+
+
+@pytest.fixture(scope="module")
+def quantizer():
+    n = NodeProc("heli_control.quantizer_node", "--params-file", str(ROOT / "config" / "quantizer.yaml"),
+                 domain=BASE_DOMAIN)
+    try:
+        yield n
+    finally:
+        n.stop()
+
+
+def test_param_list_get_set_dump_through_the_standard_services(quantizer, capsys):
+    code, out, _ = heli(capsys, "param", "list", "heli_quantizer", "--timeout", "30")
+    assert code == 0 and {"delta", "u_min", "limit", "mode"} <= {line.strip() for line in out.splitlines()}
+    code, out, _ = heli(capsys, "param", "list", "heli_quantizer", "--describe")
+    assert code == 0 and re.search(r"delta: delta of \(6\).*allowed: \[1e-06, 0\.999\]", out)
+    assert re.search(r"mode \(read-only\)", out)
+    code, out, _ = heli(capsys, "param", "set", "heli_quantizer", "delta", "0.05")
+    assert code == 0 and "successful" in out
+    code, out, _ = heli(capsys, "param", "get", "heli_quantizer", "delta")
+    assert code == 0 and out.strip() == "0.05"
+    code, _, err = heli(capsys, "param", "set", "heli_quantizer", "delta", "5.0")
+    assert code == 1 and "refused delta: Parameter delta out of range Min: 1e-06, Max: 0.999, value: 5.0" in err
+    code, out, _ = heli(capsys, "param", "set", "heli_quantizer", "u_min", "1")  # an int for a double
+    assert code == 0
+    code, out, _ = heli(capsys, "param", "dump", "heli_quantizer")
+    dumped = yaml.safe_load(out)["heli_quantizer"]["ros__parameters"]
+    assert code == 0 and dumped["delta"] == 0.05 and dumped["u_min"] == 1.0 and dumped["mode"] == "relay"
+    code, _, err = heli(capsys, "param", "get", "heli_quantizer", "nope")
+    assert code == 2 and "no parameter nope" in err
+
+
+def test_param_verbs_on_a_node_that_is_not_there(capsys):
+    code, _, err = heli(capsys, "param", "list", "heli_nobody", "--timeout", "1")
+    assert code == 2 and "no service /heli_nobody/list_parameters" in err
+
+
+def test_arm_disarm_zero_reset_through_the_drivers_services(capsys):
+    n = NodeProc("heli_driver.driver_node", *HW, domain=BASE_DOMAIN)
+    try:
+        code, out, err = heli(capsys, "arm", "--timeout", "30")
+        assert code == 0 and "heli_driver: armed" in out, err
+        code, _, err = heli(capsys, "zero-encoders")
+        assert code == 1 and "disarm before zeroing the encoders" in err
+        code, out, _ = heli(capsys, "disarm")
+        assert code == 0 and "disarmed" in out
+        code, out, _ = heli(capsys, "param", "get", "heli_driver", "armed")
+        assert code == 0 and out.strip() == "False"
+        code, out, _ = heli(capsys, "zero-encoders")
+        assert code == 0 and "encoders zeroed" in out
+        code, out, _ = heli(capsys, "reset")
+        assert code == 0 and "trip cleared" in out  # nothing latched: a reset is a no-op that succeeds
+        code, _, err = heli(capsys, "param", "set", "heli_driver", "voltage_limit", "30.0")
+        assert code == 1 and "refused voltage_limit: Parameter voltage_limit out of range Min: 0.1, Max: 24.0" in err
+    finally:
+        assert n.stop() == 0, n.output()
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly(tmp_path):
+    """``heli ... | head``: stdout closed before the command writes -> no traceback, nothing on stderr."""
+    p = subprocess.Popen(HELI + ["--help"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait(60) in (0, 141) and "Traceback" not in err and "BrokenPipe" not in err, err
+    p = subprocess.Popen(HELI + ["batch", "--duration", "0.2", "--controller", "pd", "--out", str(tmp_path)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait(120) == 141 and err == "", err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["batch", "--voltage-limit", "foo"], "voltage limit must be a number, got 'foo'"),
+    (["batch", "--duration", "x"], "duration must be a number, got 'x'"),
+    (["replay", "bag", "--rate", "0"], "rate must be in (0, 1000], got 0"),
+])
+def test_bad_numbers_are_named_as_the_user_wrote_them(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and message in err and "invalid" not in err
+
+
+def test_help_shows_the_defaults(capsys):
+    for argv, default in ((["batch", "--help"], "(default: 30.0)"), (["run", "sim", "--help"], "(default: irlc)"),
+                          (["replay", "--help"], "(default: 1.0)")):
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert default in capsys.readouterr().out, argv
+
+
+def test_rerun_takes_set_as_run_does(capsys, tmp_path):
+    """``--set`` is NODE.PARAM=VALUE everywhere; rerun runs the controller only, so other forms are refused."""
+    code, _, err = heli(capsys, "rerun", str(tmp_path), "--set", "k1=[12.0,12.0]")
+    assert code == 2 and "--set wants heli_controller.PARAM=VALUE" in err

@@ -1,0 +1,73 @@
+"""The driver's loop without ROS (heli_driver.loop.BoardLoop on the emulated board): what a node
+wires to topics and services is plain callables here."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from heli_driver.emulated_hil import EmulatedAero2Board
+from heli_driver.loop import BoardLoop, LoopHooks
+from heli_driver.safety import SafetyLimits
+
+
+def _loop(answer, duration=0.2, **kw):
+    board = EmulatedAero2Board()
+    board.open()
+    log, published = [], []
+    holder = {}
+
+    def publish(ns, position, velocity):
+        published.append(ns)
+        h = answer(ns, position)
+        if h is not None:  # the answer arrives before the loop waits: this sample's command is fresh
+            holder["loop"].command(h, ns, time.monotonic())
+
+    hooks = LoopHooks(publish=publish, may_publish=lambda: True, log=lambda level, text: log.append((level, text)),
+                      disarmed=lambda: log.append(("disarmed", "")), take_limits=lambda: None)
+    loop = BoardLoop(board, SafetyLimits(), hooks, rate_hz=500.0, command_wait=0.0015, duration=duration, **kw)
+    holder["loop"] = loop
+    return loop, board, log, published
+
+
+def test_armed_loop_publishes_applies_and_closes_the_board_at_the_end():
+    loop, board, log, published = _loop(lambda ns, q: np.array([2.0, -1.0]))
+    loop.request(lambda: loop.arm(True))
+    loop.start()
+    end = time.monotonic() + 30
+    while not loop.finished and time.monotonic() < end:
+        time.sleep(0.01)
+    assert loop.finished and loop.exit_code == 0
+    # duration 0.2 s of armed time at 500 Hz: exactly 100 measurements, each answered before the loop waited
+    assert len(published) == 100 and published == [k * 2_000_000 for k in range(100)]
+    assert loop.fresh == 100 and loop.stale == 0
+    d = loop.diagnostics()
+    assert d["armed"] is True and d["trip"] == "-" and d["board"] == "closed" and d["steps"] == 100
+    assert ("info", "armed") in log and ("info", "finished 0.2 s of armed time") in log
+    assert not board.is_open and board.card.analog_out.tolist() == [0.0, 0.0] and not board.amplifiers
+
+
+def test_disarmed_loop_publishes_nothing_and_stop_turns_everything_off():
+    loop, board, log, published = _loop(lambda ns, q: np.array([5.0, 5.0]), duration=0.0)
+    loop.start()
+    time.sleep(0.2)
+    loop.stop()
+    assert published == [] and loop.finished and loop.exit_code == 0
+    assert not board.is_open and not board.amplifiers and board.card.analog_out.tolist() == [0.0, 0.0]
+
+
+def test_a_trip_disarms_through_the_hook_and_latches():
+    """A pitch beyond the limit trips: 0 V, amplifiers off, the node told to clear ``armed``."""
+    loop, board, log, _ = _loop(lambda ns, q: np.array([0.0, 0.0]), duration=0.0)
+    loop.limits = SafetyLimits(pitch_limit=0.01)
+    board.card.x[0] = 0.05  # the body held 0.05 rad up
+    loop.request(lambda: loop.arm(True))
+    loop.start()
+    end = time.monotonic() + 10
+    while not loop.safety.trip and time.monotonic() < end:
+        time.sleep(0.01)
+    time.sleep(0.05)
+    loop.stop()
+    assert "pitch" in loop.safety.trip and ("disarmed", "") in log
+    assert loop.reset_refusal().startswith("cannot reset, still")
