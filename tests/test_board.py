@@ -1,5 +1,5 @@
 """The Aero 2 board over the emulated HIL card: the calls the driver makes (checked against
-../shared/aero2-facts.md), the emulator's dtype checks, watchdog and faults."""
+Quanser's documented HIL API), the emulator's dtype checks, watchdog and faults."""
 
 import math
 import sys

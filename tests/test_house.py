@@ -1,5 +1,5 @@
 """The house: no import cycles, manifests that declare every import, one home per default, the
-installed package running without the checkout (STYLE.md, patterns 11 and 13; "Patterns to avoid")."""
+installed package running without the checkout."""
 
 from __future__ import annotations
 

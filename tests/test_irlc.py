@@ -145,7 +145,7 @@ def test_threshold_cost_eq16_is_silent_inside_e():
 
 
 def test_barrier_guard_never_inf_or_nan():
-    """|x1| >= Kc must saturate the barrier term and raise the flag, not produce inf/NaN (paper-notes 10)."""
+    """|x1| >= Kc must saturate the barrier term and raise the flag, not produce inf/NaN (docs/algorithm.md, IBLF)."""
     c = IRLCController(IRLCParams(), PAPER)
     for th in (0.368, 0.5, -1.0):
         u = c.update(0.0, 0.002, np.array([th, 0.281, 0.0, 0.0]), ref_at())

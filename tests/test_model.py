@@ -61,7 +61,7 @@ def test_cases_and_presets():
     assert make_plant("paper", 1).uncertainty == -0.1
     assert make_plant("paper", 2).disturbance.amplitude == 2.0
     aero2 = PRESETS["aero2"]
-    # Quanser's identified torque constants: Dt * K (aero2-facts.md 6a).
+    # Quanser's identified torque constants: Dt * K (Quanser's Aero 2 model).
     assert aero2.kpp == pytest.approx(5.374e-4, rel=1e-3)
     assert aero2.kyp == pytest.approx(-5.341e-4, rel=1e-3)
     with pytest.raises(ValueError, match="preset"):

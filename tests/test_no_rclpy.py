@@ -1,5 +1,4 @@
-"""The algorithm core never imports rclpy or a ROS interface package (STYLE.md, pattern 1; the
-driver's loop, STYLE.md pattern 13)."""
+"""The algorithm core and the driver's loop never import rclpy or a ROS interface package."""
 
 import subprocess
 import sys

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: The targets of issue 6 (2-core machine): (what, measured value from the results, is it met).
+#: The project's performance targets (set for a 2-core lab PC): (what, measured value from the results, is it met).
 TARGETS = {
     "500 Hz separate: fresh >= 99.5 %, p99 jitter <= 0.5 ms": lambda r: (
         f"{r['realtime_500_separate']['fresh_pct']:.2f} %, {r['realtime_500_separate']['jitter_ms_p99']:.3f} ms",
@@ -250,7 +250,7 @@ def table(res: dict) -> str:
     lines.append("recorder at 500 Hz, published/recorded: " + ", ".join(
         f"{t} {p}/{n}" for t, (p, n) in r["published_recorded"].items()) + f"; lost {r['lost']}")
     lines.append("")
-    lines.append("targets (issue 6):")
+    lines.append("targets:")
     for name, (value, met) in verdicts(res).items():
         lines.append(f"  {'met    ' if met else 'NOT MET'}  {name}: {value}")
     return "\n".join(lines)

@@ -158,7 +158,7 @@ class Aero2Board:
             c.watchdog_set_digital_expiration_state(AMPLIFIERS, 2, np.full(2, DIGITAL_LOW, dtype=np.int32))
             c.watchdog_set_other_expiration_state(LEDS, 3, np.array(LED["watchdog"], dtype=np.float64))
             self.hardware_watchdog = True
-        except self.errors as e:  # documented as possibly unsupported on the Aero 2 (aero2-facts.md 5)
+        except self.errors as e:  # documented as possibly unsupported on the Aero 2 (Quanser's HIL API documentation)
             self.watchdog_problem = f"HIL watchdog refused (error {getattr(e, 'error_code', '?')})"
         n = int(self.rate_hz)  # one second of samples, as Quanser's Aero2 class
         self.task = self._call("task_create_reader", c.task_create_reader, n, CURRENTS, 2, ENCODERS, 2, None, 0,

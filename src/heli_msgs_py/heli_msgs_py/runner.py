@@ -1,4 +1,5 @@
-"""The Jazzy node idiom (STYLE.md pattern 4), shared by every node's ``main()``.
+"""The Jazzy node idiom, shared by every node's ``main()``: spin; KeyboardInterrupt or
+ExternalShutdownException end it; ``finally`` destroys the nodes and shuts down.
 
 rclpy 7.1.6's ``EventsExecutor.spin()`` runs no callback at all (a 500 Hz timer
 never fires and SIGINT does not stop it; README "The graph: running it"), while

@@ -70,7 +70,7 @@ PRESETS: dict[str, PlantParams] = {
         dp=0.0071, dy=0.022, ksp=0.0,
         kpp=0.0011, kpy=0.0022, kyp=-0.0027, kyy=0.0022,
     ),
-    # Quanser's identified Aero 2 model (aero2-facts.md section 6a):
+    # Quanser's identified Aero 2 model (Quanser's Aero 2 lab guide / user manual):
     # Jp th'' + Dp th' + Ksp th = Dt (Kpp Vp + Kpy Vy), Jy ps'' + Dy ps' = Dt (Kyp Vp + Kyy Vy).
     # It has no gravity or centrifugal terms, hence l_cm = 0.
     "aero2": PlantParams(
