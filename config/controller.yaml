@@ -8,6 +8,7 @@ heli_controller:
     reference_frequency: 1.0
     reference_ramp: 0.0
     max_step_gap: 0.1          # s: a longer gap between measurements restarts the controller
+    measurement_limits: [3.141592653589793, 3.141592653589793, 50.0, 50.0]  # |pitch|, |yaw| rad; rates rad/s: beyond -> out_of_range
     k1: [10.0, 10.0]
     k2: [8.0, 8.0]
     kc: [0.368, 0.281]
@@ -39,3 +40,4 @@ heli_controller:
     barrier_ratio_max: 0.995
     voltage_limit: 24.0
     anti_windup: true
+    expected_publishers: "/heli/joint_states=heli_sim,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only

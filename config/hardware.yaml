@@ -23,11 +23,14 @@ heli_driver:
     emulated_fault: ""
     emulated_fault_after: 0.0
     emulated_trace: ""
+    expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only: the driver will not arm, and trips, while any other node publishes there
 heli_controller:
   ros__parameters:
     preset: "aero2"            # Quanser's identified Aero 2 model as the nominal L(x), B(x)
     reference_ramp: 2.0        # s: the Aero 2 cannot follow the paper's velocity step at t = 0 (as batch --preset aero2)
     voltage_limit: 18.0
+    expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"
 heli_quantizer:
   ros__parameters:
     limit: 18.0                # keep equal to heli_controller.voltage_limit
+    expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"

@@ -5,3 +5,4 @@ heli_quantizer:
     u_min: 0.6
     mode: "relay"
     limit: 24.0          # keep equal to heli_controller.voltage_limit
+    expected_publishers: "/heli/joint_states=heli_sim,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only

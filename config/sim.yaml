@@ -9,3 +9,4 @@ heli_sim:
     duration: 0.0
     wait_for_subscribers: 1
     resend_timeout: 0.5
+    expected_publishers: "/heli/joint_states=heli_sim,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only: any other publisher on a loop topic is foreign

@@ -173,7 +173,7 @@ def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
 
     trace = tmp_path / "trace.jsonl"
     n = NodeProc(DRIVER, *HW, "-p", "pitch_limit:=0.03", "-p", f"emulated_trace:={trace}", domain=BASE_DOMAIN)
-    probe = RosProbe("arm_probe", domain=BASE_DOMAIN)
+    probe = RosProbe("heli_quantizer", domain=BASE_DOMAIN)  # the stand-in quantizer: the publisher the driver expects
     try:
         out = QUANTIZED.make()
         pub = probe.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
@@ -226,3 +226,55 @@ def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
         probe.close()
         n.stop()
     assert n.proc.returncode == 0, n.output()[-2000:]
+
+
+def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
+    """Expected publishers only: another node publishing on a loop topic (another graph, a stray
+    ros2 topic pub) -> the driver refuses to arm naming it; appearing while armed -> latched trip,
+    0 V and amplifiers off; subscribers (an echo) never count."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import SetBool
+
+    from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
+
+    trace = tmp_path / "trace.jsonl"
+    n = NodeProc(DRIVER, *HW, "-p", f"emulated_trace:={trace}", domain=BASE_DOMAIN)
+    quantizer = RosProbe("heli_quantizer", domain=BASE_DOMAIN)  # the expected publisher, answering 0 V
+    rogue = None
+    try:
+        out = QUANTIZED.make()
+        pub = quantizer.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
+        quantizer.node.create_subscription(
+            JointState, TOPICS["joint_states"],
+            lambda m: pub.publish(QUANTIZED.fill(out, [0.0, 0.0], read_joint_state(m)[0])), CONTROL_QOS)
+        quantizer.node.create_subscription(Float64MultiArray, TOPICS["voltage_command"], lambda m: None,
+                                           CONTROL_QOS)  # an observer: harmless
+        arm = quantizer.node.create_client(SetBool, "/heli_driver/arm")
+        _wait(lambda: any(e["event"] == "write_other" for e in _trace(trace)), 30, "the board open")
+        rogue = RosProbe("student_sim", domain=BASE_DOMAIN)
+        rogue_pub = rogue.node.create_publisher(JointState, TOPICS["joint_states"], CONTROL_QOS)
+        _wait(lambda: rogue_pub.get_subscription_count() >= 1, 20, "the driver to see the rogue publisher")
+        time.sleep(0.5)
+        r = quantizer.call(arm, SetBool.Request(data=True))
+        assert not r.success and "student_sim on /heli/joint_states" in r.message, r.message
+        rogue.close()
+        rogue = None
+        time.sleep(1.5)  # the rogue's endpoint leaves the graph
+        r = quantizer.call(arm, SetBool.Request(data=True))
+        assert r.success, r.message
+        _wait(lambda: _trace(trace)[-1]["digital"] == [1, 1], 10, "armed")
+        rogue = RosProbe("student_sim", domain=BASE_DOMAIN)
+        rogue.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
+        _wait(lambda: _trace(trace)[-1]["digital"] == [0, 0] and _trace(trace)[-1]["led"] == [1.0, 0.0, 1.0], 20,
+              "the trip")
+        assert _trace(trace)[-1]["analog"] == [0.0, 0.0]
+        r = quantizer.call(arm, SetBool.Request(data=True))
+        assert not r.success and "tripped (foreign publisher: student_sim on /heli/voltage_quantized)" in r.message
+    finally:
+        if rogue is not None:
+            rogue.close()
+        quantizer.close()
+        n.stop()
+    assert n.proc.returncode == 0, n.output()[-2000:]
+    assert "foreign publisher on /heli/joint_states: node 'student_sim'" in n.output()

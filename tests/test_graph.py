@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 import signal
 import time
 
@@ -224,7 +225,7 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
         bad_js = [JointState(name=["pitch", "roll"], position=[0.0, 0.0], velocity=[0.0, 0.0]),
                   JointState(name=["pitch", "yaw"], position=[math.nan, 0.0], velocity=[0.0, 0.0]),
                   JointState(name=["pitch", "yaw"], position=[0.0], velocity=[0.0, 0.0]),
-                  JointState(name=["pitch", "yaw"], position=[0.0, 0.0], velocity=[0.0, 0.0])]  # stamp 0: backwards
+                  JointState(name=["pitch", "yaw"], position=[0.0, 0.0], velocity=[0.0, 0.0])]  # stamp 0: not believed
         bad_arrays = [Float64MultiArray(data=[1.0, 2.0]), Float64MultiArray(data=[math.inf, 0.0, 0.0, 0.0]),
                       Float64MultiArray(data=[1.0, 1.0, -5.0, 0.5])]
         for m in bad_js:
@@ -237,8 +238,12 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
         time.sleep(2.5)  # two diagnostics periods
         ctrl, quant, sim = diag["heli_controller"], diag["heli_quantizer"], diag["heli_sim"]
         assert int(ctrl["rejected_total"]) == 4, str(ctrl)
-        for reason in ("unknown_joints", "non_finite", "wrong_length", "stamp_backwards"):
+        for reason in ("unknown_joints", "non_finite", "wrong_length", "stamp_unconfirmed"):
             assert int(ctrl[f"rejected[/heli/joint_states:{reason}]"]) == 1
+        # the probe's publishers are not the graph's: each loop node names it
+        assert ctrl["foreign_publishers"] == "test_malformed on /heli/joint_states", ctrl
+        assert quant["foreign_publishers"] == "test_malformed on /heli/voltage_command", quant
+        assert sim["foreign_publishers"] == "test_malformed on /heli/voltage_quantized", sim
         assert int(quant["rejected_total"]) == 3
         assert int(sim["rejected_total"]) == 3
         assert int(sim["steps"]) > steps0 + 500  # still stepping, the loop still closes
@@ -246,6 +251,51 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
         assert _get(t, "heli_controller", "controller")[0].string_value == "irlc"  # services answer
     finally:
         t.close()
+
+
+def test_stray_messages_cost_at_most_themselves(realtime_graph):
+    """``ros2 topic pub --times 3 -r 5 /heli/joint_states ...`` with absurd values and a future stamp, then
+    the same with values in range: each stray is rejected (out_of_range, stamp_unconfirmed), nothing
+    non-finite is published, and the genuine measurements go on being answered."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from heli_msgs_py.interface import CONTROL_QOS, DIAGNOSTICS_QOS, TOPICS
+
+    t = RosProbe("stray_pub", domain=realtime_graph.domain)
+    try:
+        diag = {}
+        t.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"],
+                                   lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values}
+                                                          for s in m.status}), DIAGNOSTICS_QOS)
+        pub = t.node.create_publisher(JointState, TOPICS["joint_states"], CONTROL_QOS)
+        end = time.monotonic() + 20
+        while pub.get_subscription_count() < 1 or not {"heli_controller", "heli_quantizer"} <= set(diag):
+            assert time.monotonic() < end, diag.keys()
+            time.sleep(0.05)
+        time.sleep(1.2)
+        before, quant_before = dict(diag["heli_controller"]), dict(diag["heli_quantizer"])
+        stray = JointState(name=["pitch", "yaw"], position=[1.0e300, -1.0e300], velocity=[1.0e300, 0.0])
+        stray.header.stamp.sec = 1000
+        calm = JointState(name=["pitch", "yaw"], position=[0.1, 0.0], velocity=[0.0, 0.0])
+        calm.header.stamp.sec = 1000
+        for msg in (stray, stray, stray, calm, calm, calm):
+            pub.publish(msg)
+            time.sleep(0.2)  # -r 5
+        time.sleep(2.5)
+        after = diag["heli_controller"]
+        key = "rejected[/heli/joint_states:{}]"
+        delta = lambda k: int(after.get(key.format(k), 0)) - int(before.get(key.format(k), 0))  # noqa: E731
+        assert delta("out_of_range") == 3 and delta("stamp_unconfirmed") == 3, after
+        assert int(after["steps"]) > int(before["steps"]) + 500  # the genuine stream is still answered
+        assert after["nonfinite_steps"] == "0" and after["restarts"] == before["restarts"]
+        assert float(after["abs_z1_pitch"]) < 0.05  # |z1| of the genuine measurements, not 1e300
+        nan_cmds = "rejected[/heli/voltage_command:non_finite]"
+        assert diag["heli_quantizer"].get(nan_cmds) == quant_before.get(nan_cmds)  # no NaN command went out
+    finally:
+        t.close()
+    assert re.search(r"WARNING: foreign publisher on the loop: .*stray_pub publishing /heli/joint_states",
+                     realtime_graph.output()), realtime_graph.output()[-3000:]
 
 
 def test_composed_lockstep_equals_batch(tmp_path):
@@ -385,3 +435,39 @@ def test_lockstep_puts_only_the_recorder_on_sim_time(tmp_path):
     assert not any("use_sim_time" in a for n in ("heli_controller", "heli_quantizer") for a in kids[n])
     asked = args(RunOptions(lockstep=True, sets=["heli_controller.use_sim_time=true"]))
     assert "use_sim_time:=true" in asked["heli_controller"]
+
+
+def test_a_second_graph_in_the_same_domain_is_refused():
+    """Two graphs in one domain: the second refuses to start (exit 3), naming what it found and how to
+    pick another domain; the first goes on, its nodes naming no foreign publisher."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+
+    domain = BASE_DOMAIN + 2
+    first = Graph("--realtime", "--duration", "60", domain=domain)
+    try:
+        first.wait_for("starting (real time", timeout=60)
+        second = Graph("--lockstep", "--case", "1", "--duration", "10", domain=domain)
+        code = second.proc.wait(60)
+        out = second.output()
+        assert code == 3, out
+        assert "--domain N" in out and ("is in use: " in out or "foreign publisher" in out), out
+        assert re.search(r"(node|publishing|publishers).*heli_(sim|controller|quantizer)", out), out
+        t = RosProbe("second_graph_probe", domain=domain)
+        try:
+            diag = {}
+            t.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"],
+                                       lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values}
+                                                              for s in m.status}), DIAGNOSTICS_QOS)
+            end = time.monotonic() + 20  # discovery of this probe can take seconds
+            while "heli_controller" not in diag:
+                assert time.monotonic() < end, "no diagnostics from the first graph"
+                time.sleep(0.05)
+            assert diag["heli_controller"]["foreign_publishers"] == "-", diag["heli_controller"]
+            assert diag["heli_controller"]["rejected_total"] == "0"
+        finally:
+            t.close()
+        assert first.proc.poll() is None  # the first graph still runs
+    finally:
+        first.stop()

@@ -68,6 +68,16 @@ def rate(text: str) -> float:
     return v
 
 
+def domain(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"domain must be an integer, got {text!r}") from None
+    if not 0 <= v <= 232:
+        raise argparse.ArgumentTypeError(f"domain must be in [0, 232] (Fast DDS's range), got {text}")
+    return v
+
+
 def seconds(text: str) -> float:
     v = _number(text, "time")
     if not (0.0 <= v <= 3600.0):
@@ -94,7 +104,7 @@ def cmd_batch(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .orchestrate import RunOptions, run_graph
+    from .orchestrate import EXIT_REFUSED, Refused, RunOptions, network_line, ros_environment, run_graph
     from .paths import config_dir, new_run_dir
 
     record = args.record
@@ -104,16 +114,20 @@ def cmd_run(args) -> int:
     opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
                      lockstep=not hardware and args.lockstep, composed=not hardware and args.composed,
                      params=args.params, sets=args.sets, record=record, hardware=hardware,
-                     emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated))
+                     emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated),
+                     domain=args.domain, preflight=args.preflight)
     mode = "lockstep" if opt.lockstep else "real time"
     what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
             f"{', armed once the graph is up' if opt.arm else ', disarmed: arm with heli arm'})" if hardware
             else "sim graph")
     print(f"heli: {what}, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
           f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
-    print(f"heli: config from {config_dir()}", flush=True)
+    print(f"heli: {network_line(ros_environment(opt))}; config from {config_dir()}", flush=True)
     try:
         code = run_graph(opt)
+    except Refused as e:
+        print(f"heli: refused: {e}", file=sys.stderr)
+        return EXIT_REFUSED
     except ValueError as e:
         print(f"heli: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -126,7 +140,8 @@ def cmd_run(args) -> int:
 
 def cmd_demo(_args) -> int:
     return cmd_run(argparse.Namespace(target="sim", case=2, controller="irlc", duration=30.0, lockstep=True,
-                                      composed=False, params=[], sets=[], out=None, report=True, record=None))
+                                      composed=False, params=[], sets=[], out=None, report=True, record=None,
+                                      domain=None, preflight=2.0))
 
 
 def cmd_report(args) -> int:
@@ -174,6 +189,8 @@ def cmd_replay(args) -> int:
 
     opt = PlayOptions(rate=args.rate, topics=args.topics, loop=args.loop, clock=args.clock,
                       wait_for_subscribers=args.wait_for_subscribers)
+    if args.domain is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain)  # this process is the player: read at rclpy.init
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -298,6 +315,17 @@ def cmd_param(args) -> int:
     return 0
 
 
+def cmd_limit(args) -> int:
+    from .services import ServiceClient
+
+    with ServiceClient(timeout=args.timeout) as c:
+        results = c.set_voltage_limit(args.volts)
+    for r in results:
+        print(f"heli: {r.name} = {args.volts:g} V" if r.successful else f"heli: {r.name} refused: {r.reason}",
+              file=sys.stdout if r.successful else sys.stderr)
+    return 0 if all(r.successful for r in results) else 1
+
+
 def cmd_driver(args) -> int:
     from .services import ServiceClient
 
@@ -350,6 +378,10 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--report", action="store_true",
                        help="metrics and figures from the bag (records to runs/<time>/ unless --record)")
         p.add_argument("--out", help="with --report: directory for metrics and figures (default: BAG/report)")
+        p.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of every process (default: the environment's)")
+        p.add_argument("--preflight", type=seconds, default=2.0, metavar="S",
+                       help="look this long for another graph in the domain before starting; refuse if one is "
+                            "there (0: do not look)")
         p.set_defaults(func=cmd_run, lockstep=False, composed=False, emulated=False, arm=False)
     sim.add_argument("--duration", type=duration, default=30.0, help="seconds of plant time")
     mode = sim.add_mutually_exclusive_group()
@@ -383,6 +415,7 @@ def parser() -> argparse.ArgumentParser:
     pl.add_argument("--clock", action="store_true", help="publish the bag's time on /clock (100 Hz)")
     pl.add_argument("--wait-for-subscribers", type=seconds, default=0.0, metavar="S",
                     help="wait up to S seconds for a subscriber on every topic before starting")
+    pl.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID to replay into (default: the environment's)")
     pl.set_defaults(func=cmd_replay)
 
     bg = _sub(sub, "bag", help="bag tools: info, recover")
@@ -417,6 +450,12 @@ def parser() -> argparse.ArgumentParser:
         elif name == "set":
             q.add_argument("name")
             q.add_argument("value", help="YAML, as ros2 param set takes it: 0.05, true, \"[12.0, 12.0]\"")
+
+    lim = _sub(sub, "limit", help="set every voltage limit of the running loop (controller, quantizer, driver) "
+                                  "in the order they accept")
+    lim.add_argument("volts", type=voltage, help="V (inf: none; the driver allows at most 24)")
+    lim.add_argument("--timeout", type=seconds, default=5.0, help="seconds to wait for the nodes")
+    lim.set_defaults(func=cmd_limit)
 
     from .services import DRIVER_SERVICES
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from heli_msgs_py.interface import NODE_NAMES
+from heli_msgs_py.interface import NODE_NAMES, expected_text
 
 __all__ = ["NodeDef", "SIM_GRAPH", "HARDWARE_GRAPH", "GRAPHS", "COMPOSED_MODULE", "RECORDER", "ARM_SETTLE",
-           "node_names"]
+           "node_names", "expected_publishers"]
 
 
 @dataclass(frozen=True)
@@ -22,19 +22,22 @@ class NodeDef:
     name: str
     module: str
     configs: tuple[str, ...]
+    publishes: tuple[str, ...] = ()  # the loop topics it publishes (keys of TOPICS): nobody else may
 
 
 #: The simulated graph; the first node is the plant.
 SIM_GRAPH = (
-    NodeDef(NODE_NAMES["sim"], "heli_sim.sim_node", ("sim.yaml",)),
-    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml",)),
-    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml",)),
+    NodeDef(NODE_NAMES["sim"], "heli_sim.sim_node", ("sim.yaml",), ("joint_states",)),
+    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml",), ("voltage_command",)),
+    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml",), ("voltage_quantized",)),
 )
 #: The hardware graph: the driver replaces the sim; hardware.yaml overrides the others' defaults.
 HARDWARE_GRAPH = (
-    NodeDef(NODE_NAMES["driver"], "heli_driver.driver_node", ("hardware.yaml",)),
-    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml", "hardware.yaml")),
-    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml")),
+    NodeDef(NODE_NAMES["driver"], "heli_driver.driver_node", ("hardware.yaml",), ("joint_states",)),
+    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml", "hardware.yaml"),
+            ("voltage_command",)),
+    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml"),
+            ("voltage_quantized",)),
 )
 GRAPHS = {"sim": SIM_GRAPH, "hardware": HARDWARE_GRAPH}
 #: The sim graph's three nodes in one process (``--composed``).
@@ -48,3 +51,9 @@ ARM_SETTLE = 1.0
 def node_names(graph) -> tuple[str, ...]:
     """The names of ``graph``'s nodes, plant first."""
     return tuple(n.name for n in graph)
+
+
+def expected_publishers(graph) -> str:
+    """The ``expected_publishers`` parameter every loop node of ``graph`` gets: who publishes what."""
+    key = {v: k for k, v in NODE_NAMES.items()}
+    return expected_text({topic: key[n.name] for n in graph for topic in n.publishes})

@@ -22,7 +22,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .graphs import ARM_SETTLE, COMPOSED_MODULE, GRAPHS, RECORDER, node_names
+from heli_msgs_py.interface import parse_expected
+
+from .graphs import ARM_SETTLE, COMPOSED_MODULE, GRAPHS, RECORDER, expected_publishers, node_names
 from .paths import config_dir
 
 
@@ -115,6 +117,34 @@ class RunOptions:
     emulated: bool = False  # hardware graph on the emulated board
     arm: bool = False  # hardware graph: arm the driver at start
     timeout: float | None = None  # wall seconds before the run is aborted as failed
+    domain: int | None = None  # ROS_DOMAIN_ID for every process (None: the environment's)
+    preflight: float = 2.0  # s to look for another graph in the domain before starting anything (0: none)
+
+
+#: Exit codes of run_graph beyond 0 / 1 (a node failed) / 130 / 143 (signals).
+EXIT_REFUSED = 3  # another graph in the domain: refused before anything started
+
+
+class Refused(RuntimeError):
+    """The run was refused before (or stopped during) its start: the domain is not ours alone."""
+
+
+def ros_environment(opt: RunOptions, base: dict | None = None) -> dict:
+    """The environment of every process of the run: ``--domain`` as ROS_DOMAIN_ID; a sim graph needs no
+    network, so it discovers on this machine only unless ROS_AUTOMATIC_DISCOVERY_RANGE is set."""
+    env = dict(os.environ if base is None else base)
+    if opt.domain is not None:
+        env["ROS_DOMAIN_ID"] = str(opt.domain)
+    if not opt.hardware and not env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return env
+
+
+def network_line(env: dict) -> str:
+    """What the start-up line says about the network: domain and discovery range."""
+    rng = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE") or "SUBNET (the default)"
+    peers = f", static peers {env['ROS_STATIC_PEERS']}" if env.get("ROS_STATIC_PEERS") else ""
+    return f"ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}, discovery {rng}{peers}"
 
 
 def graph_of(opt: RunOptions):
@@ -160,7 +190,8 @@ def build_children(opt: RunOptions) -> list[Child]:
     # lockstep: the plant is the time source and the recorder runs on /clock (log time = sim time); the
     # controller and quantizer are driven by the measurements' stamps and keep wall time for their 1 s
     # diagnostics -- on /clock, each would take a time-source callback every step (-25 % steps/s)
-    per_node = {n.name: base[n.name] + sets.get(n.name, []) for n in graph}
+    expected = f"expected_publishers:={expected_publishers(graph)}"
+    per_node = {n.name: base[n.name] + [expected] + sets.get(n.name, []) for n in graph}
     config = config_dir()
     py = sys.executable
     recorder = []
@@ -213,7 +244,7 @@ def _override_file(per_node: dict[str, list[str]]) -> Path:
 class Monitor:
     """The orchestrator's own node: discovery and /diagnostics for the status line."""
 
-    def __init__(self, arm_client: bool = False):
+    def __init__(self, arm_client: bool = False, env: dict | None = None):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
@@ -221,7 +252,13 @@ class Monitor:
 
         from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
 
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        saved = dict(os.environ)
+        os.environ.update(env or {})  # rmw reads the domain and discovery range at init
+        try:
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        finally:
+            os.environ.clear()
+            os.environ.update(saved)
         self.rclpy = rclpy
         self.node = rclpy.create_node("heli_orchestrator")
         self.status: dict[str, dict[str, str]] = {}
@@ -269,6 +306,38 @@ class Monitor:
         have = set(self.node.get_node_names())
         return all(n in have for n in names)
 
+    def others(self, names, expected: dict[str, str] | None = None) -> list[str]:
+        """What in the domain is not this run's: nodes called ``names`` (before the start: every
+        such node is another graph's), and publishers on the loop topics other than ``expected``'s
+        (``{topic: node}``; None before the start: any publisher there)."""
+        from heli_msgs_py.guard import UNKNOWN
+        from heli_msgs_py.interface import LOOP_PUBLISHERS, TOPICS
+
+        found = []
+        if expected is None:
+            me = self.node.get_name()
+            found += [f"node {n}" for n in sorted(set(self.node.get_node_names()) & set(names)) if n != me]
+        for key in LOOP_PUBLISHERS:
+            topic = TOPICS[key]
+            infos = self.node.get_publishers_info_by_topic(topic)
+            if expected is not None and len(infos) > 1:  # another graph's node of the same name
+                found.append(f"{len(infos)} publishers on {topic} ({', '.join(sorted(i.node_name for i in infos))})")
+            for info in infos:
+                if info.node_name.startswith(UNKNOWN):
+                    continue  # not discovered yet: the nodes' own guards settle it
+                if expected is None or info.node_name != expected.get(topic) or info.node_namespace != "/":
+                    found.append(f"{info.node_namespace.rstrip('/')}/{info.node_name} publishing {topic}".lstrip("/"))
+        return sorted(set(found))
+
+    def preflight(self, names, seconds: float) -> list[str]:
+        """Look at the domain for up to ``seconds`` (discovery of existing nodes takes 0.1-3 s here)."""
+        end = time.monotonic() + seconds
+        while True:
+            found = self.others(names)
+            if found or time.monotonic() >= end:
+                return found
+            time.sleep(0.1)
+
     def line(self) -> str:
         sim = self.status.get("heli_sim") or self.status.get("heli_driver", {})
         ctl = self.status.get("heli_controller", {})
@@ -310,8 +379,16 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
     code = 0
     failed: tuple[str, int] | None = None
     try:
-        monitor = Monitor(arm_client=opt.arm)
-        env = dict(os.environ)
+        env = ros_environment(opt)
+        monitor = Monitor(arm_client=opt.arm, env=env)
+        graph = graph_of(opt)
+        mine = parse_expected(expected_publishers(graph))
+        if opt.preflight > 0:
+            found = monitor.preflight([*node_names(graph), RECORDER.name, monitor.node.get_name()], opt.preflight)
+            if found:
+                raise Refused(f"{network_line(env).split(',')[0]} is in use: {', '.join(found)}. Another graph "
+                              f"runs in this domain: pick a free one with --domain N (or ROS_DOMAIN_ID), see README "
+                              f"\"Running on a shared network\"")
         t0 = time.monotonic()
         recorder = [c for c in children if c.name == RECORDER.name]
         for c in recorder:  # first, so it hears every node from its first message
@@ -355,9 +432,17 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 else:
                     print("heli: driver armed", flush=True)
         tty = sys.stdout.isatty()
-        last_line = 0.0
+        last_line = last_look = 0.0
+        warned: set[str] = set()
         while code == 0 and not stop_requested:
             monitor.spin(0.1)
+            if time.monotonic() - last_look > 2.0:  # another graph or a stray publisher joined the domain
+                last_look = time.monotonic()
+                new = [f for f in monitor.others((), mine) if f not in warned]
+                if new:  # the nodes reject what does not fit and count it; the driver trips
+                    warned.update(new)
+                    print(("\n" if tty else "") + f"heli: WARNING: foreign publisher on the loop: {', '.join(new)} "
+                          f"(another graph in this domain, or a stray ros2 topic pub?)", file=sys.stderr)
             if opt.timeout is not None and time.monotonic() - t0 > opt.timeout:
                 print(f"heli: run not finished after {opt.timeout:g} s of wall time", file=sys.stderr)
                 code = 1

@@ -125,6 +125,30 @@ class ServiceClient:
         values = self.get_parameters(node, names)
         return {node: {"ros__parameters": {n: values[n] for n in names}}}
 
+    def set_voltage_limit(self, volts: float) -> list[SetResult]:
+        """``heli limit V``: every voltage limit of the loop to ``volts``, in the order the nodes accept
+        (lowering: controller first; raising: driver first); nodes that are not running are skipped."""
+        from heli_msgs_py.interface import NODE_NAMES
+        from heli_msgs_py.peers import VOLTAGE_LIMITS
+
+        present = set(self.node.get_node_names())
+        end = time.monotonic() + self.timeout
+        while NODE_NAMES["controller"] not in present and time.monotonic() < end:
+            self._ex.spin_once(timeout_sec=0.1)
+            present = set(self.node.get_node_names())
+        chain = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS if NODE_NAMES[r] in present]
+        if not chain:
+            raise ServiceError("no node with a voltage limit is running (is the graph up, in this ROS_DOMAIN_ID?)")
+        current = self.get_parameters(chain[0][0], [chain[0][1]])[chain[0][1]]
+        order = chain if current is None or volts <= current else chain[::-1]
+        results = []
+        for node, name in order:
+            r = self.set_parameter(node, name, repr(float(volts)))
+            results.append(SetResult(f"{node}.{name}", r.successful, r.reason))
+            if not r.successful:
+                break
+        return results
+
     # -- the driver ------------------------------------------------------------------------
     def driver(self, verb: str, node: str = "heli_driver") -> tuple[bool, str]:
         """``heli arm|disarm|reset|zero-encoders``: (success, the driver's message)."""

@@ -8,6 +8,7 @@ and internals (each carrying the answered measurement's stamp).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -15,12 +16,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import (COMMAND, CONTROL_QOS, NODE_NAMES, TOPICS, ArrayLayout, InvalidMessage,
                                     fill_joint_state, make_joint_state, read_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
+from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
+from heli_msgs_py.stamps import BELIEVED, REPEAT, SWITCHED, StampGate
 from heli_sim.model import PRESETS
 
 from .controllers import BASELINE_OVERRIDES, CONTROLLERS, controller_from_params, internal_labels, make_params
@@ -42,8 +46,12 @@ def controller_specs() -> list[ParamSpec]:
                   lo=0.0, hi=1.0, length=2),
         ParamSpec("reference_frequency", 1.0, "x_d frequency, rad/s", lo=0.0, hi=20.0),
         ParamSpec("reference_ramp", 0.0, "x_d ramp-in time, s (0: none)", lo=0.0, hi=60.0),
+        expected_spec(),
         ParamSpec("max_step_gap", 0.1, "a longer gap between measurements (a re-armed driver) restarts the "
                   "controller: fresh estimates, reference from t = 0, s", lo=0.001, hi=1e6),
+        ParamSpec("measurement_limits", (math.pi, math.pi, 50.0, 50.0), "measurements beyond these are rejected "
+                  "(out_of_range) before anything else: |pitch|, |yaw| (rad), |pitch rate|, |yaw rate| (rad/s)",
+                  lo=0.01, hi=1e3, length=4),
     ]
     defaults = IRLCParams()
     for f in fields(IRLCParams):
@@ -64,6 +72,7 @@ class Config:
     params: object  # IRLCParams or PDParams
     reference: SineReference
     max_step_gap_ns: int = 100_000_000
+    limits: tuple[float, float, float, float] = (math.pi, math.pi, 50.0, 50.0)
 
 
 def build_config(v: dict) -> Config:
@@ -76,20 +85,24 @@ def build_config(v: dict) -> Config:
         IRLCParams(**{f.name: v[f.name] for f in fields(IRLCParams)}).validate()
     ref = SineReference(amplitude=tuple(v["reference_amplitude"]), frequency=v["reference_frequency"],
                         ramp=v["reference_ramp"])
-    return Config(name, v["preset"], params, ref, int(v["max_step_gap"] * 1e9))
+    return Config(name, v["preset"], params, ref, int(v["max_step_gap"] * 1e9), tuple(v["measurement_limits"]))
 
 
 class ControllerNode(Node):
     def __init__(self, bus=None, **kwargs):
         super().__init__(NODE_NAMES["controller"], **kwargs)
-        self.live = LiveParams(self, controller_specs(), build_config)
+        self.limit_chain = LimitChain(self, "controller")
+        self.live = LiveParams(self, controller_specs(), build_config, rule=self.limit_chain.rule)
         self.health = Health(self)
+        self.guard = PublisherGuard(self, "controller", self.live.values["expected_publishers"])
         self._apply(self.live.snapshot, new_instance=True)
         self._last_ns: int | None = None
+        self.gate = StampGate(self.cfg.max_step_gap_ns)
         self._t0_ns = 0  # stamp of the first measurement since the (re)start: the reference's t = 0
         self.restarts = 0
         self.steps = 0
         self.duplicates = 0
+        self.nonfinite = 0  # steps whose command was not finite: 0 V sent, learned state kept
         self._z1_abs = (0.0, 0.0)
 
         self._cmd = COMMAND.make()
@@ -111,17 +124,25 @@ class ControllerNode(Node):
         self.cfg = cfg
 
     def _read(self, msg: JointState):
+        """The measurement, if it is one: in range (before any stamp bookkeeping), then a stamp the
+        gate believes (heli_msgs_py.stamps: one stray message costs at most itself)."""
         ns, pos, vel = read_joint_state(msg)
-        if self._last_ns is not None and ns < self._last_ns:
-            raise InvalidMessage("stamp_backwards", f"stamp {ns} ns before the previous {self._last_ns} ns")
-        return ns, pos, vel
+        lim = self.cfg.limits
+        if abs(pos[0]) > lim[0] or abs(pos[1]) > lim[1] or abs(vel[0]) > lim[2] or abs(vel[1]) > lim[3]:
+            raise InvalidMessage("out_of_range", f"{list(pos)} rad, {list(vel)} rad/s beyond measurement_limits "
+                                                 f"{list(lim)}")
+        verdict = self.gate.classify(ns, time.monotonic())
+        if verdict not in (BELIEVED, REPEAT, SWITCHED):
+            raise InvalidMessage("stamp_unconfirmed", f"stamp {ns} ns does not continue the measurements "
+                                                      f"(last {self.gate.last_ns} ns): not believed on its own")
+        return ns, pos, vel, verdict
 
     def _on_joint_state(self, msg: JointState) -> None:
         parsed = self.health.parse(TOPICS["joint_states"], self._read, msg)
         if parsed is None:
             return
-        ns, pos, vel = parsed
-        if ns == self._last_ns:  # a resent measurement: answer it again, learn nothing
+        ns, pos, vel, verdict = parsed
+        if verdict == REPEAT:  # a resent measurement: answer it again, learn nothing
             self.duplicates += 1
             self._pub_cmd.publish(self._cmd)
             self.health.answered()
@@ -129,12 +150,16 @@ class ControllerNode(Node):
         new = self.live.take()  # parameter changes land here, between two steps
         if new is not None:
             self._apply(new, new_instance=new.controller != self.cfg.controller)
-        if self._last_ns is not None and ns - self._last_ns > self.cfg.max_step_gap_ns:
-            self.get_logger().warning(f"{(ns - self._last_ns) * 1e-9:.3f} s without measurements: controller "
-                                      f"restarted (fresh estimates, reference from t = 0)")
+            self.gate.max_gap_ns = self.cfg.max_step_gap_ns
+        if verdict == SWITCHED and (self.gate.jumped < 0 or self.gate.jumped > self.cfg.max_step_gap_ns):
+            self.get_logger().warning(f"the measurements' stamps moved by {self.gate.jumped * 1e-9:+.3f} s (a "
+                                      f"re-armed driver or a restarted plant): controller restarted (fresh "
+                                      f"estimates, reference from t = 0)")
             self._apply(self.cfg, new_instance=True)
             self._last_ns = None
             self.restarts += 1
+        elif verdict == SWITCHED:
+            self._last_ns = self.gate.switched_from
         if self._last_ns is None:
             self._t0_ns = ns
         t = (ns - self._t0_ns) * 1e-9
@@ -143,6 +168,9 @@ class ControllerNode(Node):
         ref = self.cfg.reference(t)
         y = np.array([pos[0], pos[1], vel[0], vel[1]])
         u = self.ctrl.update(t, dt, y, ref)
+        if not (math.isfinite(u[0]) and math.isfinite(u[1])):  # never publish it: 0 V, the plant's safe input
+            u = np.zeros(2)
+            self.nonfinite += 1
         self.steps += 1
         self._pub_cmd.publish(COMMAND.fill(self._cmd, u, ns))
         self._pub_ref.publish(fill_joint_state(self._ref, ns, ref.xd, ref.xd_dot))
@@ -152,8 +180,10 @@ class ControllerNode(Node):
         self.health.answered()
 
     def _diagnostics(self) -> None:
-        self.health.publish({"controller": self.cfg.controller, "steps": self.steps,
-                             "duplicates": self.duplicates, "restarts": self.restarts, "abs_z1_pitch": self._z1_abs[0],
+        self.guard.check()
+        self.health.publish({**self.guard.diagnostics(), "controller": self.cfg.controller, "steps": self.steps,
+                             "duplicates": self.duplicates, "restarts": self.restarts,
+                             "nonfinite_steps": self.nonfinite + getattr(self.ctrl, "nonfinite", 0), "abs_z1_pitch": self._z1_abs[0],
                              "abs_z1_yaw": self._z1_abs[1]})
 
     def on_shutdown(self) -> None:

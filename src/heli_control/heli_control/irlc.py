@@ -169,6 +169,9 @@ class IRLCController:
         self._nu_prev = np.zeros(n_c)  # critic basis of the previous step, for (22)
         self._nu = np.zeros(n_c + n_a)
         self._internals = np.zeros(len(INTERNAL_LABELS))
+        # the learned state before the step, restored if the step produced anything non-finite
+        self._saved = (self.Wc.copy(), self.Wa.copy(), self._est.copy(), self._nu_prev.copy())
+        self.nonfinite = 0  # steps refused for a non-finite result (0 V returned, learning undone)
 
     @property
     def kappa(self) -> float:
@@ -198,10 +201,19 @@ class IRLCController:
         comes from heli_sim.model, its one home.
         """
         y = np.asarray(y, dtype=float)
+        state = (self.Wc, self.Wa, self._est, self._nu_prev)
+        for saved, live in zip(self._saved, state):
+            saved[...] = live
         lb = nominal_terms_scalar(float(y[0]), float(y[2]), float(y[3]), self.plant)
         u = irlc_step(y, ref.xd, ref.xd_dot, ref.xd_ddot, float(dt), lb, self._packed,
                       self.critic_centres, self._inv_w2[0], self.actor_centres, self._inv_w2[1],
                       self.Wc, self.Wa, self._nu_prev, self._est, self._nu, self._internals)
+        # one sum per array: finite unless something in it is NaN/inf (or it overflows: refused as well)
+        if not (math.isfinite(u[0] + u[1]) and math.isfinite(self.Wc.sum() + self.Wa.sum() + self._est.sum())):
+            for saved, live in zip(self._saved, state):
+                live[...] = saved
+            self.nonfinite += 1
+            return np.zeros(2)  # 0 V: the plant's safe input (the driver's too), the learned state kept
         return np.array(u)
 
 

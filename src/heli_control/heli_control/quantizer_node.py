@@ -7,15 +7,17 @@ import math
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
+from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import COMMAND, CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS
 from heli_msgs_py.params import LiveParams, ParamSpec
+from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
 
 from heli_sim.model import VOLTAGE_LIMIT
 
-from .quantizer import DELTA, MODE, MODES, U_MIN, HysteresisQuantizer
+from .quantizer import DELTA, MODE, MODES, TABLE_MAX, U_MIN, HysteresisQuantizer
 
 __all__ = ["QuantizerNode", "quantizer_specs", "main"]
 
@@ -26,6 +28,7 @@ def quantizer_specs() -> list[ParamSpec]:
         ParamSpec("u_min", U_MIN, "dead zone u_min of (6), V", lo=1e-6, hi=100.0),
         ParamSpec("mode", MODE, "reading of (6) for sampled inputs: relay | literal",
                   choices=MODES, read_only=True),
+        expected_spec(),
         ParamSpec("limit", VOLTAGE_LIMIT, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6, hi=math.inf),
     ]
 
@@ -37,9 +40,11 @@ def _build(v: dict) -> HysteresisQuantizer:
 class QuantizerNode(Node):
     def __init__(self, bus=None, **kwargs):
         super().__init__(NODE_NAMES["quantizer"], **kwargs)
-        self.live = LiveParams(self, quantizer_specs(), _build)
+        self.limit_chain = LimitChain(self, "quantizer")
+        self.live = LiveParams(self, quantizer_specs(), _build, rule=self.limit_chain.rule)
         self.quantizer = self.live.snapshot
         self.health = Health(self)
+        self.guard = PublisherGuard(self, "quantizer", self.live.values["expected_publishers"])
         self.steps = 0
         self._out = QUANTIZED.make()
         self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS,
@@ -48,7 +53,7 @@ class QuantizerNode(Node):
         self.health.periodic(1.0, self._diagnostics)
 
     def _on_command(self, msg: Float64MultiArray) -> None:
-        parsed = self.health.parse(TOPICS["voltage_command"], COMMAND.read, msg)
+        parsed = self.health.parse(TOPICS["voltage_command"], self._read_command, msg)
         if parsed is None:
             return
         u, ns = parsed
@@ -59,9 +64,14 @@ class QuantizerNode(Node):
         self.steps += 1
         self.health.answered()
 
+    @staticmethod
+    def _read_command(msg):
+        return COMMAND.read(msg, bound=TABLE_MAX)  # beyond the level table: no controller meant it
+
     def _diagnostics(self) -> None:
         q = self.quantizer
-        self.health.publish({"steps": self.steps, "delta": q.delta, "u_min": q.u_min,
+        self.guard.check()
+        self.health.publish({**self.guard.diagnostics(), "steps": self.steps, "delta": q.delta, "u_min": q.u_min,
                              "output_changes_pitch": q.changes[0], "output_changes_yaw": q.changes[1]})
 
     def on_shutdown(self) -> None:

@@ -29,10 +29,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state,
                                     make_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
+from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import StartupError, main_for
 
 from . import safety
@@ -77,6 +79,7 @@ def driver_specs() -> list[ParamSpec]:
                   hi=1e6, read_only=True),
         ParamSpec("emulated_trace", "", "emulated board: append every output change to this file (JSON lines)",
                   read_only=True),
+        expected_spec("driver"),
     ]
 
 
@@ -90,9 +93,11 @@ def _limits(v: dict) -> safety.SafetyLimits:
 class DriverNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAMES["driver"], **kwargs)
-        self.live = LiveParams(self, driver_specs(), _limits)
+        self.limit_chain = LimitChain(self, "driver")
+        self.live = LiveParams(self, driver_specs(), _limits, rule=self.limit_chain.rule)
         p = self.live.values
         self.health = Health(self, hardware_id="aero2")
+        self.guard = PublisherGuard(self, "driver", p["expected_publishers"])
         self.declare_parameter("armed", False, ParameterDescriptor(
             description="amplifiers on and commands applied (refused while a trip is latched)"))
         self.add_on_set_parameters_callback(self._on_set_armed)
@@ -126,6 +131,7 @@ class DriverNode(Node):
         self.create_service(Trigger, "~/zero_encoders", self._srv_zero)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self.loop.supervise, clock=wall)
+        self.create_timer(0.1, self._guard, clock=wall)
         self.health.periodic(1.0, self._diagnostics, clock=wall, in_slack=False)  # the loop has its own thread
         self.loop.start()
         if self.get_parameter("armed").value:
@@ -161,10 +167,20 @@ class DriverNode(Node):
             self.set_parameters([Parameter("armed", value=False)])
 
     # -- commands, parameters and services (executor thread) ---------------------------------
+    def _guard(self) -> None:
+        """A foreign publisher on a loop topic while armed: trip (latched, naming it)."""
+        if self.guard.check() and self.loop.safety.armed and not self.loop.safety.trip:
+            reason = f"foreign publisher: {self.guard.describe()}"
+            self.loop.request(lambda: self.loop.trip(reason))
+
     def _on_command(self, msg: Float64MultiArray) -> None:
-        parsed = self.health.parse(TOPICS["voltage_quantized"], QUANTIZED.read, msg)
+        parsed = self.health.parse(TOPICS["voltage_quantized"], self._read_command, msg)
         if parsed is not None:
             self.loop.command(parsed[0], parsed[1], time.monotonic())
+
+    @staticmethod
+    def _read_command(msg):
+        return QUANTIZED.read(msg, bound=safety.MAX_VOLTAGE)  # beyond the amplifiers' range: not a real command
 
     def _on_set_armed(self, params) -> SetParametersResult:
         result = SetParametersResult(successful=True)
@@ -178,6 +194,9 @@ class DriverNode(Node):
             if p.value and self.loop.safety.trip:
                 return SetParametersResult(successful=False,
                                            reason=f"tripped ({self.loop.safety.trip}): call ~/reset first")
+            if p.value and self.guard.check():
+                return SetParametersResult(successful=False, reason=f"foreign publisher on a loop topic: "
+                                           f"{self.guard.describe()} (another graph in this domain?)")
             self.loop.request(lambda on=p.value: self.loop.arm(on))
         return result
 
@@ -206,7 +225,8 @@ class DriverNode(Node):
     def _diagnostics(self) -> None:
         loop = self.loop
         level = DiagnosticStatus.ERROR if loop.safety.trip or loop.exit_code else None
-        self.health.publish(loop.diagnostics(), level=level, message=loop.safety.trip or loop.board_status)
+        self.health.publish({**loop.diagnostics(), **self.guard.diagnostics()}, level=level,
+                            message=loop.safety.trip or loop.board_status)
 
     def on_shutdown(self) -> None:
         self.loop.stop()

@@ -133,6 +133,12 @@ class BoardLoop:
         else:
             self.hooks.log("info", "armed" if on else "disarmed")
 
+    def trip(self, reason: str) -> None:
+        """Latch a trip from outside the board (loop thread: through :meth:`request`): 0 V, amplifiers off."""
+        if not self.safety.trip:
+            self.safety = safety.latch(self.safety, reason)
+            self.hooks.log("error", f"tripped: {reason}")
+
     def reset_refusal(self) -> str:
         """Why a reset would be refused now ("" if it would not)."""
         s = self.last_sample

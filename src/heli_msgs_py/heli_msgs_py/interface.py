@@ -26,7 +26,7 @@ from . import JOINT_NAMES
 __all__ = [
     "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
     "ArrayLayout", "COMMAND", "QUANTIZED", "message_class", "stamp_ns", "stamp_from_ns", "make_joint_state", "fill_joint_state",
-    "read_joint_state", "NODE_NAMES",
+    "read_joint_state", "NODE_NAMES", "LOOP_PUBLISHERS", "expected_text", "parse_expected", "GUARDED_TOPICS",
 ]
 
 #: Default topic names (remappable with --ros-args -r).
@@ -59,6 +59,33 @@ LOOP_TOPICS = ("reference", "voltage_command", "voltage_quantized", "controller_
 #: Node names of the graph.
 NODE_NAMES = {"sim": "heli_sim", "controller": "heli_controller", "quantizer": "heli_quantizer",
               "driver": "heli_driver", "recorder": "heli_recorder"}
+
+#: Who publishes each topic the loop nodes subscribe to (keys of TOPICS -> keys of NODE_NAMES), in
+#: the sim graph; the hardware graph's plant is the driver (heli_bringup.graphs says it per graph and
+#: passes it to every node as ``expected_publishers``).  Any other publisher there is foreign.
+LOOP_PUBLISHERS = {"joint_states": "sim", "voltage_command": "controller", "voltage_quantized": "quantizer"}
+#: The topics each loop node watches for foreign publishers (keys of NODE_NAMES -> keys of TOPICS).
+GUARDED_TOPICS = {"sim": ("voltage_quantized",), "controller": ("joint_states",),
+                  "quantizer": ("voltage_command",), "driver": ("joint_states", "voltage_command", "voltage_quantized")}
+
+
+def expected_text(publishers: dict[str, str]) -> str:
+    """``{topic key: node key}`` as the ``expected_publishers`` parameter: ``topic=node,...``."""
+    return ",".join(f"{TOPICS[t]}={NODE_NAMES[n]}" for t, n in sorted(publishers.items()))
+
+
+def parse_expected(text: str) -> dict[str, str]:
+    """The ``expected_publishers`` parameter as ``{topic name: node name}`` (ValueError if malformed)."""
+    out = {}
+    for item in (i.strip() for i in text.split(",")):
+        if not item:
+            continue
+        topic, sep, node = item.partition("=")
+        if not sep or not topic.startswith("/") or not node or "/" in node:
+            raise ValueError(f"expected_publishers wants /topic=node items separated by commas, got {item!r}")
+        out[topic] = node
+    return out
+
 
 #: The control loop: every message matters (lockstep waits for each), so reliable; a short
 #: history because a late measurement is worth nothing to a controller.
@@ -132,8 +159,9 @@ class ArrayLayout:
         msg.data = data
         return msg
 
-    def read(self, msg: Float64MultiArray) -> tuple[tuple[float, ...], int]:
-        """``(values, answered_stamp_ns)``; raises :class:`InvalidMessage` if malformed.
+    def read(self, msg: Float64MultiArray, bound: float = math.inf) -> tuple[tuple[float, ...], int]:
+        """``(values, answered_stamp_ns)``; raises :class:`InvalidMessage` if malformed, or
+        ``out_of_range`` if a value's magnitude exceeds ``bound``.
 
         Plain floats, not numpy: a numpy call on a few elements costs more than the work (README "Performance")."""
         data = msg.data
@@ -142,6 +170,8 @@ class ArrayLayout:
         values = tuple(data[: self.size - 2].tolist())  # the message holds an array('d')
         if not all(map(math.isfinite, values)):
             raise InvalidMessage("non_finite", f"non-finite value in {list(values)}")
+        if bound < math.inf and max(map(abs, values)) > bound:
+            raise InvalidMessage("out_of_range", f"{list(values)} beyond +/-{bound:g}")
         sec, nsec = data[-2], data[-1]
         if not (math.isfinite(sec) and math.isfinite(nsec) and sec >= 0 and 0 <= nsec < 1e9
                 and sec == int(sec) and nsec == int(nsec)):

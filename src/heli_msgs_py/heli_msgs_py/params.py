@@ -95,9 +95,11 @@ class LiveParams:
     invalid).  ``take()`` returns a newly accepted snapshot once, or ``None``.
     """
 
-    def __init__(self, node, specs: list[ParamSpec], build: Callable[[dict], Any]):
+    def __init__(self, node, specs: list[ParamSpec], build: Callable[[dict], Any],
+                 rule: Callable[[dict, dict], None] | None = None):
         self._specs = {s.name: s for s in specs}
         self._build = build
+        self._rule = rule  # (old values, new values) -> raises ParamError: rules across nodes, live only
         self.values = declare(node, specs)
         self.snapshot = build(dict(self.values))
         self._pending = None
@@ -112,6 +114,8 @@ class LiveParams:
         try:
             for p in mine:
                 values[p.name] = self._specs[p.name].check(p.value)
+            if self._rule is not None:
+                self._rule(self.values, values)
             snapshot = self._build(values)
         except (ParamError, ValueError, TypeError) as e:
             result.successful = False

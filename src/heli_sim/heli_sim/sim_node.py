@@ -31,6 +31,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health, Window
 from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state, make_joint_state,
@@ -38,7 +39,7 @@ from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, 
 from heli_msgs_py.params import ParamSpec, declare
 from heli_msgs_py.runner import main_for
 
-from .model import CASE_UNCERTAINTY, PRESETS, make_plant, rk4_step
+from .model import CASE_UNCERTAINTY, PRESETS, VOLTAGE_LIMIT, make_plant, rk4_step
 
 __all__ = ["SimNode", "sim_specs", "main"]
 
@@ -60,6 +61,7 @@ def sim_specs() -> list[ParamSpec]:
         ParamSpec("resend_timeout", 0.5, "resend an unanswered measurement after this wall time (lockstep; real "
                   "time: the first one), s",
                   lo=0.01, hi=60.0, read_only=True),
+        expected_spec(),
     ]
 
 
@@ -76,6 +78,7 @@ class SimNode(Node):
         self.wait_for = p["wait_for_subscribers"]
         self.resend_timeout = p["resend_timeout"]
         self.health = Health(self)
+        self.guard = PublisherGuard(self, "sim", p["expected_publishers"])
 
         self.k = -1  # step index of the published measurement; -1: not started
         self.x = np.zeros(4)  # x(0) = 0 (Section IV)
@@ -146,7 +149,7 @@ class SimNode(Node):
         return False  # the first step is integrated on the next tick / answer
 
     def _on_command(self, msg: Float64MultiArray) -> None:
-        parsed = self.health.parse(TOPICS["voltage_quantized"], QUANTIZED.read, msg)
+        parsed = self.health.parse(TOPICS["voltage_quantized"], self._read_command, msg)
         if parsed is None:
             return
         h, ns = parsed
@@ -160,6 +163,10 @@ class SimNode(Node):
             self.fresh += 1
             self._advance()
         self.health.answered()  # real time: the next tick is most of a period away
+
+    @staticmethod
+    def _read_command(msg):
+        return QUANTIZED.read(msg, bound=VOLTAGE_LIMIT)  # beyond the amplifiers' range: not a real command
 
     # -- real time ------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -189,13 +196,14 @@ class SimNode(Node):
             self._publish()
 
     def _diagnostics(self) -> None:
+        self.guard.check()
         steps = max(self.k, 0)
         wall = (self._finished_wall or time.monotonic()) - self._started_wall if self._started_wall else 0.0
         values = {"sim_time": steps * self.T, "steps": steps, "steps_per_s": steps / wall if wall > 0 else 0.0,
                   "fresh": self.fresh, "stale": self.stale,
                   "stale_fraction": self.stale / max(self.fresh + self.stale, 1),
                   "resends": self.resends, "unexpected_commands": self.unexpected,
-                  "mode": "lockstep" if self.lockstep else "realtime"}
+                  "mode": "lockstep" if self.lockstep else "realtime", **self.guard.diagnostics()}
         values.update(self._periods.summary_ms("period", with_max=True))
         values.update(self._latency.summary_ms("latency"))
         self.health.publish(values)

@@ -1,0 +1,88 @@
+"""Which measurement stamps to believe (no ROS): one stray message costs at most itself.
+
+The genuine stream of /heli/joint_states advances by one plant period per message (the sim and the
+driver stamp sample ``k`` with ``k T``); a re-sent measurement repeats its stamp.  A stray message
+(another graph, a typo'd ``ros2 topic pub``) can carry any stamp.  The rule:
+
+* a stamp that follows the believed one by more than 0 and at most ``step_limit`` is believed —
+  ``step_limit`` is ``jump_factor`` times the last believed step (before there is one: ``max_gap``);
+  so is a longer step forward, up to ``max_gap``, that took at least as long in wall time (a reader
+  that stalled and lost the messages in between: in real time stamps advance with the clock);
+* the believed stamp again is a repeat (answered again, nothing learned);
+* anything else — backwards, or a jump further ahead — is not believed on its own: it becomes a
+  *candidate* stream, and is believed only once ``confirm`` messages in a row continue it (each
+  0 < step <= ``max_gap`` after the previous) with no message of the believed stream in between.
+  Then the candidate is the stream (a re-armed driver: its stamps jumped ahead by the disarmed
+  time; a restarted plant: its stamps went back to 0).
+
+So a stray future stamp, or three identical strays, are rejected and the genuine stream goes on;
+a plant that really jumped is followed after ``confirm`` messages (their commands are not sent:
+the driver holds 0 V for those few periods, as after any re-arm).
+"""
+
+from __future__ import annotations
+
+__all__ = ["StampGate", "BELIEVED", "REPEAT", "UNCONFIRMED", "SWITCHED"]
+
+BELIEVED, REPEAT, UNCONFIRMED, SWITCHED = "believed", "repeat", "unconfirmed", "switched"
+
+
+class StampGate:
+    """Classifies each measurement stamp (ns) as believed, a repeat, unconfirmed, or a switch to a
+    confirmed new stream (``jumped`` then tells the step from the old believed stamp, ns)."""
+
+    def __init__(self, max_gap_ns: int, confirm: int = 3, jump_factor: float = 3.0):
+        self.max_gap_ns = int(max_gap_ns)
+        self.confirm = int(confirm)
+        self.jump_factor = float(jump_factor)
+        self.last_ns: int | None = None  # the believed stream's stamp
+        self.step_ns: int | None = None  # its last step
+        self._cand_ns: int | None = None
+        self._cand_count = 0
+        self._cand_first: int | None = None
+        self.jumped = 0  # on SWITCHED: the new stamp minus the old believed one
+        self.switched_from: int | None = None
+        self._last_wall: float | None = None  # when the believed stamp arrived (s, monotonic)
+
+    def reset(self) -> None:
+        """Forget the stream (a controller restart): the next stamp is believed."""
+        self.last_ns = self.step_ns = self._cand_ns = None
+        self._cand_count = 0
+
+    def _limit(self) -> int:
+        if self.step_ns is None:
+            return self.max_gap_ns
+        return max(int(self.step_ns * self.jump_factor), 1)
+
+    def classify(self, ns: int, now: float) -> str:
+        """What ``ns``, arriving at ``now`` (monotonic s), is; the gate's state moves on only for
+        believed and switched stamps (and the candidate's)."""
+        if self.last_ns is None:
+            self.last_ns, self._last_wall = ns, now
+            return BELIEVED
+        step = ns - self.last_ns
+        if step == 0:
+            return REPEAT
+        limit = self._limit()
+        if 0 < step <= limit or (0 < step <= self.max_gap_ns and step <= (now - self._last_wall) * 1e9 + limit):
+            if step <= limit:
+                self.step_ns = step
+            self.last_ns, self._last_wall = ns, now
+            self._cand_ns, self._cand_count = None, 0
+            return BELIEVED
+        if self._cand_ns is not None and 0 < ns - self._cand_ns <= self.max_gap_ns:
+            self._cand_count += 1
+            cand_step = ns - self._cand_ns
+            self._cand_ns = ns
+            if self._cand_count >= self.confirm:
+                self.switched_from, self.jumped = self.last_ns, ns - self.last_ns
+                self.last_ns, self.step_ns, self._last_wall = ns, cand_step, now
+                self._cand_ns, self._cand_count = None, 0
+                return SWITCHED
+            return UNCONFIRMED
+        self._cand_ns, self._cand_count = ns, 1
+        if self.confirm <= 1:
+            self.switched_from, self.jumped = self.last_ns, ns - self.last_ns
+            self.last_ns, self.step_ns, self._cand_ns, self._cand_count, self._last_wall = ns, None, None, 0, now
+            return SWITCHED
+        return UNCONFIRMED
