@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -124,3 +125,29 @@ def test_rerun_takes_set_as_run_does(capsys, tmp_path):
     """``--set`` is NODE.PARAM=VALUE everywhere; rerun runs the controller only, so other forms are refused."""
     code, _, err = heli(capsys, "rerun", str(tmp_path), "--set", "k1=[12.0,12.0]")
     assert code == 2 and "--set wants heli_controller.PARAM=VALUE" in err
+
+
+def test_the_voltage_limits_cannot_disagree(capsys):
+    """The controller's voltage_limit may not exceed the quantizer's limit (nor the driver's): a live
+    change that would is refused with the reason; ``heli limit V`` moves them all in an accepted order."""
+    from rosutil import Graph
+
+    d = str(BASE_DOMAIN + 2)
+    g = Graph("--realtime", "--duration", "60", domain=BASE_DOMAIN + 2)
+    try:
+        g.wait_for("starting (real time", timeout=60)
+        time.sleep(1.0)  # the nodes have fetched each other's limits
+        code, _, err = heli(capsys, "param", "set", "heli_controller", "voltage_limit", "1000.0", "--domain", d,
+                            "--timeout", "20")
+        assert code == 1 and "voltage_limit 1000 V is above heli_quantizer's limit 24 V" in err, err
+        code, out, err = heli(capsys, "limit", "12", "--domain", d)
+        assert code == 0 and "heli_controller.voltage_limit = 12 V" in out and "heli_quantizer.limit = 12 V" in out
+        assert out.index("heli_controller") < out.index("heli_quantizer")  # lowering: the controller first
+        code, _, err = heli(capsys, "param", "set", "heli_quantizer", "limit", "6.0", "--domain", d)
+        assert code == 1 and "limit 6 V is below heli_controller's voltage_limit 12 V" in err, err
+        code, out, _ = heli(capsys, "limit", "20", "--domain", d)
+        assert code == 0 and out.index("heli_quantizer") < out.index("heli_controller")  # raising: quantizer first
+        code, out, _ = heli(capsys, "param", "get", "heli_controller", "voltage_limit", "--domain", d)
+        assert out.strip() == "20.0"
+    finally:
+        g.stop()

@@ -233,3 +233,29 @@ def test_pd_backstepping_exact_on_nominal_plant():
         u = ctrl.update(k * 0.002, 0.002, x, ref(k * 0.002))
         x = rk4_step(k * 0.002, x, u, 0.002, plant)
     assert np.max(np.abs(x[:2] - ref(2500 * 0.002).xd)) < 1e-4
+
+
+def test_a_non_finite_step_gives_0_volts_and_keeps_the_learned_state():
+    """Whatever reaches the core (here NaN and 1e300 measurements, which the node rejects before), the
+    command is finite (0 V: the plant's safe input), the weights and estimates stay as they were, and
+    the step is counted; the next good step runs on from the same state."""
+    import numpy as np
+
+    from heli_control.controllers import make_controller
+    from heli_control.reference import SineReference
+    from heli_sim.model import PRESETS
+
+    ctrl = make_controller("irlc", PRESETS["paper"])
+    ref = SineReference()
+    y = np.array([0.02, -0.01, 0.1, 0.0])
+    for k in range(50):
+        ctrl.update(k * 0.002, 0.002 if k else 0.0, y, ref(k * 0.002))
+    saved = (ctrl.Wc.copy(), ctrl.Wa.copy(), ctrl.kappa, ctrl.zeta)
+    for bad in (np.array([np.nan, 0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1e300, -1e300])):
+        u = ctrl.update(0.1, 0.002, bad, ref(0.1))
+        assert u.tolist() == [0.0, 0.0]
+        assert np.array_equal(ctrl.Wc, saved[0]) and np.array_equal(ctrl.Wa, saved[1])
+        assert (ctrl.kappa, ctrl.zeta) == saved[2:]
+    assert ctrl.nonfinite == 2
+    u = ctrl.update(0.102, 0.002, y, ref(0.102))
+    assert np.all(np.isfinite(u)) and ctrl.nonfinite == 2

@@ -286,7 +286,7 @@ def cmd_param(args) -> int:
 
     from .services import ServiceClient
 
-    with ServiceClient(timeout=args.timeout) as c:
+    with ServiceClient(timeout=args.timeout, domain=args.domain) as c:
         if args.param_cmd == "list":
             names = c.list_parameters(args.node)
             if args.describe:
@@ -318,7 +318,7 @@ def cmd_param(args) -> int:
 def cmd_limit(args) -> int:
     from .services import ServiceClient
 
-    with ServiceClient(timeout=args.timeout) as c:
+    with ServiceClient(timeout=args.timeout, domain=args.domain) as c:
         results = c.set_voltage_limit(args.volts)
     for r in results:
         print(f"heli: {r.name} = {args.volts:g} V" if r.successful else f"heli: {r.name} refused: {r.reason}",
@@ -329,7 +329,7 @@ def cmd_limit(args) -> int:
 def cmd_driver(args) -> int:
     from .services import ServiceClient
 
-    with ServiceClient(timeout=args.timeout) as c:
+    with ServiceClient(timeout=args.timeout, domain=args.domain) as c:
         ok, message = c.driver(args.verb, args.node)
     print(f"heli: {args.node}: {message}", file=sys.stdout if ok else sys.stderr)
     return 0 if ok else 1
@@ -442,6 +442,7 @@ def parser() -> argparse.ArgumentParser:
         q = _sub(ps, name, help=text)
         q.add_argument("node", help="node name, e.g. heli_controller")
         q.add_argument("--timeout", type=seconds, default=5.0, help="seconds to wait for the node's services")
+        q.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of the graph (default: the environment's)")
         q.set_defaults(func=cmd_param)
         if name == "list":
             q.add_argument("--describe", action="store_true", help="with descriptions and allowed ranges")
@@ -455,6 +456,7 @@ def parser() -> argparse.ArgumentParser:
                                   "in the order they accept")
     lim.add_argument("volts", type=voltage, help="V (inf: none; the driver allows at most 24)")
     lim.add_argument("--timeout", type=seconds, default=5.0, help="seconds to wait for the nodes")
+    lim.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of the graph (default: the environment's)")
     lim.set_defaults(func=cmd_limit)
 
     from .services import DRIVER_SERVICES
@@ -466,6 +468,7 @@ def parser() -> argparse.ArgumentParser:
         q = _sub(sub, verb, help=texts[verb])
         q.add_argument("--node", default="heli_driver", help="the driver node's name")
         q.add_argument("--timeout", type=seconds, default=5.0, help="seconds to wait for the service")
+        q.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of the graph (default: the environment's)")
         q.set_defaults(func=cmd_driver, verb=verb)
     return ap
 

@@ -23,27 +23,32 @@ class NodeDef:
     module: str
     configs: tuple[str, ...]
     publishes: tuple[str, ...] = ()  # the loop topics it publishes (keys of TOPICS): nobody else may
+    specs: str = ""  # "module:function" returning its ParamSpec list (to check --set / --params)
 
 
 #: The simulated graph; the first node is the plant.
 SIM_GRAPH = (
-    NodeDef(NODE_NAMES["sim"], "heli_sim.sim_node", ("sim.yaml",), ("joint_states",)),
-    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml",), ("voltage_command",)),
-    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml",), ("voltage_quantized",)),
+    NodeDef(NODE_NAMES["sim"], "heli_sim.sim_node", ("sim.yaml",), ("joint_states",), "heli_sim.sim_node:sim_specs"),
+    NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml",), ("voltage_command",),
+            "heli_control.controller_node:controller_specs"),
+    NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml",), ("voltage_quantized",),
+            "heli_control.quantizer_node:quantizer_specs"),
 )
 #: The hardware graph: the driver replaces the sim; hardware.yaml overrides the others' defaults.
 HARDWARE_GRAPH = (
-    NodeDef(NODE_NAMES["driver"], "heli_driver.driver_node", ("hardware.yaml",), ("joint_states",)),
+    NodeDef(NODE_NAMES["driver"], "heli_driver.driver_node", ("hardware.yaml",), ("joint_states",),
+            "heli_driver.driver_node:driver_specs"),
     NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml", "hardware.yaml"),
-            ("voltage_command",)),
+            ("voltage_command",), "heli_control.controller_node:controller_specs"),
     NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml"),
-            ("voltage_quantized",)),
+            ("voltage_quantized",), "heli_control.quantizer_node:quantizer_specs"),
 )
 GRAPHS = {"sim": SIM_GRAPH, "hardware": HARDWARE_GRAPH}
 #: The sim graph's three nodes in one process (``--composed``).
 COMPOSED_MODULE = "heli_control.composed"
 #: The recorder: started first (so it hears every node from its first message), stopped last.
-RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_msgs_py.recorder_node", ())
+RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_msgs_py.recorder_node", (), (),
+                   "heli_msgs_py.recorder_node:recorder_specs")
 #: Seconds between "graph up" and arming the driver (run hardware --arm / --emulated).
 ARM_SETTLE = 1.0
 

@@ -13,6 +13,8 @@ It never leaves a process behind (children also get PR_SET_PDEATHSIG).
 from __future__ import annotations
 
 import ctypes
+import json
+import math
 import os
 import signal
 import subprocess
@@ -78,11 +80,12 @@ class Child:
             sys.stdout.flush()
 
     def stop(self, grace: float = 5.0) -> int | None:
-        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
+        """SIGTERM, then SIGKILL; returns the exit code.  A running node takes SIGTERM as Ctrl-C (it stops
+        cleanly: heli_msgs_py.runner); one still importing dies of it quietly, without a traceback."""
         p = self.proc
         if p is None:
             return None
-        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 5.0)):
+        for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, 5.0)):
             if p.poll() is not None:
                 break
             try:
@@ -151,24 +154,50 @@ def graph_of(opt: RunOptions):
     return GRAPHS["hardware" if opt.hardware else "sim"]
 
 
-def parse_sets(sets: list[str], graph=GRAPHS["sim"]) -> dict[str, list[str]]:
-    """``node.param=value`` -> ``{node: ["param:=value", ...]}`` (ROS -p syntax)."""
-    out: dict[str, list[str]] = {}
+def parse_sets(sets: list[str], graph=GRAPHS["sim"]) -> dict[str, list[tuple[str, str]]]:
+    """``node.param=value`` -> ``{node: [(param, value text), ...]}``."""
+    out: dict[str, list[tuple[str, str]]] = {}
+    known = [*node_names(graph), RECORDER.name]
     for s in sets:
         key, sep, value = s.partition("=")
         node, dot, param = key.partition(".")
         if not sep or not dot or not node or not param:
             raise ValueError(f"--set wants node.param=value, got {s!r}")
-        known = [*node_names(graph), RECORDER.name]
         if node not in known:
             raise ValueError(f"--set: unknown node {node!r} (known: {', '.join(known)})")
-        out.setdefault(node, []).append(f"{param}:={value}")
+        out.setdefault(node, []).append((param, value))
     return out
+
+
+def ros_value(value) -> str:
+    """A value as ``-p name:=value`` text (YAML)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return ".inf" if value == math.inf else "-.inf" if value == -math.inf else repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(ros_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return json.dumps(value)
+    return str(value)
+
+
+def checked_sets(opt: RunOptions, graph, sets: dict) -> dict[str, list[str]]:
+    """Every value of the run checked against the nodes' specs and the limit rule before anything starts
+    (ValueError, one line); returns each node's ``-p`` items of ``--set``, as the node will read them."""
+    from .overrides import check_limits, resolve
+
+    for f in opt.params:
+        if not Path(f).is_file():
+            raise ValueError(f"--params: no such file {f}")
+    values = resolve([*graph, RECORDER], config_dir(), opt.params, sets)
+    check_limits(values)
+    return {node: [f"{name}:={ros_value(values[node][name])}" for name, _ in items] for node, items in sets.items()}
 
 
 def build_children(opt: RunOptions) -> list[Child]:
     graph = graph_of(opt)
-    sets = parse_sets(opt.sets, graph)
+    sets = checked_sets(opt, graph, parse_sets(opt.sets, graph))
     subscribers = opt.wait_for_subscribers + (1 if opt.record else 0)
     if opt.hardware and (opt.lockstep or opt.composed):
         raise ValueError("the hardware graph runs in real time with the driver in its own process "
@@ -183,10 +212,7 @@ def build_children(opt: RunOptions) -> list[Child]:
     }
     extra_files = []
     for f in opt.params:
-        path = Path(f)
-        if not path.is_file():
-            raise ValueError(f"--params: no such file {f}")
-        extra_files += ["--params-file", str(path.resolve())]
+        extra_files += ["--params-file", str(Path(f).resolve())]
     # lockstep: the plant is the time source and the recorder runs on /clock (log time = sim time); the
     # controller and quantizer are driven by the measurements' stamps and keep wall time for their 1 s
     # diagnostics -- on /clock, each would take a time-source callback every step (-25 % steps/s)
@@ -476,7 +502,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
     finally:
         for c in children:  # plant first: its input goes to 0 before the controller stops; recorder last
             rc = c.stop()
-            if rc not in (0, None, -signal.SIGINT) and failed is None and code == 0:
+            if rc not in (0, None, -signal.SIGTERM) and failed is None and code == 0:
                 print(f"heli: node {c.name} stopped with code {rc}", file=sys.stderr)
         if monitor is not None:
             monitor.spin(0.2)  # let the last messages in

@@ -36,13 +36,13 @@ class SetResult:
 class ServiceClient:
     """A short-lived node in its own context that calls one node's services; use as a context manager."""
 
-    def __init__(self, timeout: float = 5.0):
+    def __init__(self, timeout: float = 5.0, domain: int | None = None):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
         self.timeout = timeout
         self._ctx = rclpy.Context()
-        rclpy.init(context=self._ctx)
+        rclpy.init(context=self._ctx, domain_id=domain)
         self.node = rclpy.create_node("heli_cli", context=self._ctx, start_parameter_services=False)
         self._ex = SingleThreadedExecutor(context=self._ctx)
         self._ex.add_node(self.node)
