@@ -332,3 +332,73 @@ def test_realtime_500hz_records_every_message(tmp_path):
     assert counts[TOPICS["joint_states"]][0] == 2501
     assert all(got == sent for sent, got in counts.values()), counts
     assert len(counts) == 8  # joint states, the four loop topics, /diagnostics of the three nodes
+
+
+def _bad_bags(root: Path, good: Path) -> dict[str, Path]:
+    """Bags broken the ways a lab meets them (``good``: a sound bag directory to copy from)."""
+    import shutil
+
+    out = {}
+    for name in ("broken_metadata", "no_metadata", "empty_mcap", "not_mcap", "truncated", "empty_dir", "foreign"):
+        (root / name).mkdir()
+        out[name] = root / name
+    mcap = next(good.glob("*.mcap"))
+    shutil.copy(mcap, out["broken_metadata"] / mcap.name)
+    (out["broken_metadata"] / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
+    shutil.copy(mcap, out["no_metadata"] / mcap.name)
+    (out["empty_mcap"] / "x_0.mcap").write_bytes(b"")
+    (out["not_mcap"] / "x_0.mcap").write_bytes(b"PK\x03\x04 this is a zip file, not a bag\n" * 10)
+    data = mcap.read_bytes()
+    (out["truncated"] / mcap.name).write_bytes(data[: len(data) // 2])
+    shutil.copy(good / "metadata.yaml", out["truncated"] / "metadata.yaml")
+    with open(out["foreign"] / "other_0.mcap", "wb") as f:  # an MCAP of another tool: no ROS schema, no loop
+        from mcap.writer import Writer
+
+        w = Writer(f)
+        w.start(profile="", library="someone else")
+        sid = w.register_schema("point", "jsonschema", b"{}")
+        cid = w.register_channel("/points", "json", sid)
+        w.add_message(cid, 1, b'{"x": 1}', 1)
+        w.finish()
+    return out
+
+
+@pytest.mark.parametrize("verb", [["bag", "info"], ["report"], ["rerun"], ["replay"]])
+def test_every_bag_command_answers_a_bad_bag_in_one_line(lockstep_bag, tmp_path, verb, capsys):
+    """Broken or missing metadata.yaml (rebuilt from the MCAP summary), an empty or non-MCAP file, a
+    truncated one, an empty directory, an MCAP of another tool: one line on stderr, exit 2, no exception
+    (the verbs run in this process: anything but a refusal would fail the test)."""
+    from heli_bringup.cli import main
+
+    bags = _bad_bags(tmp_path, lockstep_bag)
+    for name, bag in bags.items():
+        if name in ("broken_metadata", "no_metadata"):
+            if verb == ["bag", "info"]:
+                assert main([*verb, str(bag)]) == 0
+                assert "rebuilt from the summary" in capsys.readouterr().err
+                assert (bag / "metadata.yaml").is_file() and read_info(bag).message_count > 0
+            continue
+        code = main([*verb, str(bag), *(["--out", str(tmp_path / "out")] if verb[0] in ("report", "rerun") else [])])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and err[0].startswith("heli: "), (verb, name, code, err)
+        if name == "truncated":
+            assert "bag recover" in err[0]
+        if name in ("empty_mcap", "not_mcap"):
+            assert "not an MCAP file" in err[0]
+        if name == "foreign":
+            assert "not a ROS 2 bag" in err[0]
+
+
+def test_a_bad_bag_through_the_heli_command(lockstep_bag, tmp_path):
+    """The same through the installed command: exit 2, one line, no traceback."""
+    bags = _bad_bags(tmp_path, lockstep_bag)
+    p = _run(["report", str(bags["not_mcap"])], BASE_DOMAIN)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    p = _run(["report", str(bags["broken_metadata"]), "--out", str(tmp_path / "r")], BASE_DOMAIN)
+    assert p.returncode == 0 and "metadata.yaml was unreadable (kept as metadata.yaml.broken)" in p.stderr
+
+
+def test_a_bag_directory_that_does_not_exist(tmp_path):
+    p = _run(["bag", "info", str(tmp_path / "nope")], BASE_DOMAIN)
+    assert p.returncode == 2 and p.stderr.strip() == f"heli: {tmp_path / 'nope'}: no such bag (a directory with " \
+                                                      f"metadata.yaml and a .mcap file, or a .mcap file)"

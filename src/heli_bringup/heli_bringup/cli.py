@@ -86,6 +86,16 @@ def seconds(text: str) -> float:
 
 
 # -- verbs -----------------------------------------------------------------------------------
+def _bag(path: str) -> Path:
+    """A bag named on the command line, its metadata.yaml rebuilt first if that is all that is wrong."""
+    from heli_msgs_py.bag import check_metadata
+
+    note = check_metadata(Path(path))
+    if note:
+        print(f"heli: {path}: {note}", file=sys.stderr)
+    return Path(path)
+
+
 def cmd_batch(args) -> int:
     from heli_control.experiment import Scenario
 
@@ -148,7 +158,7 @@ def cmd_report(args) -> int:
     from .bag_tools import report
     from .tables import format_table
 
-    bag = Path(args.bag)
+    bag = _bag(args.bag)
     out = Path(args.out) if args.out else (bag if bag.is_dir() else bag.parent) / "report"
     m, paths, steps = report(bag, out)
     print(f"{steps} steps from {bag}")
@@ -160,9 +170,10 @@ def cmd_report(args) -> int:
 def cmd_rerun(args) -> int:
     from heli_control.figures import write_rerun_figure
 
-    from .bag_tools import rerun
+    from .bag_tools import parse_controller_sets, rerun
 
-    r = rerun(Path(args.bag), args.sets, args.controller)
+    parse_controller_sets(args.sets)  # the command line first
+    r = rerun(_bag(args.bag), args.sets, args.controller)
     print(f"rerun of {r.bag}: {r.steps} recorded steps through {r.controller}"
           f"{' with ' + ', '.join(f'{k}={v}' for k, v in r.changed.items()) if r.changed else ' (recorded parameters)'}")
     print("open loop: the recorded measurements are replayed; the plant does not react to the new commands")
@@ -185,19 +196,22 @@ def cmd_replay(args) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    from heli_msgs_py.bag import read_info
     from heli_msgs_py.player import PlayOptions, play
 
     opt = PlayOptions(rate=args.rate, topics=args.topics, loop=args.loop, clock=args.clock,
                       wait_for_subscribers=args.wait_for_subscribers)
     if args.domain is not None:
         os.environ["ROS_DOMAIN_ID"] = str(args.domain)  # this process is the player: read at rclpy.init
+    bag = _bag(args.bag)
+    read_info(bag)  # a bad bag is refused before anything is created
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("heli_player")
     try:
         t0 = time.monotonic()
-        done = play(node, Path(args.bag), opt, stop)
+        done = play(node, bag, opt, stop)
         late = done.late.summary_ms("late", with_max=True)
         behind = (f"; sent after their time by p50 {late['late_ms_p50']:.2f}, p99 {late['late_ms_p99']:.2f}, "
                   f"max {late['late_ms_max']:.2f} ms" if late else "")
@@ -231,7 +245,7 @@ def cmd_bag_info(args) -> int:
 
     from .bag_tools import published_vs_recorded
 
-    bag = Path(args.bag)
+    bag = _bag(args.bag)
     info = read_info(bag)
     files = [info.path] if bag.is_file() else sorted(bag.glob("*.mcap"))
     print(f"Files:             {', '.join(f.name for f in files)}")

@@ -13,8 +13,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.bag import iter_messages, read_parameters
-from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, read_joint_state
+from heli_msgs_py.bag import BagError, iter_messages, read_parameters
+from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, InvalidMessage, read_joint_state
 
 from heli_control.experiment import Scenario, Trajectory
 from heli_control.irlc import IRLCParams
@@ -29,7 +29,10 @@ LOOP_KEYS = ("joint_states", "reference", "voltage_command", "voltage_quantized"
 
 
 def _decode(raw, typ):
-    return [m if not isinstance(m, (bytes, bytearray)) else deserialize_message(m, typ) for m in raw]
+    try:
+        return [m if not isinstance(m, (bytes, bytearray)) else deserialize_message(m, typ) for m in raw]
+    except RuntimeError as e:  # rclpy's RMWError: bytes that are not a typ (a bag from another graph or tool)
+        raise BagError(f"a recorded message is not a {typ.__name__}: {e}") from None
 
 
 def _internals(msgs) -> tuple[dict[int, np.ndarray], tuple[str, ...]]:
@@ -50,6 +53,13 @@ def trajectory_from_messages(collected: dict, controller: str, scenario: Scenari
     """``collected`` maps joint_states / reference / voltage_command / voltage_quantized (and optionally
     controller_state) to messages (objects or serialized bytes).  Only steps with all four are kept, in
     stamp order; internals are NaN where no controller_state answered that step."""
+    try:
+        return _trajectory(collected, controller, scenario, kc)
+    except InvalidMessage as e:
+        raise BagError(f"a recorded loop message is not one this graph writes: {e}") from None
+
+
+def _trajectory(collected, controller, scenario, kc) -> Trajectory:
     js = {}
     for m in _decode(collected["joint_states"], JointState):
         ns, pos, vel = read_joint_state(m)

@@ -34,7 +34,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 __all__ = ["BagWriter", "BagError", "message_definition", "type_hash", "qos_yaml", "BagInfo", "read_info",
-           "iter_messages", "read_parameters", "recover", "mcap_path", "INFINITE_DURATION", "PARAMETERS_RECORD"]
+           "iter_messages", "read_parameters", "recover", "check_metadata", "mcap_path", "INFINITE_DURATION", "PARAMETERS_RECORD"]
 
 ROSBAG2_VERSION = 9
 #: rmw's RMW_DURATION_INFINITE as rosbag2 writes it.
@@ -248,19 +248,52 @@ def write_metadata_yaml(bag_dir: Path, meta: dict) -> Path:
 
 
 # -- reading ---------------------------------------------------------------------------------
+def _metadata_file(bag: Path) -> Path | None:
+    """The .mcap file metadata.yaml names, or None if metadata.yaml is missing, broken or names none."""
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        path = bag / info["relative_file_paths"][0]
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, IndexError, TypeError):
+        return None
+    return path if path.is_file() else None
+
+
 def _resolve(bag: Path) -> Path:
-    """The .mcap file of a bag directory (from metadata.yaml when present) or a bare .mcap."""
+    """The .mcap file of a bag directory (from metadata.yaml when it is sound, else the directory's
+    only .mcap) or a bare .mcap."""
     bag = Path(bag)
     if bag.is_file():
         return bag
-    meta = bag / "metadata.yaml"
-    if meta.is_file():
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-        return bag / info["relative_file_paths"][0]
+    if not bag.is_dir():
+        raise BagError(f"{bag}: no such bag (a directory with metadata.yaml and a .mcap file, or a .mcap file)")
+    path = _metadata_file(bag)
+    if path is not None:
+        return path
     files = sorted(bag.glob("*.mcap"))
-    if not files:
-        raise BagError(f"{bag}: no metadata.yaml and no .mcap file")
+    if len(files) != 1:
+        raise BagError(f"{bag}: no readable metadata.yaml and " + ("no .mcap file" if not files else
+                       f"{len(files)} .mcap files: name the one to read"))
     return files[0]
+
+
+def check_metadata(bag: Path) -> str:
+    """A bag directory whose metadata.yaml is missing or broken but whose MCAP summary is intact gets
+    a new metadata.yaml built from that summary (as ``ros2 bag reindex`` does); returns what was done
+    ("" if nothing needed doing)."""
+    bag = Path(bag)
+    if not bag.is_dir() or _metadata_file(bag) is not None:
+        return ""
+    info = read_info(bag)  # BagError if the .mcap itself is unreadable or has no summary
+    topics = [(t["name"], t["type"], yaml.safe_load(t["qos"] or "[]") or [], t["type_hash"], t["count"])
+              for t in info.topics]
+    meta = bag_metadata(info.path.name, topics, info.start_ns, info.end_ns - info.start_ns, {},
+                        os.environ.get("ROS_DISTRO", "jazzy"))
+    broken = (bag / "metadata.yaml").exists()
+    if broken:
+        (bag / "metadata.yaml").replace(bag / "metadata.yaml.broken")
+    write_metadata_yaml(bag, meta)
+    return (f"metadata.yaml was {'unreadable (kept as metadata.yaml.broken)' if broken else 'missing'}: rebuilt "
+            f"from the summary of {info.path.name}")
 
 
 @dataclass
@@ -278,15 +311,37 @@ class BagInfo:
 def read_info(bag: Path) -> BagInfo:
     """Topics, types, counts and times from the MCAP summary (what ``ros2 bag info`` shows)."""
     path = _resolve(bag)
+    _check_magic(path)
+    try:
+        return _read_info(path, bag)
+    except (McapError, struct.error, ValueError, KeyError, EOFError) as e:
+        raise BagError(f"{path}: not a readable MCAP file ({e.__class__.__name__}: {e})") from None
+
+
+def _check_magic(path: Path) -> None:
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+    except OSError as e:
+        raise BagError(f"{path}: cannot be read ({e.strerror})") from None
+    if head != MCAP_MAGIC:
+        raise BagError(f"{path}: not an MCAP file" + (" (empty)" if not head else f" (it starts with {head!r})"))
+
+
+def _read_info(path: Path, bag: Path) -> BagInfo:
     with open(path, "rb") as f:
         f.seek(max(path.stat().st_size - len(MCAP_MAGIC), 0))
         closed = f.read() == MCAP_MAGIC
         f.seek(0)
         reader = make_reader(f)
+        header = reader.get_header()
+        if header.profile != "ros2":
+            raise BagError(f"{path}: not a ROS 2 bag (MCAP profile {header.profile!r}, written by "
+                           f"{header.library!r}); this tool reads rosbag2 bags")
         summary = reader.get_summary() if closed else None
         if summary is None or summary.statistics is None:
             raise BagError(f"{path} has no summary: its recorder did not close it (killed?); "
-                           f"`scripts/heli bag recover {bag}` rebuilds it from every flushed chunk")
+                           f"`heli bag recover {bag}` rebuilds it from every flushed chunk")
         stats = summary.statistics
         topics = []
         for cid, ch in sorted(summary.channels.items()):
@@ -303,11 +358,15 @@ def read_info(bag: Path) -> BagInfo:
 def iter_messages(bag: Path, topics=None) -> Iterator[tuple[str, int, int, bytes]]:
     """``(topic, log_time_ns, publish_time_ns, cdr_bytes)`` in log-time order."""
     path = _resolve(bag)
+    _check_magic(path)
     with open(path, "rb") as f:
         reader = make_reader(f)
-        for _schema, channel, msg in reader.iter_messages(topics=list(topics) if topics else None,
-                                                          log_time_order=True):
-            yield channel.topic, msg.log_time, msg.publish_time, msg.data
+        try:
+            for _schema, channel, msg in reader.iter_messages(topics=list(topics) if topics else None,
+                                                              log_time_order=True):
+                yield channel.topic, msg.log_time, msg.publish_time, msg.data
+        except (McapError, struct.error, ValueError, KeyError, EOFError) as e:
+            raise BagError(f"{path}: not a readable MCAP file ({e.__class__.__name__}: {e})") from None
 
 
 def read_parameters(bag: Path) -> dict[str, dict]:
@@ -326,6 +385,7 @@ def recover(bag: Path) -> tuple[Path, int]:
 
     The original .mcap is kept as ``<name>_0.mcap.orig``."""
     path = _resolve(bag)
+    _check_magic(path)
     bag_dir = path.parent
     orig = path.with_name(path.name + ".orig")
     if orig.exists():
