@@ -141,8 +141,11 @@ def cmd_run(args) -> int:
     except ValueError as e:
         print(f"heli: {e}", file=sys.stderr)
         return EXIT_USAGE
-    if record:
+    if record and (Path(record) / "metadata.yaml").is_file():
         print(f"heli: bag in {record} (heli bag info {record})")
+    elif record:
+        print(f"heli: no complete bag in {record}" + (f": `heli bag recover {record}` rebuilds what was flushed"
+                                                      if any(Path(record).glob("*.mcap")) else ""), file=sys.stderr)
     if code != 0 or not args.report:
         return code
     return cmd_report(argparse.Namespace(bag=record, out=args.out))

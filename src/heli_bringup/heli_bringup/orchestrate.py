@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from heli_msgs_py.interface import parse_expected
+from heli_msgs_py.recorder_node import EXIT_IO
 
 from .graphs import ARM_SETTLE, COMPOSED_MODULE, GRAPHS, RECORDER, expected_publishers, node_names
 from .paths import config_dir
@@ -124,8 +125,26 @@ class RunOptions:
     preflight: float = 2.0  # s to look for another graph in the domain before starting anything (0: none)
 
 
-#: Exit codes of run_graph beyond 0 / 1 (a node failed) / 130 / 143 (signals).
+#: Exit codes of run_graph beyond 0 / 1 (a node failed) / 130 / 143 (signals); 2 is the CLI's (usage).
 EXIT_REFUSED = 3  # another graph in the domain: refused before anything started
+EXIT_RECORDING = 4  # the recorder could not write the bag (disk full, directory removed, permission)
+#: Plant seconds a recording is assumed to last when the run has no duration (the hardware graph).
+UNBOUNDED_RECORDING_S = 600.0
+
+
+def check_free_space(bag: Path, opt: RunOptions) -> None:
+    """Refuse a recording the disk cannot hold (heli_msgs_py.bag.bytes_needed: twice the measured rate)."""
+    import shutil
+
+    from heli_msgs_py.bag import bytes_needed
+
+    where = next(p for p in [bag, *bag.parents] if p.exists())
+    free = shutil.disk_usage(where).free
+    seconds = opt.duration if opt.duration > 0 else UNBOUNDED_RECORDING_S
+    need = bytes_needed(seconds)
+    if free < need:
+        raise ValueError(f"--record: {where} has {free / 2**20:.1f} MiB free; {seconds:g} s of recording needs "
+                         f"about {need / 2**20:.0f} MiB: free some space or record elsewhere")
 
 
 class Refused(RuntimeError):
@@ -225,6 +244,7 @@ def build_children(opt: RunOptions) -> list[Child]:
         bag = Path(opt.record).resolve()
         if bag.exists() and any(bag.iterdir()):
             raise ValueError(f"--record: {bag} exists and is not empty")
+        check_free_space(bag, opt)
         argv = [py, "-m", RECORDER.module, "--ros-args", "-p", f"output:={bag}"]
         for item in (["use_sim_time:=true"] if opt.lockstep else []) + sets.get(RECORDER.name, []):
             argv += ["-p", item]
@@ -491,7 +511,13 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
             break
         if tty:
             print()
-        if failed is not None:
+        if failed is not None and failed == (RECORDER.name, EXIT_IO):
+            rec = monitor.status.get(RECORDER.name, {})
+            print(f"heli: the recorder cannot write the bag ({rec.get('io_error', 'I/O error')}): it is safe up to "
+                  f"{rec.get('safe_until', 'its last flush')}; stopping the graph. `heli bag recover "
+                  f"{opt.record}` makes it a whole bag", file=sys.stderr)
+            code = EXIT_RECORDING
+        elif failed is not None:
             print(f"heli: node {failed[0]} exited with code {failed[1]}; stopping the graph", file=sys.stderr)
             code = 1
         elif stop_requested:

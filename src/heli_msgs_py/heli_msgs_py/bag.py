@@ -34,7 +34,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 __all__ = ["BagWriter", "BagError", "message_definition", "type_hash", "qos_yaml", "BagInfo", "read_info",
-           "iter_messages", "read_parameters", "recover", "check_metadata", "mcap_path", "INFINITE_DURATION", "PARAMETERS_RECORD"]
+           "iter_messages", "read_parameters", "recover", "check_metadata", "bytes_needed", "mcap_path", "INFINITE_DURATION", "PARAMETERS_RECORD"]
 
 ROSBAG2_VERSION = 9
 #: rmw's RMW_DURATION_INFINITE as rosbag2 writes it.
@@ -43,6 +43,15 @@ INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 PARAMETERS_RECORD = "heli_parameters"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 DEFAULT_CHUNK_SIZE = 1024 * 768  # rosbag2's (mcap cpp DefaultChunkSize)
+#: Bag bytes per second of plant time at 500 Hz with every topic, zstd (a 10 s lockstep run: 1.68 MB);
+#: the recorder's disk-space check asks for twice this, scaled by the rate.
+BYTES_PER_PLANT_SECOND = 170_000
+
+
+def bytes_needed(seconds: float, rate_hz: float = 500.0, compression: str = "zstd") -> int:
+    """Free space a recording of ``seconds`` of plant time should find: twice the measured size, plus 16 MiB."""
+    per_s = BYTES_PER_PLANT_SECOND * rate_hz / 500.0 * (1.0 if compression == "zstd" else 4.0)
+    return int(2 * per_s * seconds) + 16 * 1024 * 1024
 _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
                "uint32", "int64", "uint64", "string", "wstring"}
 _DELIMITER = "=" * 80
@@ -182,6 +191,8 @@ class BagWriter:
         return self.topics[name]
 
     def write(self, topic: _Topic, log_ns: int, publish_ns: int, data: bytes) -> None:
+        """Add one message (may write a finished chunk: an ``OSError`` — disk full, directory gone,
+        permission — then comes from here or from :meth:`flush`; what was flushed before is intact)."""
         self._mcap.add_message(topic.channel, log_ns, data, publish_ns)
         topic.count += 1
         if self.start_ns is None or log_ns < self.start_ns:
@@ -201,6 +212,14 @@ class BagWriter:
         return bag_metadata(self.path.name, [(t.name, t.type, t.qos, t.hash, t.count) for t in self.topics.values()],
                             self.start_ns or 0, (self.end_ns or 0) - (self.start_ns or 0), self.custom_data,
                             self.ros_distro)
+
+    def abandon(self) -> None:
+        """After an I/O error: close the file as it is (no summary: ``bag recover`` rebuilds one)."""
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass  # the unflushed tail is lost; every flushed chunk is on disk
 
     def close(self) -> None:
         """Write the ``rosbag2`` record, the summary and ``metadata.yaml``; idempotent."""

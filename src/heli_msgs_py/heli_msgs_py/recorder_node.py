@@ -19,11 +19,14 @@ The bag is flushed every ``flush_period`` s of wall time and closed on the way o
 
 from __future__ import annotations
 
+import errno
 import functools
 import os
+import struct
 import time
 
 import yaml
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -36,7 +39,10 @@ from .interface import LOOP_TOPICS, MONITOR_QOS, NODE_NAMES, TOPIC_TYPES, TOPICS
 from .params import ParamSpec, declare
 from .runner import StartupError, main_for
 
-__all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main"]
+__all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main", "EXIT_IO"]
+
+#: The recorder's exit code when it could not write the bag (disk full, directory removed, permission).
+EXIT_IO = 6
 
 _GRAPH_NODES = ",".join(NODE_NAMES[k] for k in ("sim", "driver", "controller", "quantizer"))
 
@@ -76,6 +82,15 @@ def qos_dict(q: QoSProfile) -> dict:
             "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
 
 
+def _joint_state_stamp(data: bytes) -> int | None:
+    """header.stamp of a serialized sensor_msgs/JointState (CDR: 4-byte encapsulation, then int32 sec,
+    uint32 nanosec), without decoding the message."""
+    if len(data) < 12:
+        return None
+    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
 def _yaml_value(v) -> str:
     return yaml.safe_dump(list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v,
                           default_flow_style=True).split("\n...")[0].strip()
@@ -110,9 +125,15 @@ class RecorderNode(Node):
         self._gate_open_at = None
         self._param_clients = []
         self.received = 0
+        self.finished = False
+        self.exit_code = 0
+        self.io_error = ""
+        self.lost_after_error = 0
+        self._plant_ns = None  # stamp of the last measurement received
+        self._safe_plant_ns = None  # ... at the last successful flush: the bag holds the run up to here
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._setup_timer = self.create_timer(0.02, self._setup, clock=wall)
-        self.create_timer(p["flush_period"], self.bag.flush, clock=wall)
+        self.create_timer(p["flush_period"], self._flush, clock=wall)
         self.create_timer(1.0, self._diagnostics, clock=wall)
         self.get_logger().info(f"recording {len(names)} topics to {self.bag.bag_dir}")
 
@@ -213,20 +234,67 @@ class RecorderNode(Node):
 
     # -- hot path ---------------------------------------------------------------------------
     def _on_message(self, topic: str, data: bytes) -> None:
-        handle = self._handles.get(topic) or self._channel(topic)
-        self.bag.write(handle, self.get_clock().now().nanoseconds, time.time_ns(), data)
+        if self.io_error:
+            self.lost_after_error += 1
+            return
+        if topic == self._last:
+            self._plant_ns = _joint_state_stamp(data)
+        try:
+            handle = self._handles.get(topic) or self._channel(topic)
+            self.bag.write(handle, self.get_clock().now().nanoseconds, time.time_ns(), data)
+        except OSError as e:
+            self._failed(e)
+            return
         self.received += 1
 
+    def _flush(self) -> None:
+        if self.io_error:
+            return
+        plant_ns = self._plant_ns
+        try:
+            self.bag.flush()
+        except OSError as e:
+            self._failed(e)
+            return
+        self._safe_plant_ns = plant_ns
+
+    def safe_until(self) -> str:
+        """Up to which plant time the bag holds the run (the last flushed measurement)."""
+        if self._safe_plant_ns is None:
+            return "no measurement was flushed yet"
+        return f"plant time {self._safe_plant_ns * 1e-9:.3f} s"
+
+    def _failed(self, e: OSError) -> None:
+        """An I/O error: stop recording, say up to when the bag is safe, end the process (EXIT_IO)."""
+        self.io_error = f"{e.strerror or e} (errno {e.errno}: {errno.errorcode.get(e.errno, '?')})"
+        self.bag.abandon()
+        self.get_logger().error(f"cannot write {self.bag.path}: {self.io_error}; the bag is safe up to "
+                                f"{self.safe_until()}; `heli bag recover {self.bag.bag_dir}` makes it whole")
+        self._diagnostics()
+        self.finished = True
+        self.exit_code = EXIT_IO
+
     def _diagnostics(self) -> None:
-        self.health.publish({"received": self.received, "topics": len(self._subs),
-                             "waiting_for": ",".join(sorted(self._pending)) or "-",
-                             **{f"recorded[{t.name}]": t.count for t in self.bag.topics.values()}})
+        values = {"received": self.received, "topics": len(self._subs),
+                  "waiting_for": ",".join(sorted(self._pending)) or "-",
+                  **{f"recorded[{t.name}]": t.count for t in self.bag.topics.values()}}
+        if self.io_error:
+            values.update(io_error=self.io_error, safe_until=self.safe_until(), lost_after_error=self.lost_after_error)
+            self.health.publish(values, level=DiagnosticStatus.ERROR, message=f"cannot write the bag: {self.io_error}")
+        else:
+            self.health.publish(values)
 
     def on_shutdown(self) -> None:
+        if self.io_error:
+            return  # abandoned: no summary to write (heli bag recover)
         for topic in self._subs:  # a subscribed topic that stayed silent is listed with 0 messages
             if topic not in self._handles:
                 self._channel(topic)
-        self.bag.close()
+        try:
+            self.bag.close()
+        except OSError as e:
+            self._failed(e)
+            return
         self.get_logger().info(f"closed {self.bag.bag_dir} ({self.received} messages)")
 
 
