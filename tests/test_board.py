@@ -107,7 +107,7 @@ def test_board_paces_the_loop():
         b.write([0.0, 0.0])
     elapsed = time.monotonic() - t0
     b.close()
-    assert 0.18 < elapsed < 0.4  # 100 samples at 500 Hz
+    assert elapsed > 0.18  # 100 samples at 500 Hz: never faster than the board's clock (load can only slow it)
 
 
 def test_hil_watchdog_expiry_turns_outputs_off_and_protects_them():

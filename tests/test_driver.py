@@ -81,17 +81,23 @@ def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period
         killed = time.monotonic_ns()
         os.kill(ctrl, signal.SIGKILL)
         time.sleep(0.5)
-        events = [e for e in _trace(trace) if e["event"] == "write_analog"]
+        trace_all = _trace(trace)
     finally:
         g.stop()
-    after = [e for e in events if e["t_ns"] > killed]
-    last_live = max(e["t_ns"] for e in events if e["analog"] != [0.0, 0.0])
-    zero_from = next(i for i, e in enumerate(after) if all(x["analog"] == [0.0, 0.0] for x in after[i:]))
-    latency = (after[zero_from]["t_ns"] - killed) * 1e-9
-    print(f"SIGKILL -> 0 V: {latency * 1e3:.1f} ms (last non-zero write {(last_live - killed) * 1e-6:+.1f} ms "
-          f"after the kill)")
-    # at most command_timeout (20 ms) + one 2 ms period
-    assert 0.0 < latency <= 0.020 + 0.002, f"{latency * 1e3:.1f} ms"
+    # counted in board samples (2 ms each) on the board's own clock, so a loaded machine cannot move it:
+    # the board had produced sample k_kill when the controller died; no answer can be for a later one, and
+    # none is applied once it is more than command_timeout (20 ms = 10 samples) old: sample k_kill + 11 at the
+    # latest gets 0 V ("sample" counts samples read, so that write says k_kill + 12)
+    start = next(e for e in trace_all if e["event"] == "task_start")["board_ns"]
+    k_kill = (killed - start) // 2_000_000
+    writes = [e for e in trace_all if e["event"] == "write_analog"]
+    zero_from = next(i for i, e in enumerate(writes) if e["sample"] > 0
+                     and all(x["analog"] == [0.0, 0.0] for x in writes[i:]))
+    samples = writes[zero_from]["sample"] - k_kill
+    latency = (writes[zero_from]["t_ns"] - killed) * 1e-9
+    print(f"SIGKILL -> 0 V: from board sample {writes[zero_from]['sample']}, {samples} samples after the kill's "
+          f"(wall time {latency * 1e3:.1f} ms)")
+    assert samples <= 12, f"{samples} samples ({latency * 1e3:.1f} ms of wall time)"
     assert "node heli_controller exited with code -9" in g.output()
 
 
@@ -155,10 +161,14 @@ def test_hung_board_lets_the_hil_watchdog_turn_outputs_off(tmp_path):
     assert len(expired) == 1, events[-5:]
     e = expired[0]
     assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0] and e["led"] == [0.0, 0.0, 1.0]
-    last_write = max(x["t_ns"] for x in events if x["event"] == "write_analog" and x["t_ns"] < e["t_ns"])
-    gap = (e["t_ns"] - last_write) * 1e-9
-    print(f"hung board: HIL watchdog expired {gap * 1e3:.1f} ms after the last write")
-    assert 0.1 <= gap < 0.13, f"expired {gap * 1e3:.0f} ms after the last write (timeout 100 ms)"
+    # on the emulated board's own clock (load cannot move it): the expiry comes exactly hil_watchdog_timeout
+    # after the last write, which reloaded it
+    last_write = max(x["board_ns"] for x in events if x["event"] == "write_analog" and x["board_ns"] < e["board_ns"])
+    gap = (e["board_ns"] - last_write) * 1e-9
+    late = (e["t_ns"] - e["board_ns"]) * 1e-9
+    print(f"hung board: HIL watchdog expired {gap * 1e3:.1f} ms after the last write (emulation {late * 1e3:.1f} ms "
+          f"behind)")
+    assert abs(gap - 0.1) < 1e-3, f"expired {gap * 1e3:.1f} ms after the last write (timeout 100 ms)"
     assert code == 4 and "the board stopped answering" in n.output()
 
 

@@ -117,6 +117,7 @@ class EmulatedHIL:
         self.x = np.zeros(4)  # pitch, yaw, rates: the helicopter starts level and at rest
         self.t_model = 0.0  # model time of self.x (s since open)
         self._t_run: float | None = None  # t_model when the amplifiers were first enabled
+        self.samples_read = 0  # samples the driver has taken from the task (the trace's "sample")
         self._t0 = 0.0
         self.analog_out = np.zeros(2)
         self.digital_out = np.zeros(2, dtype=np.int8)
@@ -137,10 +138,14 @@ class EmulatedHIL:
         if self.record_calls:
             self.calls.append((name, args))
 
-    def _emit(self, event: str) -> None:
+    def _emit(self, event: str, board_s: float | None = None) -> None:
+        """A trace line: ``t_ns`` when written (wall), ``board_ns`` when it happened on the emulated
+        board's own clock (a watchdog expiry is placed at its deadline, however late the emulation got
+        there), ``sample`` how many samples the driver had read by then."""
         if self._trace is not None:
-            self._trace.write(json.dumps({"t_ns": time.monotonic_ns(), "event": event,
-                                          "analog": self.analog_out.tolist(),
+            board = self._clock() if board_s is None else board_s
+            self._trace.write(json.dumps({"t_ns": time.monotonic_ns(), "board_ns": int(board * 1e9), "event": event,
+                                          "sample": self.samples_read, "analog": self.analog_out.tolist(),
                                           "digital": self.digital_out.tolist(), "led": self.led.tolist()}) + "\n")
 
     def _require_open(self) -> None:
@@ -178,6 +183,7 @@ class EmulatedHIL:
         return now
 
     def _expire(self) -> None:
+        at = min(self.wd_deadline, self._t0 + self.t_model)  # when it expired on the board's clock
         self.wd_expired = True
         self.wd_deadline = math.inf
         if self.wd_analog is not None:
@@ -186,7 +192,7 @@ class EmulatedHIL:
             self.digital_out[:] = (self.wd_digital == 1).astype(np.int8)
         if self.wd_other is not None:
             self.led[:] = self.wd_other
-        self._emit("watchdog_expired")
+        self._emit("watchdog_expired", board_s=at)
 
     def _counts(self) -> np.ndarray:
         angles = np.array([0.0, 0.0, self.x[0], self.x[1]])
@@ -327,6 +333,7 @@ class EmulatedHIL:
             task.running = True
             self._task_started_at = self._clock()
             task.buffer = deque(maxlen=task.samples_in_buffer)
+            self._emit("task_start")
 
     def task_read(self, task, num_samples, analog_buffer, encoder_buffer, digital_buffer, other_buffer) -> int:
         _check("analog buffer", analog_buffer, np.float64, task.analog.size * num_samples)
@@ -358,6 +365,7 @@ class EmulatedHIL:
                     encoder_buffer[read * e.size:(read + 1) * e.size] = e
                     other_buffer[read * o.size:(read + 1) * o.size] = o
                     read += 1
+                    self.samples_read += 1
                     continue
                 wait = task.next_due - now
             time.sleep(max(wait, 0.0))
