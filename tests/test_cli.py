@@ -151,3 +151,37 @@ def test_the_voltage_limits_cannot_disagree(capsys):
         assert out.strip() == "20.0"
     finally:
         g.stop()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--set", "heli_controller.k1=abc"], "--set: heli_controller.k1 needs a list, e.g. [10.0, 10.0], got 'abc'"),
+    (["--set", "heli_controller.foo=1"], "--set: heli_controller has no parameter 'foo'"),
+    (["--set", "heli_quantizer.delta=2.0"], "--set: heli_quantizer.delta must be in [1e-06, 0.999], got 2.0"),
+    (["--set", "heli_controller.voltage_limit=30.0"], "heli_controller.voltage_limit 30 V is above "
+                                                       "heli_quantizer.limit 24 V"),
+    (["--set", "heli_controler.k1=[1.0,1.0]"], "--set: unknown node 'heli_controler'"),
+])
+def test_overrides_are_checked_before_anything_starts(argv, message, capsys):
+    code, out, err = heli(capsys, "run", "sim", "--lockstep", "--duration", "1", "--preflight", "0", *argv)
+    assert code == 2 and message in err and err.count("\n") == 1, err
+    assert "[heli_" not in out and "graph up" not in out  # no node was started
+
+
+def test_a_params_file_with_a_misspelled_node_is_refused(tmp_path, capsys):
+    f = tmp_path / "mine.yaml"
+    f.write_text("heli_controler:\n  ros__parameters:\n    k1: [12.0, 12.0]\n")
+    code, _, err = heli(capsys, "run", "sim", "--params", str(f), "--preflight", "0")
+    assert code == 2 and f"--params {f}: no node 'heli_controler' in this graph" in err
+
+
+def test_a_graph_stopped_during_start_up_stops_quietly():
+    """Ctrl-C while the nodes are still importing: no KeyboardInterrupt tracebacks from them."""
+    from rosutil import Graph
+
+    g = Graph("--realtime", "--duration", "30", "--preflight", "0", domain=BASE_DOMAIN + 2)
+    try:
+        g.wait_for("config from", timeout=30)
+        time.sleep(0.3)  # the nodes are being started and import
+    finally:
+        code = g.stop()
+    assert code == 130 and "Traceback" not in g.output() and "KeyboardInterrupt" not in g.output(), g.output()
