@@ -164,3 +164,41 @@ def test_the_sim_and_the_driver_take_any_command_without_harm():
         sim.destroy_node()
         drv.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_a_re_armed_driver_restarts_the_controller_after_three_measurements():
+    """The stamps jump ahead by the disarmed time: the first two are not believed on their own, the
+    third confirms the stream, the controller restarts (fresh estimates, reference from t = 0) and
+    answers it; a single far stamp in between genuine ones never does."""
+    from heli_control.controller_node import ControllerNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    bus = IntraProcessBus()
+    ctrl = ControllerNode(bus=bus, context=ctx)
+    answered, refs = [], []
+    bus.subscribe(TOPICS["voltage_command"], lambda m: answered.append(COMMAND.read(m)[1]))
+    bus.subscribe(TOPICS["reference"], lambda m: refs.append(list(m.position)))
+    msg = make_joint_state()
+
+    def send(ns):
+        ctrl._on_joint_state(fill_joint_state(msg, ns, (0.01, 0.0), (0.0, 0.0)))
+        bus.drain()
+
+    try:
+        for k in range(200):
+            send(k * T)
+        send(10**12)  # one stray far ahead
+        send(200 * T)
+        assert ctrl.restarts == 0 and answered[-1] == 200 * T and 10**12 not in answered
+        re_arm = 5 * 10**9
+        for k in range(3):
+            send(re_arm + k * T)
+        assert ctrl.restarts == 1 and answered[-1] == re_arm + 2 * T and re_arm not in answered
+        assert refs[-1] == [0.0, 0.0]  # the reference starts again at t = 0 (sin 0)
+        assert ctrl.ctrl.kappa == 1.0  # fresh estimates (kappa_0)
+        send(re_arm + 3 * T)
+        assert answered[-1] == re_arm + 3 * T and ctrl.restarts == 1
+    finally:
+        ctrl.destroy_node()
+        rclpy.try_shutdown(context=ctx)

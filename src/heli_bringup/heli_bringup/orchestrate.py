@@ -2,12 +2,13 @@
 
 Each node of the graph (``graphs.py``) runs as its own process (or all in one with
 --composed), with its YAML from the config directory (``paths.config_dir``) and the
-command line's overrides.  The orchestrator waits
-until the graph is discovered, shows a status line from /diagnostics, and
-stops the nodes in order — plant first, so its input goes to 0 before the
-controller disappears — on the end of the run, Ctrl-C or SIGTERM.  If a node
-dies it stops the others and exits non-zero, naming the node and its code.
-It never leaves a process behind (children also get PR_SET_PDEATHSIG).
+command line's overrides, checked first (``overrides.py``).  Before anything starts the
+orchestrator looks at the domain and refuses one another graph is using.  It waits until
+the graph is discovered, shows a status line from /diagnostics, warns of foreign
+publishers on the loop, and stops the nodes in order — plant first, so its input goes to
+0 before the controller disappears — on the end of the run, Ctrl-C or SIGTERM.  If a node
+dies it stops the others and exits non-zero, naming the node and its code.  It never
+leaves a process behind (children also get PR_SET_PDEATHSIG).
 """
 
 from __future__ import annotations

@@ -181,9 +181,10 @@ class ControllerNode(Node):
 
     def _diagnostics(self) -> None:
         self.guard.check()
+        nonfinite = self.nonfinite + getattr(self.ctrl, "nonfinite", 0)  # the node's and the core's
         self.health.publish({**self.guard.diagnostics(), "controller": self.cfg.controller, "steps": self.steps,
-                             "duplicates": self.duplicates, "restarts": self.restarts,
-                             "nonfinite_steps": self.nonfinite + getattr(self.ctrl, "nonfinite", 0), "abs_z1_pitch": self._z1_abs[0],
+                             "duplicates": self.duplicates, "restarts": self.restarts, "nonfinite_steps": nonfinite,
+                             "abs_z1_pitch": self._z1_abs[0],
                              "abs_z1_yaw": self._z1_abs[1]})
 
     def on_shutdown(self) -> None:
