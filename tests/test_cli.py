@@ -136,14 +136,22 @@ def test_the_voltage_limits_cannot_disagree(capsys):
     g = Graph("--realtime", "--duration", "60", domain=BASE_DOMAIN + 2)
     try:
         g.wait_for("starting (real time", timeout=60)
-        time.sleep(1.0)  # the nodes have fetched each other's limits
-        code, _, err = heli(capsys, "param", "set", "heli_controller", "voltage_limit", "1000.0", "--domain", d,
-                            "--timeout", "20")
+        def refused(node, name, value, until):
+            """Set until the refusal cites ``until`` (the nodes hear each other's limits through
+            get_parameters and /parameter_events: "not known here yet" first, on a slow machine)."""
+            end = time.monotonic() + 20
+            while True:
+                code, _, err = heli(capsys, "param", "set", node, name, value, "--domain", d, "--timeout", "20")
+                if code != 1 or until in err or time.monotonic() > end:
+                    return code, err
+                time.sleep(0.1)
+
+        code, err = refused("heli_controller", "voltage_limit", "1000.0", "24 V")
         assert code == 1 and "voltage_limit 1000 V is above heli_quantizer's limit 24 V" in err, err
         code, out, err = heli(capsys, "limit", "12", "--domain", d)
         assert code == 0 and "heli_controller.voltage_limit = 12 V" in out and "heli_quantizer.limit = 12 V" in out
         assert out.index("heli_controller") < out.index("heli_quantizer")  # lowering: the controller first
-        code, _, err = heli(capsys, "param", "set", "heli_quantizer", "limit", "6.0", "--domain", d)
+        code, err = refused("heli_quantizer", "limit", "6.0", "12 V")
         assert code == 1 and "limit 6 V is below heli_controller's voltage_limit 12 V" in err, err
         code, out, _ = heli(capsys, "limit", "20", "--domain", d)
         assert code == 0 and out.index("heli_quantizer") < out.index("heli_controller")  # raising: quantizer first

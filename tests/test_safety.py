@@ -1,5 +1,6 @@
 """The driver's safety layer (heli_driver.safety): pure functions of time and inputs."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -124,3 +125,14 @@ def test_latch_from_outside():
     s, _ = safety.arm(SafetyState(), True)
     s = safety.latch(s, "HIL watchdog expired")
     assert s.trip == "HIL watchdog expired" and not s.armed
+
+
+def test_arming_an_armed_driver_changes_nothing():
+    """A repeated arm request (a client asking again after a lost reply) keeps the state as it is."""
+    from heli_driver import safety
+
+    s, refusal = safety.arm(SafetyState(), True)
+    assert not refusal and s.armed
+    s = dataclasses.replace(s, fresh=True)
+    again, refusal = safety.arm(s, True)
+    assert not refusal and again == s

@@ -341,12 +341,19 @@ class Monitor:
             if time.monotonic() > end:
                 return "the driver's arm service did not appear"
             time.sleep(0.02)
-        future = self._arm.call_async(SetBool.Request(data=True))
-        while not future.done():
+        # a request sent while discovery of the service's reply path is still under way can be lost (the
+        # client sees the service before the service sees the client): ask again every 2 s (arming twice
+        # is arming once)
+        futures = [self._arm.call_async(SetBool.Request(data=True))]
+        sent = time.monotonic()
+        while not any(f.done() for f in futures):
             if time.monotonic() > end:
                 return "no answer from the driver's arm service"
             time.sleep(0.02)
-        result = future.result()
+            if time.monotonic() - sent > 2.0:
+                futures.append(self._arm.call_async(SetBool.Request(data=True)))
+                sent = time.monotonic()
+        result = next(f for f in futures if f.done()).result()
         return "" if result.success else result.message
 
     def discovered(self, names) -> bool:

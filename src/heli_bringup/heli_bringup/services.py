@@ -66,12 +66,17 @@ class ServiceClient:
                 if time.monotonic() > end:
                     raise ServiceError(f"no service {name} (is the node running, in this ROS_DOMAIN_ID?)")
                 self._ex.spin_once(timeout_sec=0.05)
-            future = client.call_async(request)
-            while not future.done():
+            # a request sent while discovery of the reply path is still under way can be lost: ask again
+            # every 2 s (every request here is idempotent: the same value set, the same service called)
+            futures, sent = [client.call_async(request)], time.monotonic()
+            while not any(f.done() for f in futures):
                 if time.monotonic() > end:
                     raise ServiceError(f"no answer from {name} within {self.timeout:g} s")
                 self._ex.spin_once(timeout_sec=0.05)
-            return future.result()
+                if time.monotonic() - sent > 2.0:
+                    futures.append(client.call_async(request))
+                    sent = time.monotonic()
+            return next(f for f in futures if f.done()).result()
         finally:
             self.node.destroy_client(client)
 
@@ -127,7 +132,9 @@ class ServiceClient:
 
     def set_voltage_limit(self, volts: float) -> list[SetResult]:
         """``heli limit V``: every voltage limit of the loop to ``volts``, in the order the nodes accept
-        (lowering: controller first; raising: driver first); nodes that are not running are skipped."""
+        (lowering: controller first; raising: driver first); nodes that are not running are skipped.
+        Each node learns the others' limits from /parameter_events: a refusal right after the previous
+        change (the node has not heard it yet) is asked again, for up to one second."""
         from heli_msgs_py.interface import NODE_NAMES
         from heli_msgs_py.peers import VOLTAGE_LIMITS
 
@@ -143,7 +150,11 @@ class ServiceClient:
         order = chain if current is None or volts <= current else chain[::-1]
         results = []
         for node, name in order:
+            end = time.monotonic() + 1.0
             r = self.set_parameter(node, name, repr(float(volts)))
+            while not r.successful and time.monotonic() < end:
+                self._ex.spin_once(timeout_sec=0.1)
+                r = self.set_parameter(node, name, repr(float(volts)))
             results.append(SetResult(f"{node}.{name}", r.successful, r.reason))
             if not r.successful:
                 break

@@ -154,6 +154,8 @@ def arm(state: SafetyState, on: bool) -> tuple[SafetyState, str]:
     """``(state, refusal)``: arming is refused while a trip is latched."""
     if on and state.trip:
         return state, f"tripped ({state.trip}): call the reset service first"
+    if on == state.armed:
+        return state, ""  # already so: a repeated request changes nothing
     return replace(state, armed=on, fresh=False), ""
 
 

@@ -33,6 +33,10 @@ class PeerParams:
     def get(self, peer: str, name: str):
         return self.values.get((peer, name))
 
+    def running(self, peer: str) -> bool:
+        """The peer's parameter services are there (it runs, whether or not its values arrived yet)."""
+        return self._clients[peer].service_is_ready()
+
     def _fetch(self) -> None:
         for peer, client in self._clients.items():
             if peer not in self._asked and client.service_is_ready():
@@ -85,9 +89,14 @@ class LimitChain:
         if mine == old[self.param]:
             return
         for i, (peer, name) in enumerate(self.chain):
-            other = self.peers.get(peer, name)
-            if i == self.index or other is None:
+            if i == self.index:
                 continue
+            other = self.peers.get(peer, name)
+            if other is None and self.peers.running(peer):
+                raise ParamError(f"{self.param}: {peer}'s {name} is not known here yet (it is being read): "
+                                 f"try again in a moment")
+            if other is None:
+                continue  # not running: nothing to agree with
             if i > self.index and mine > other:
                 raise ParamError(f"{self.param} {mine:g} V is above {peer}'s {name} {other:g} V, which would "
                                  f"clip it: raise {peer} {name} first (heli limit V sets every limit in order)")
