@@ -162,13 +162,14 @@ def test_hung_board_lets_the_hil_watchdog_turn_outputs_off(tmp_path):
     e = expired[0]
     assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0] and e["led"] == [0.0, 0.0, 1.0]
     # on the emulated board's own clock (load cannot move it): the expiry comes exactly hil_watchdog_timeout
-    # after the last write, which reloaded it
+    # after the driver's last reload, which followed its last write
     last_write = max(x["board_ns"] for x in events if x["event"] == "write_analog" and x["board_ns"] < e["board_ns"])
-    gap = (e["board_ns"] - last_write) * 1e-9
+    gap = (e["board_ns"] - e["reloaded_ns"]) * 1e-9
     late = (e["t_ns"] - e["board_ns"]) * 1e-9
-    print(f"hung board: HIL watchdog expired {gap * 1e3:.1f} ms after the last write (emulation {late * 1e3:.1f} ms "
-          f"behind)")
-    assert abs(gap - 0.1) < 1e-3, f"expired {gap * 1e3:.1f} ms after the last write (timeout 100 ms)"
+    print(f"hung board: HIL watchdog expired {gap * 1e3:.1f} ms after the last reload, "
+          f"{(e['board_ns'] - last_write) * 1e-6:.1f} ms after the last write (emulation {late * 1e3:.1f} ms behind)")
+    assert abs(gap - 0.1) < 1e-6, f"expired {gap * 1e3:.3f} ms after the last reload (timeout 100 ms)"
+    assert e["reloaded_ns"] >= last_write  # the reload came with (after) the last write
     assert code == 4 and "the board stopped answering" in n.output()
 
 

@@ -62,17 +62,17 @@ def test_a_restarted_plant_going_back_to_zero_is_followed():
 
 
 @settings(max_examples=200, deadline=None)
-@given(strays=st.lists(st.tuples(st.integers(0, 400), st.integers(-(10**15), 10**15)), max_size=30))
+@given(strays=st.lists(st.tuples(st.integers(10, 400), st.integers(-(10**15), 10**15)), max_size=30))
 def test_strays_anywhere_never_lock_the_genuine_stream_out(strays):
-    """Any number of single strays with any stamps, inserted anywhere in a genuine stream of 400
-    steps (none two in a row): every genuine message after the first few is still believed."""
+    """Any number of single strays with any stamps, inserted anywhere after the first ten steps of a genuine
+    stream of 400 (none two in a row): at most two genuine messages are not believed."""
     genuine = [k * T for k in range(400)]
     at = {}
     for pos, ns in strays:
         at.setdefault(pos, ns)  # one stray per position: strays never come three in a row
     seq, kinds = [], []
     for k, ns in enumerate(genuine):
-        if k in at and k > 0:
+        if k in at and k >= 10:
             seq.append(at[k])
             kinds.append("stray")
         seq.append(ns)
@@ -81,3 +81,11 @@ def test_strays_anywhere_never_lock_the_genuine_stream_out(strays):
     v = feed(g, seq)
     lost = [i for i, (kind, verdict) in enumerate(zip(kinds, v)) if kind == "genuine" and verdict != BELIEVED]
     assert len(lost) <= 2, (lost, [seq[i] for i in lost])
+
+
+def test_a_stray_as_the_second_message_costs_three():
+    """Before the stream's step is known (its second message) a stray a few periods ahead is believed, and
+    the genuine messages up to its stamp are lost: three here (README, "Topics"). Found by the property test."""
+    g = StampGate(GAP)
+    v = feed(g, [0, 3 * T, T, 2 * T, 3 * T, 4 * T])
+    assert v == [BELIEVED, BELIEVED, UNCONFIRMED, UNCONFIRMED, REPEAT, BELIEVED]

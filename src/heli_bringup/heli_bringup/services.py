@@ -134,7 +134,7 @@ class ServiceClient:
         """``heli limit V``: every voltage limit of the loop to ``volts``, in the order the nodes accept
         (lowering: controller first; raising: driver first); nodes that are not running are skipped.
         Each node learns the others' limits from /parameter_events: a refusal right after the previous
-        change (the node has not heard it yet) is asked again, for up to one second."""
+        change (the node has not heard it yet) is asked again, up to the client's timeout."""
         from heli_msgs_py.interface import NODE_NAMES
         from heli_msgs_py.peers import VOLTAGE_LIMITS
 
@@ -150,7 +150,7 @@ class ServiceClient:
         order = chain if current is None or volts <= current else chain[::-1]
         results = []
         for node, name in order:
-            end = time.monotonic() + 1.0
+            end = time.monotonic() + self.timeout
             r = self.set_parameter(node, name, repr(float(volts)))
             while not r.successful and time.monotonic() < end:
                 self._ex.spin_once(timeout_sec=0.1)

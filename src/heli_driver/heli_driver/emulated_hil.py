@@ -118,6 +118,7 @@ class EmulatedHIL:
         self.t_model = 0.0  # model time of self.x (s since open)
         self._t_run: float | None = None  # t_model when the amplifiers were first enabled
         self.samples_read = 0  # samples the driver has taken from the task (the trace's "sample")
+        self.wd_reloaded = 0.0  # when the watchdog was last reloaded (board clock)
         self._t0 = 0.0
         self.analog_out = np.zeros(2)
         self.digital_out = np.zeros(2, dtype=np.int8)
@@ -138,15 +139,18 @@ class EmulatedHIL:
         if self.record_calls:
             self.calls.append((name, args))
 
-    def _emit(self, event: str, board_s: float | None = None) -> None:
+    def _emit(self, event: str, board_s: float | None = None, reloaded_s: float | None = None) -> None:
         """A trace line: ``t_ns`` when written (wall), ``board_ns`` when it happened on the emulated
         board's own clock (a watchdog expiry is placed at its deadline, however late the emulation got
         there), ``sample`` how many samples the driver had read by then."""
         if self._trace is not None:
             board = self._clock() if board_s is None else board_s
-            self._trace.write(json.dumps({"t_ns": time.monotonic_ns(), "board_ns": int(board * 1e9), "event": event,
-                                          "sample": self.samples_read, "analog": self.analog_out.tolist(),
-                                          "digital": self.digital_out.tolist(), "led": self.led.tolist()}) + "\n")
+            line = {"t_ns": time.monotonic_ns(), "board_ns": int(board * 1e9), "event": event,
+                    "sample": self.samples_read, "analog": self.analog_out.tolist(),
+                    "digital": self.digital_out.tolist(), "led": self.led.tolist()}
+            if reloaded_s is not None:  # a watchdog expiry: when the watchdog was last reloaded
+                line["reloaded_ns"] = int(reloaded_s * 1e9)
+            self._trace.write(json.dumps(line) + "\n")
 
     def _require_open(self) -> None:
         if self.identifier is None:
@@ -192,7 +196,7 @@ class EmulatedHIL:
             self.digital_out[:] = (self.wd_digital == 1).astype(np.int8)
         if self.wd_other is not None:
             self.led[:] = self.wd_other
-        self._emit("watchdog_expired", board_s=at)
+        self._emit("watchdog_expired", board_s=at, reloaded_s=self.wd_reloaded)
 
     def _counts(self) -> np.ndarray:
         angles = np.array([0.0, 0.0, self.x[0], self.x[1]])
@@ -429,7 +433,8 @@ class EmulatedHIL:
             self._now()
             if self.wd_expired:
                 return False
-            self.wd_deadline = self._clock() + self.wd_timeout
+            self.wd_reloaded = self._clock()
+            self.wd_deadline = self.wd_reloaded + self.wd_timeout
             return True
 
     def watchdog_is_expired(self) -> bool:
