@@ -166,10 +166,11 @@ def test_the_sim_and_the_driver_take_any_command_without_harm():
         rclpy.try_shutdown(context=ctx)
 
 
-def test_a_re_armed_driver_restarts_the_controller_after_three_measurements():
-    """The stamps jump ahead by the disarmed time: the first two are not believed on their own, the
-    third confirms the stream, the controller restarts (fresh estimates, reference from t = 0) and
-    answers it; a single far stamp in between genuine ones never does."""
+def test_a_jump_without_the_time_to_match_restarts_the_controller_after_three_measurements():
+    """The stamps jump ahead by 5 s within milliseconds of wall time (a plant restarted elsewhere, a
+    replay): the first two are not believed on their own, the third confirms the stream, the controller
+    restarts (fresh estimates, reference from t = 0) and answers it; a single far stamp in between
+    genuine ones never does."""
     from heli_control.controller_node import ControllerNode
 
     ctx = rclpy.Context()

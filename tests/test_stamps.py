@@ -46,8 +46,8 @@ def test_a_reader_that_stalled_and_lost_messages_goes_on():
                                             (13 * T, 0.0261)]] == [BELIEVED] * 5
 
 
-def test_a_re_armed_driver_is_followed_after_three_measurements():
-    """Stamps jump ahead by the disarmed time (more than max_step_gap): confirmed by three in a row."""
+def test_a_jump_ahead_without_the_time_to_match_is_followed_after_three_measurements():
+    """Stamps 5 s ahead arriving 2 ms apart: not believed on their own, confirmed by three in a row."""
     g = StampGate(GAP)
     after = 5 * 10**9
     v = feed(g, [0, T, 2 * T, after, after + T, after + 2 * T, after + 3 * T])
@@ -70,17 +70,17 @@ def test_strays_anywhere_never_lock_the_genuine_stream_out(strays):
     at = {}
     for pos, ns in strays:
         at.setdefault(pos, ns)  # one stray per position: strays never come three in a row
-    seq, kinds = [], []
+    seq, kinds = [], []  # (stamp, wall time): the genuine stream arrives in real time, a stray between two
     for k, ns in enumerate(genuine):
         if k in at and k >= 10:
-            seq.append(at[k])
+            seq.append((at[k], 100.0 + k * 0.002 - 0.001))
             kinds.append("stray")
-        seq.append(ns)
+        seq.append((ns, 100.0 + k * 0.002))
         kinds.append("genuine")
     g = StampGate(GAP)
-    v = feed(g, seq)
+    v = [g.classify(ns, t) for ns, t in seq]
     lost = [i for i, (kind, verdict) in enumerate(zip(kinds, v)) if kind == "genuine" and verdict != BELIEVED]
-    assert len(lost) <= 2, (lost, [seq[i] for i in lost])
+    assert len(lost) <= 2, (lost, [seq[i][0] for i in lost])
 
 
 def test_a_stray_as_the_second_message_costs_three():
@@ -89,3 +89,12 @@ def test_a_stray_as_the_second_message_costs_three():
     g = StampGate(GAP)
     v = feed(g, [0, 3 * T, T, 2 * T, 3 * T, 4 * T])
     assert v == [BELIEVED, BELIEVED, UNCONFIRMED, UNCONFIRMED, REPEAT, BELIEVED]
+
+
+def test_a_jump_that_took_as_long_is_believed_at_once():
+    """A driver re-armed after 5 s, or a reader that stalled 300 ms: the stamps moved by the time that
+    passed, so the next one is believed at once (the controller restarts for the re-arm, as before)."""
+    g = StampGate(GAP)
+    v = [g.classify(ns, t) for ns, t in [(0, 0.0), (T, 0.002), (2 * T, 0.004), (5 * 10**9, 5.004),
+                                         (5 * 10**9 + T, 5.006), (5 * 10**9 + 150 * T, 5.31)]]
+    assert v == [BELIEVED] * 6

@@ -6,18 +6,17 @@ driver stamp sample ``k`` with ``k T``); a re-sent measurement repeats its stamp
 
 * a stamp that follows the believed one by more than 0 and at most ``step_limit`` is believed —
   ``step_limit`` is ``jump_factor`` times the last believed step (before there is one: ``max_gap``);
-  so is a longer step forward, up to ``max_gap``, that took at least as long in wall time (a reader
-  that stalled and lost the messages in between: in real time stamps advance with the clock);
+  so is a longer step forward that took at least as long in wall time (a reader that stalled and
+  lost the messages in between, a driver re-armed after a pause: in real time stamps advance with
+  the clock);
 * the believed stamp again is a repeat (answered again, nothing learned);
-* anything else — backwards, or a jump further ahead — is not believed on its own: it becomes a
+* anything else — backwards, or a jump further ahead than the time it took — is not believed on its own: it becomes a
   *candidate* stream, and is believed only once ``confirm`` messages in a row continue it (each
   0 < step <= ``max_gap`` after the previous) with no message of the believed stream in between.
-  Then the candidate is the stream (a re-armed driver: its stamps jumped ahead by the disarmed
-  time; a restarted plant: its stamps went back to 0).
+  Then the candidate is the stream (a restarted plant: its stamps went back to 0).
 
 So a stray future stamp, or three identical strays, are rejected and the genuine stream goes on;
-a plant that really jumped is followed after ``confirm`` messages (their commands are not sent:
-the driver holds 0 V for those few periods, as after any re-arm).
+a plant that really jumped without the time to match is followed after ``confirm`` messages.
 """
 
 from __future__ import annotations
@@ -64,7 +63,9 @@ class StampGate:
         if step == 0:
             return REPEAT
         limit = self._limit()
-        if 0 < step <= limit or (0 < step <= self.max_gap_ns and step <= (now - self._last_wall) * 1e9 + limit):
+        # a longer step must have taken as long in wall time, give or take one period of delivery latency
+        slack = self.step_ns if self.step_ns is not None else limit
+        if 0 < step <= limit or (0 < step and step <= (now - self._last_wall) * 1e9 + slack):
             if step <= limit:
                 self.step_ns = step
             self.last_ns, self._last_wall = ns, now
