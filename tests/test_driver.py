@@ -32,10 +32,11 @@ def _trace(path, retries: int = 3) -> list[dict]:
 
 
 def _wait(pred, timeout, what):
+    """Wait for ``pred()``; ``what`` (text, or a callable giving it at the time out) names it."""
     end = time.monotonic() + timeout
     while not pred():
         if time.monotonic() > end:
-            raise AssertionError(f"timed out waiting for {what}")
+            raise AssertionError(f"timed out waiting for {what() if callable(what) else what}")
         time.sleep(0.02)
 
 
@@ -76,7 +77,7 @@ def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period
     try:
         g.wait_for("heli: graph up", timeout=60)
         _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1500,
-              30, "3 s of commands\n" + g.output()[-3000:])  # tracking, with non-zero voltages
+              30, lambda: "3 s of commands\n" + g.output()[-3000:])  # tracking, with non-zero voltages
         ctrl = _child(g, "controller_node")
         killed = time.monotonic_ns()
         os.kill(ctrl, signal.SIGKILL)

@@ -98,3 +98,14 @@ def test_a_jump_that_took_as_long_is_believed_at_once():
     v = [g.classify(ns, t) for ns, t in [(0, 0.0), (T, 0.002), (2 * T, 0.004), (5 * 10**9, 5.004),
                                          (5 * 10**9 + T, 5.006), (5 * 10**9 + 150 * T, 5.31)]]
     assert v == [BELIEVED] * 6
+
+
+def test_a_lagging_reader_that_lost_messages_goes_on():
+    """A reader that stalled 200 ms after message 50 and keeps the newest 10 of its queue: message 50 is
+    taken 200 ms late, then 141..150 back to back (no wall time between them, 90 lost), yet none is ahead
+    of the stream's clock: each was published before it was taken."""
+    g = StampGate(GAP)
+    arrivals = [(k * T, 0.0001 + k * 0.002) for k in range(50)]  # on time, 0.1 ms latency
+    arrivals.append((50 * T, 0.3001))  # taken 200 ms late; messages up to 150 were published meanwhile
+    arrivals += [((141 + i) * T, 0.3002 + i * 1e-5) for i in range(10)]
+    assert [g.classify(ns, t) for ns, t in arrivals] == [BELIEVED] * 61

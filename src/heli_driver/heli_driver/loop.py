@@ -276,20 +276,26 @@ class BoardLoop:
         self.board_status = "closed" if not failed else f"closed with errors: {failed}"
 
     # -- supervision (the node's timer) ------------------------------------------------------
+    #: While disarmed (0 V, amplifiers off) a stall moves nothing: the supervisor waits this long.
+    DISARMED_STALL = 1.0
+
     def supervise(self) -> None:
         """The software check that the board still answers: a loop without a sample for
-        ``stall_timeout`` ends the driver (exit 4); without a HIL watchdog, it writes 0 V itself."""
+        ``stall_timeout`` (``DISARMED_STALL`` while disarmed: nothing is applied, and a busy start-up
+        can hold the loop thread for a moment) ends the driver (exit 4); without a HIL watchdog, it
+        writes 0 V itself."""
         if self.finished or self._stop.is_set():
             return
         now = time.monotonic()
         last_look, self._supervised_at = self._supervised_at, now
         if last_look is not None and now - last_look > self.stall_timeout:
             return  # the supervisor was held up as long as the loop: the whole process stalled, not the board
-        if safety.overdue(now, self._last_iteration, self.stall_timeout):
+        limit = self.stall_timeout if self.safety.armed else max(self.stall_timeout, self.DISARMED_STALL)
+        if safety.overdue(now, self._last_iteration, limit):
             what = ("the HIL watchdog turns the outputs off" if self.board.hardware_watchdog
                     else "software watchdog: writing 0 V and disabling the amplifiers")
-            self.hooks.log("error", f"the board stopped answering (no sample for {self.stall_timeout * 1e3:.0f} "
-                                    f"ms): {what}; stopping")
+            self.hooks.log("error", f"the board stopped answering (no sample for {limit * 1e3:.0f} ms): {what}; "
+                                    f"stopping")
             self.board_status = "hung"
             self.exit_code = EXIT_BOARD
             self.finished = True

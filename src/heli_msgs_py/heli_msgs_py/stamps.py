@@ -6,9 +6,11 @@ driver stamp sample ``k`` with ``k T``); a re-sent measurement repeats its stamp
 
 * a stamp that follows the believed one by more than 0 and at most ``step_limit`` is believed —
   ``step_limit`` is ``jump_factor`` times the last believed step (before there is one: ``max_gap``);
-  so is a longer step forward that took at least as long in wall time (a reader that stalled and
-  lost the messages in between, a driver re-armed after a pause: in real time stamps advance with
-  the clock);
+  so is a longer step forward to a stamp that is not ahead of the stream's own clock: in real time
+  the stamps advance with wall time, so ``stamp - arrival`` (a constant minus the delivery latency)
+  never exceeds the largest value seen so far by more than a period — true of a reader that stalled
+  or lagged and lost messages, and of a driver re-armed after a pause, never of a stamp from the
+  future;
 * the believed stamp again is a repeat (answered again, nothing learned);
 * anything else — backwards, or a jump further ahead than the time it took — is not believed on its own: it becomes a
   *candidate* stream, and is believed only once ``confirm`` messages in a row continue it (each
@@ -41,7 +43,7 @@ class StampGate:
         self._cand_first: int | None = None
         self.jumped = 0  # on SWITCHED: the new stamp minus the old believed one
         self.switched_from: int | None = None
-        self._last_wall: float | None = None  # when the believed stamp arrived (s, monotonic)
+        self._lead: float | None = None  # the largest stamp - arrival seen in the stream (s): its clock
 
     def reset(self) -> None:
         """Forget the stream (a controller restart): the next stamp is believed."""
@@ -57,18 +59,19 @@ class StampGate:
         """What ``ns``, arriving at ``now`` (monotonic s), is; the gate's state moves on only for
         believed and switched stamps (and the candidate's)."""
         if self.last_ns is None:
-            self.last_ns, self._last_wall = ns, now
+            self.last_ns, self._lead = ns, ns * 1e-9 - now
             return BELIEVED
         step = ns - self.last_ns
         if step == 0:
             return REPEAT
         limit = self._limit()
-        # a longer step must have taken as long in wall time, give or take one period of delivery latency
-        slack = self.step_ns if self.step_ns is not None else limit
-        if 0 < step <= limit or (0 < step and step <= (now - self._last_wall) * 1e9 + slack):
+        # a longer step may not bring the stamp ahead of the stream's clock (give or take one period)
+        slack = (self.step_ns if self.step_ns is not None else limit) * 1e-9
+        lead = ns * 1e-9 - now
+        if 0 < step <= limit or (0 < step and lead <= self._lead + slack):
             if step <= limit:
                 self.step_ns = step
-            self.last_ns, self._last_wall = ns, now
+            self.last_ns, self._lead = ns, max(self._lead, lead)
             self._cand_ns, self._cand_count = None, 0
             return BELIEVED
         if self._cand_ns is not None and 0 < ns - self._cand_ns <= self.max_gap_ns:
@@ -77,13 +80,13 @@ class StampGate:
             self._cand_ns = ns
             if self._cand_count >= self.confirm:
                 self.switched_from, self.jumped = self.last_ns, ns - self.last_ns
-                self.last_ns, self.step_ns, self._last_wall = ns, cand_step, now
+                self.last_ns, self.step_ns, self._lead = ns, cand_step, lead
                 self._cand_ns, self._cand_count = None, 0
                 return SWITCHED
             return UNCONFIRMED
         self._cand_ns, self._cand_count = ns, 1
         if self.confirm <= 1:
             self.switched_from, self.jumped = self.last_ns, ns - self.last_ns
-            self.last_ns, self.step_ns, self._cand_ns, self._cand_count, self._last_wall = ns, None, None, 0, now
+            self.last_ns, self.step_ns, self._cand_ns, self._cand_count, self._lead = ns, None, None, 0, lead
             return SWITCHED
         return UNCONFIRMED
