@@ -153,8 +153,9 @@ def test_the_voltage_limits_cannot_disagree(capsys):
         assert out.index("heli_controller") < out.index("heli_quantizer")  # lowering: the controller first
         code, err = refused("heli_quantizer", "limit", "6.0", "12 V")
         assert code == 1 and "limit 6 V is below heli_controller's voltage_limit 12 V" in err, err
-        code, out, _ = heli(capsys, "limit", "20", "--domain", d)
-        assert code == 0 and out.index("heli_quantizer") < out.index("heli_controller")  # raising: quantizer first
+        code, out, err = heli(capsys, "limit", "20", "--domain", d)
+        assert code == 0, out + err
+        assert out.index("heli_quantizer") < out.index("heli_controller")  # raising: the quantizer first
         code, out, _ = heli(capsys, "param", "get", "heli_controller", "voltage_limit", "--domain", d)
         assert out.strip() == "20.0"
     finally:

@@ -138,12 +138,22 @@ class ServiceClient:
         from heli_msgs_py.interface import NODE_NAMES
         from heli_msgs_py.peers import VOLTAGE_LIMITS
 
-        present = set(self.node.get_node_names())
+        from rcl_interfaces.srv import GetParameters
+
+        # which of the three run: this new node discovers them one by one, so look for each one's
+        # parameter service (the controller up to the timeout, the others 2 s more: a node missed here
+        # would keep its old limit)
+        everyone = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS]
+        clients = {n: self.node.create_client(GetParameters, f"/{n}/get_parameters") for n, _ in everyone}
         end = time.monotonic() + self.timeout
-        while NODE_NAMES["controller"] not in present and time.monotonic() < end:
-            self._ex.spin_once(timeout_sec=0.1)
-            present = set(self.node.get_node_names())
-        chain = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS if NODE_NAMES[r] in present]
+        while not clients[NODE_NAMES["controller"]].service_is_ready() and time.monotonic() < end:
+            self._ex.spin_once(timeout_sec=0.05)
+        settle = min(end, time.monotonic() + 2.0)
+        while not all(c.service_is_ready() for c in clients.values()) and time.monotonic() < settle:
+            self._ex.spin_once(timeout_sec=0.05)
+        chain = [(n, p) for n, p in everyone if clients[n].service_is_ready()]
+        for c in clients.values():
+            self.node.destroy_client(c)
         if not chain:
             raise ServiceError("no node with a voltage limit is running (is the graph up, in this ROS_DOMAIN_ID?)")
         current = self.get_parameters(chain[0][0], [chain[0][1]])[chain[0][1]]
