@@ -133,38 +133,50 @@ class ServiceClient:
     def set_voltage_limit(self, volts: float) -> list[SetResult]:
         """``heli limit V``: every voltage limit of the loop to ``volts``, in the order the nodes accept
         (lowering: controller first; raising: driver first); nodes that are not running are skipped.
-        Each node learns the others' limits from /parameter_events: a refusal right after the previous
-        change (the node has not heard it yet) is asked again, up to the client's timeout."""
-        from heli_msgs_py.interface import NODE_NAMES
-        from heli_msgs_py.peers import VOLTAGE_LIMITS
 
+        Which nodes run comes from the controller's ``expected_publishers`` (the graph definition), and
+        this new node waits for each one's service (discovery takes seconds on a busy machine); each of
+        them hears the others' changes on /parameter_events, so a refused round is tried again until
+        the timeout (setting a value again changes nothing)."""
         from rcl_interfaces.srv import GetParameters
 
-        # which of the three run: this new node discovers them one by one, so look for each one's
-        # parameter service (the controller up to the timeout, the others 2 s more: a node missed here
-        # would keep its old limit)
+        from heli_msgs_py.interface import NODE_NAMES, parse_expected
+        from heli_msgs_py.peers import VOLTAGE_LIMITS
+
         everyone = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS]
         clients = {n: self.node.create_client(GetParameters, f"/{n}/get_parameters") for n, _ in everyone}
         end = time.monotonic() + self.timeout
-        while not clients[NODE_NAMES["controller"]].service_is_ready() and time.monotonic() < end:
-            self._ex.spin_once(timeout_sec=0.05)
-        settle = min(end, time.monotonic() + 2.0)
-        while not all(c.service_is_ready() for c in clients.values()) and time.monotonic() < settle:
-            self._ex.spin_once(timeout_sec=0.05)
-        chain = [(n, p) for n, p in everyone if clients[n].service_is_ready()]
-        for c in clients.values():
-            self.node.destroy_client(c)
-        if not chain:
-            raise ServiceError("no node with a voltage limit is running (is the graph up, in this ROS_DOMAIN_ID?)")
+        try:
+            while not clients[NODE_NAMES["controller"]].service_is_ready():
+                if time.monotonic() > end:
+                    raise ServiceError("no heli_controller running (is the graph up, in this ROS_DOMAIN_ID?)")
+                self._ex.spin_once(timeout_sec=0.05)
+            # which of the others run: the controller's expected_publishers names this graph's nodes
+            text = self.get_parameters(NODE_NAMES["controller"], ["expected_publishers"])["expected_publishers"]
+            graph = set(parse_expected(text or "").values()) | {NODE_NAMES["controller"]}
+            chain = [(n, p) for n, p in everyone if n in graph]
+            for n, _ in chain:
+                while not clients[n].service_is_ready():
+                    if time.monotonic() > end:
+                        raise ServiceError(f"{n} does not answer (is the whole graph up?)")
+                    self._ex.spin_once(timeout_sec=0.05)
+            while True:
+                results = self._limit_round(chain, volts)
+                if all(r.successful for r in results) or time.monotonic() > end:
+                    return results
+                for _ in range(4):
+                    self._ex.spin_once(timeout_sec=0.05)
+        finally:
+            for c in clients.values():
+                self.node.destroy_client(c)
+
+    def _limit_round(self, chain: list[tuple[str, str]], volts: float) -> list[SetResult]:
+        """One pass over ``chain`` in the accepted order; stops at the first refusal."""
         current = self.get_parameters(chain[0][0], [chain[0][1]])[chain[0][1]]
         order = chain if current is None or volts <= current else chain[::-1]
         results = []
         for node, name in order:
-            end = time.monotonic() + self.timeout
             r = self.set_parameter(node, name, repr(float(volts)))
-            while not r.successful and time.monotonic() < end:
-                self._ex.spin_once(timeout_sec=0.1)
-                r = self.set_parameter(node, name, repr(float(volts)))
             results.append(SetResult(f"{node}.{name}", r.successful, r.reason))
             if not r.successful:
                 break
