@@ -148,12 +148,12 @@ def test_the_voltage_limits_cannot_disagree(capsys):
 
         code, err = refused("heli_controller", "voltage_limit", "1000.0", "24 V")
         assert code == 1 and "voltage_limit 1000 V is above heli_quantizer's limit 24 V" in err, err
-        code, out, err = heli(capsys, "limit", "12", "--domain", d)
+        code, out, err = heli(capsys, "limit", "12", "--domain", d, "--timeout", "20")
         assert code == 0 and "heli_controller.voltage_limit = 12 V" in out and "heli_quantizer.limit = 12 V" in out
         assert out.index("heli_controller") < out.index("heli_quantizer")  # lowering: the controller first
         code, err = refused("heli_quantizer", "limit", "6.0", "12 V")
         assert code == 1 and "limit 6 V is below heli_controller's voltage_limit 12 V" in err, err
-        code, out, err = heli(capsys, "limit", "20", "--domain", d)
+        code, out, err = heli(capsys, "limit", "20", "--domain", d, "--timeout", "20")
         assert code == 0, out + err
         assert out.index("heli_quantizer") < out.index("heli_controller")  # raising: the quantizer first
         code, out, _ = heli(capsys, "param", "get", "heli_controller", "voltage_limit", "--domain", d)
