@@ -275,25 +275,35 @@ def test_replay_sends_each_message_at_its_recorded_time_over_rate(lockstep_bag, 
     assert done.late.summary_ms("late", with_max=True)["late_ms_max"] < 1e-6
 
 
-def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path):
-    """Real time, 500 Hz: the recorder is SIGKILLed mid-run; the bag is recovered, and it holds every step
-    from the first to the last flushed one, losing at most ~1 s (the flush period)."""
-    bag = tmp_path / "rt"
+def _recording_run(bag, after: float):
+    """A real-time sim graph recording to ``bag`` (domain BASE + 2), ``after`` s past the plant's start:
+    ``(process, its output lines, the reader thread, the recorder's pid)``."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2))
     g = subprocess.Popen(HELI + ["run", "sim", "--realtime", "--duration", "60", "--record", str(bag)], env=env,
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(g.stdout), daemon=True)
     reader.start()
+    end = time.monotonic() + 60
+    while not any("starting (real time" in ln for ln in lines) and time.monotonic() < end:
+        time.sleep(0.1)
+    time.sleep(after)
+    rec = [int(p) for p in subprocess.run(["pgrep", "-f", f"recorder_node.*{bag}"], capture_output=True,
+                                           text=True).stdout.split()]
+    if len(rec) != 1:
+        g.kill()
+        g.wait()
+        raise AssertionError(f"recorder processes: {rec}\n" + "".join(lines)[-3000:])
+    return g, lines, reader, rec[0]
+
+
+def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path):
+    """Real time, 500 Hz: the recorder is SIGKILLed mid-run; the bag is recovered, and it holds every step
+    from the first to the last flushed one, losing at most ~1 s (the flush period)."""
+    bag = tmp_path / "rt"
+    g, lines, reader, rec = _recording_run(bag, after=3.5)
     try:
-        end = time.monotonic() + 60
-        while not any("starting (real time" in ln for ln in lines) and time.monotonic() < end:
-            time.sleep(0.1)
-        time.sleep(3.5)
-        rec = [int(p) for p in subprocess.run(["pgrep", "-f", f"recorder_node.*{bag}"], capture_output=True,
-                                               text=True).stdout.split()]
-        assert len(rec) == 1
-        os.kill(rec[0], signal.SIGKILL)
+        os.kill(rec, signal.SIGKILL)
         killed_at = time.time_ns()
         code = g.wait(60)
     finally:
@@ -413,22 +423,10 @@ def test_recording_onto_a_full_disk_stops_the_graph_with_what_is_safe(tmp_path):
     import resource
 
     bag = tmp_path / "full"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2))
-    g = subprocess.Popen(HELI + ["run", "sim", "--realtime", "--duration", "60", "--record", str(bag)], env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines = []
-    reader = threading.Thread(target=lambda: lines.extend(g.stdout), daemon=True)
-    reader.start()
+    g, lines, reader, rec = _recording_run(bag, after=2.5)
     try:
-        end = time.monotonic() + 60
-        while not any("starting (real time" in ln for ln in lines) and time.monotonic() < end:
-            time.sleep(0.1)
-        time.sleep(2.5)
-        rec = [int(p) for p in subprocess.run(["pgrep", "-f", f"recorder_node.*{bag}"], capture_output=True,
-                                               text=True).stdout.split()]
-        assert len(rec) == 1
         size = next(bag.glob("*.mcap")).stat().st_size
-        resource.prlimit(rec[0], resource.RLIMIT_FSIZE, (size + 100_000, resource.RLIM_INFINITY))
+        resource.prlimit(rec, resource.RLIMIT_FSIZE, (size + 100_000, resource.RLIM_INFINITY))
         code = g.wait(60)
     finally:
         if g.poll() is None:
