@@ -40,32 +40,28 @@ def _number(text: str, what: str) -> float:
         raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
 
 
-def voltage(text: str) -> float:
-    v = _number(text, "voltage limit")
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"voltage limit must be > 0 (or inf), got {text}")
+def _checked(text: str, what: str, ok, allowed: str) -> float:
+    """``text`` as a number for which ``ok(value)`` holds, or an error naming ``what`` and ``allowed``."""
+    v = _number(text, what)
+    if not ok(v):
+        raise argparse.ArgumentTypeError(f"{what} must be {allowed}, got {text}")
     return v
+
+
+def voltage(text: str) -> float:
+    return _checked(text, "voltage limit", lambda v: v > 0.0, "> 0 (or inf)")
 
 
 def duration(text: str) -> float:
-    v = _number(text, "duration")
-    if not (0.0 < v <= 3600.0):
-        raise argparse.ArgumentTypeError(f"duration must be in (0, 3600] s, got {text}")
-    return v
+    return _checked(text, "duration", lambda v: 0.0 < v <= 3600.0, "in (0, 3600] s")
 
 
 def armed_duration(text: str) -> float:
-    v = _number(text, "duration")
-    if not (0.0 <= v <= 1e6):
-        raise argparse.ArgumentTypeError(f"duration must be in [0, 1e6] s (0: until stopped), got {text}")
-    return v
+    return _checked(text, "duration", lambda v: 0.0 <= v <= 1e6, "in [0, 1e6] s (0: until stopped)")
 
 
 def rate(text: str) -> float:
-    v = _number(text, "rate")
-    if not (0.0 < v <= 1000.0):
-        raise argparse.ArgumentTypeError(f"rate must be in (0, 1000], got {text}")
-    return v
+    return _checked(text, "rate", lambda v: 0.0 < v <= 1000.0, "in (0, 1000]")
 
 
 def domain(text: str) -> int:
@@ -79,10 +75,7 @@ def domain(text: str) -> int:
 
 
 def seconds(text: str) -> float:
-    v = _number(text, "time")
-    if not (0.0 <= v <= 3600.0):
-        raise argparse.ArgumentTypeError(f"time must be in [0, 3600] s, got {text}")
-    return v
+    return _checked(text, "time", lambda v: 0.0 <= v <= 3600.0, "in [0, 3600] s")
 
 
 # -- verbs -----------------------------------------------------------------------------------
