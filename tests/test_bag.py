@@ -1,5 +1,6 @@
 """Recording to rosbag2-compatible MCAP bags, and what the bag commands do with them."""
 
+import json
 import math
 import os
 import re
@@ -17,11 +18,11 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from conftest import BASE_DOMAIN, HELI
-from heli_bringup.bag_tools import published_vs_recorded
+from heli_bringup.tables import metric_rows
 from heli_msgs_py.bag import (BagError, BagWriter, iter_messages, message_definition, qos_yaml, read_info,
                               read_parameters, recover)
+from heli_msgs_py.counts import counts_of_bag
 from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
-
 
 
 # -- pure: schemas, writer, reader ------------------------------------------------------------
@@ -106,7 +107,7 @@ def lockstep_bag(tmp_path_factory):
 
 
 def test_lockstep_bag_has_every_message_and_rosbag2_layout(lockstep_bag):
-    counts = published_vs_recorded(lockstep_bag)
+    counts = counts_of_bag(lockstep_bag)
     for key in ("joint_states", "clock") + LOOP_TOPICS:
         assert counts[TOPICS[key]][1] == counts[TOPICS[key]][0] >= 3001, key
     for node in ("heli_sim", "heli_controller", "heli_quantizer"):
@@ -152,9 +153,25 @@ def test_report_from_the_bag_equals_batch(lockstep_bag, tmp_path):
     from heli_bringup.bag_tools import report
     from heli_control.experiment import Scenario, metrics, run
 
-    m, paths, steps = report(lockstep_bag, tmp_path / "report")
+    r = report([lockstep_bag], tmp_path / "report", export=("csv", "mat"))
+    m = r.metrics[0]
     b = metrics(run("irlc", Scenario(case=2, duration=6.0)))
-    assert steps == 3001 and all(p.is_file() for p in paths)
+    assert r.steps == [3001] and all(p.is_file() for p in r.figures + r.exports) and not r.gaps
+    # a 6 s run: the [5, 6] s window, no [10, T] (shorter than 1 s) and nothing of 30 s
+    assert m["windows"] == [[5.0, 6.0]] and m["steps_5_6"] == 501
+    labels = [label for key, label, _f in metric_rows([tuple(w) for w in m["windows"]])]
+    assert any("[5,6] s" in label for label in labels) and not any("30" in label for label in labels)
+    assert not any("30" in k for k in m)
+    doc = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    assert doc["schema"] == "heli-metrics/1" and doc["runs"][0]["parameters"]["controller"]["k1"] == [10.0, 10.0]
+    assert doc["runs"][0]["scenario"]["case"] == 2 and doc["runs"][0]["parameters"]["quantizer"]["mode"] == "relay"
+    header = (tmp_path / "report" / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:11] == ["t", "pitch", "yaw", "pitch_rate", "yaw_rate", "x_d_pitch", "x_d_yaw", "u_p", "u_y",
+                           "H_p", "H_y"]
+    from scipy.io import loadmat
+
+    mat = loadmat(tmp_path / "report" / "trajectory.mat")
+    assert mat["x"].shape == (3001, 4) and np.array_equal(mat["u"], r_u(lockstep_bag))
     for k, v in b.items():
         if k == "controller_us_median":
             continue
@@ -164,17 +181,24 @@ def test_report_from_the_bag_equals_batch(lockstep_bag, tmp_path):
             assert m[k] == v, k
 
 
-def test_rerun_reproduces_then_changes_the_commands(lockstep_bag, tmp_path):
-    import json
+def r_u(bag):
+    from heli_bringup.from_messages import trajectory_from_bag
 
+    return trajectory_from_bag(bag).u
+
+
+def test_rerun_reproduces_then_changes_the_commands(lockstep_bag, tmp_path):
     p = _run(["rerun", str(lockstep_bag), "--out", str(tmp_path / "same")], BASE_DOMAIN)
     assert p.returncode == 0, p.stderr
-    same = json.loads((tmp_path / "same" / "rerun.json").read_text())
-    assert all(r["max_abs_diff"] < 1e-6 for r in same["rows"]) and same["reference_max_error"] == 0.0
+    same = json.loads((tmp_path / "same" / "metrics.json").read_text())["runs"][0]
+    assert same["metrics"]["max_abs_diff_pitch"] < 1e-6 and same["metrics"]["max_abs_diff_yaw"] < 1e-6
+    assert same["metrics"]["reference_max_error"] == 0.0 and same["live_changes"] == []
     p = _run(["rerun", str(lockstep_bag), "--set", "heli_controller.k1=[12.0,12.0]", "--out", str(tmp_path / "k1")], BASE_DOMAIN)
     assert p.returncode == 0, p.stderr
-    k1 = json.loads((tmp_path / "k1" / "rerun.json").read_text())
-    assert k1["changed"] == {"k1": [12.0, 12.0]} and all(r["rms_diff"] > 0.1 for r in k1["rows"])
+    k1 = json.loads((tmp_path / "k1" / "metrics.json").read_text())["runs"][0]
+    assert k1["changed"] == {"k1": [12.0, 12.0]} and k1["parameters"]["controller"]["k1"] == [12.0, 12.0]
+    assert k1["metrics"]["rms_diff_pitch"] > 0.1 and k1["metrics"]["rms_diff_yaw"] > 0.1
+    assert "overridden from t = 0: k1=[12.0, 12.0]" in p.stdout
     assert (tmp_path / "k1" / "rerun.png").is_file()
     p = _run(["rerun", str(lockstep_bag), "--set", "heli_controller.k1=[-1.0,2.0]"], BASE_DOMAIN)
     assert p.returncode == 2 and "k1 must be in" in p.stderr
@@ -340,7 +364,7 @@ def test_realtime_500hz_records_every_message(tmp_path):
     bag = tmp_path / "rt"
     p = _run(["run", "sim", "--realtime", "--duration", "5", "--record", str(bag)], BASE_DOMAIN + 2)
     assert p.returncode == 0, p.stdout + p.stderr
-    counts = published_vs_recorded(bag)
+    counts = counts_of_bag(bag)
     assert counts[TOPICS["joint_states"]][0] == 2501
     assert all(got == sent for sent, got in counts.values()), counts
     assert len(counts) == 8  # joint states, the four loop topics, /diagnostics of the three nodes

@@ -58,11 +58,16 @@ def test_batch_command_writes_table_metrics_and_figures(tmp_path):
                         "--controller", "all", "--duration", "1.0", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert "rms |z1| pitch [10,30] s" in r.stdout and "irlc" in r.stdout and "pd" in r.stdout
+    # a 1 s run: too short for [5, T] and [10, T], so the whole run; no window of 30 s anywhere
+    assert "rms |z1| pitch [0,1] s" in r.stdout and "30" not in r.stdout and "irlc" in r.stdout and "pd" in r.stdout
     assert max(len(line) for line in r.stdout.splitlines()[:-1]) <= 100  # the table fits 100 columns
     data = json.loads((tmp_path / "metrics.json").read_text())
+    assert data["schema"] == "heli-metrics/1" and data["kind"] == "batch"
     assert [row["controller"] for row in data["runs"]] == ["irlc", "annc", "rlc", "pd"]
-    assert data["scenario"]["case"] == 1
+    assert all(row["scenario"]["case"] == 1 and row["metrics"]["windows"] == [[0.0, 1.0]] for row in data["runs"])
+    assert data["runs"][0]["parameters"]["controller"]["k1"] == [10.0, 10.0]
+    assert data["runs"][0]["parameters"]["quantizer"] == {"delta": 0.025, "u_min": 0.6, "mode": "relay",
+                                                          "voltage_limit": 24.0}
     for name in ("tracking.png", "inputs.png", "errors.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -47,7 +47,8 @@ def _child(graph, module) -> int:
 
 
 def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
-    from heli_bringup.bag_tools import published_vs_recorded, report
+    from heli_bringup.bag_tools import report
+    from heli_msgs_py.counts import counts_of_bag
 
     bag = tmp_path / "bag"
     p = subprocess.run([*HELI, "run", "hardware", "--emulated",
@@ -60,7 +61,7 @@ def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
     # after the 2 s ramp-in and the first learning transient; batch (aero2, 18 V) gives 0.00092 / 0.00080
     assert m["rms_z1_pitch_5_30"] < 0.005 and m["rms_z1_yaw_5_30"] < 0.005, m
     assert m["max_abs_u"] <= 18.0 + 1e-9
-    counts = published_vs_recorded(bag)
+    counts = counts_of_bag(bag)
     assert all(sent == got for sent, got in counts.values()), counts
     assert "/diagnostics heli_driver" in counts
 

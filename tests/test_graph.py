@@ -301,13 +301,13 @@ def test_stray_messages_cost_at_most_themselves(realtime_graph):
 def test_composed_lockstep_equals_batch(tmp_path):
     """Composed, the loop runs over the intra-process bus and the recorder (another process) still
     gets every message over DDS."""
-    from heli_bringup.bag_tools import published_vs_recorded
+    from heli_msgs_py.counts import counts_of_bag
     from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
 
     graph, batch = _graph_vs_batch(1, 1.0, composed=True, bag=tmp_path / "bag")
     assert len(graph.t) == len(batch.t) == 501
     np.testing.assert_allclose(graph.x, batch.x, rtol=0, atol=1e-9)
-    counts = published_vs_recorded(tmp_path / "bag")
+    counts = counts_of_bag(tmp_path / "bag")
     for key in ("joint_states", "clock") + LOOP_TOPICS:
         assert counts[TOPICS[key]][1] == counts[TOPICS[key]][0] >= 501, (key, counts[TOPICS[key]])
 

@@ -1,39 +1,119 @@
-"""Bag tools as library functions (they return data; the ``heli`` verbs print it): report, rerun,
-the publishers' counts against the bag's, and the summary ``bag info`` shows."""
+"""Bag tools as library functions (they return data; the ``heli`` verbs print it): report (refusing
+gapped data), rerun (with the recorded parameter timeline), the recorded parameters that differ
+from the defaults."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from heli_msgs_py.bag import BagError, read_info, read_parameters
+from heli_msgs_py.bag import BagError, read_parameters
 
-from .tables import clean
-
-__all__ = ["report", "rerun", "rerun_values", "published_vs_recorded", "RerunResult", "CONTROLLER_NODE"]
+__all__ = ["report", "Report", "GapsError", "rerun", "parameter_timeline", "rerun_values", "RerunResult",
+           "recorded_config", "non_defaults", "CONTROLLER_NODE"]
 
 CONTROLLER_NODE = "heli_controller"
+#: Parameters each run sets for itself (heli_bringup.orchestrate), not settings of the experiment.
+RUN_PLUMBING = {"expected_publishers", "wait_for_subscribers", "duration", "lockstep", "wait_for_recorder",
+                "emulated_case", "board", "use_sim_time"}
 
 
-def report(bag: Path, out: Path, title: str = "") -> tuple[dict, list[Path], int]:
-    """Metrics (as batch computes them) and figures of the run in ``bag``; returns (metrics, figures, steps)."""
+class GapsError(BagError):
+    """A report asked of gapped data (without ``allow_gaps``): ``gaps`` names each, per bag."""
+
+    def __init__(self, gaps: dict[str, list[str]]):
+        lines = [f"{bag}: {g}" for bag, items in gaps.items() for g in items]
+        super().__init__("the recording has gaps; metrics over it would not be the run's:\n  " + "\n  ".join(lines)
+                         + "\n(--allow-gaps computes them over the steps present, each saying over how many)")
+        self.gaps = gaps
+
+
+@dataclass
+class Report:
+    labels: list[str]
+    metrics: list[dict]
+    gaps: dict[str, list[str]]  # bag -> what it lacks (only bags with gaps)
+    non_defaults: dict[str, list[str]]  # bag -> recorded parameters that differ from the defaults
+    figures: list[Path]
+    exports: list[Path]
+    steps: list[int]
+
+
+def recorded_config(params: dict[str, dict]):
+    """The controller configuration (heli_control.controller_node.Config) the run started with."""
+    from heli_control.controller_node import build_config
+
+    recorded = params.get(CONTROLLER_NODE)
+    if recorded is None:
+        raise BagError(f"no {CONTROLLER_NODE} parameters recorded")
+    return build_config(rerun_values(recorded, [], None))
+
+
+def non_defaults(params: dict[str, dict]) -> list[str]:
+    """``node.name = value (default d)`` for every recorded parameter of the loop nodes that differs from
+    what the graph gets from the config files (heli_bringup.overrides.resolve); the per-run plumbing
+    (duration, lockstep, ...) left out."""
+    from .graphs import GRAPHS
+    from .overrides import resolve
+    from .paths import config_dir
+
+    graph = GRAPHS["hardware" if "heli_driver" in params else "sim"]
+    defaults = resolve(graph, config_dir(), [], {})
+    out = []
+    for node in (n.name for n in graph):
+        for name, value in sorted(params.get(node, {}).items()):
+            if name in RUN_PLUMBING or name not in defaults[node]:
+                continue
+            if value != defaults[node][name]:
+                out.append(f"{node}.{name} = {value} (default {defaults[node][name]})")
+    return out
+
+
+def run_labels(controllers: list[str], bags: list[Path]) -> list[str]:
+    """Column and legend names: the controller, with the bag's name where that is not unique."""
+    unique = len(set(controllers)) == len(controllers)
+    return [c if unique else f"{c} ({Path(b).name})" for c, b in zip(controllers, bags)]
+
+
+def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, export=()) -> Report:
+    """Metrics (as batch computes them), figures and exports of the runs in ``bags`` (overlaid); refuses
+    gapped data (:class:`GapsError`) unless ``allow_gaps``."""
     from heli_control.experiment import metrics
     from heli_control.figures import write_figures
 
-    from .from_messages import trajectory_from_bag
+    from .export import write_trajectory
+    from .from_messages import read_run
+    from .results import run_record, scenario_title, write_metrics
 
-    tr = trajectory_from_bag(bag)
-    if len(tr.t) == 0:
-        raise BagError(f"{bag}: no complete control step recorded")
-    m = metrics(tr)
-    m["controller_us_median"] = float("nan")  # wall time per step is not in the bag
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(clean(m), indent=2) + "\n")
-    paths = write_figures([tr], out, title=title or f"({Path(bag).name})")
-    return m, paths, len(tr.t)
+    bags = [Path(b) for b in bags]
+    runs = [read_run(b) for b in bags]
+    for b, r in zip(bags, runs):
+        if len(r.trajectory.t) == 0:
+            raise BagError(f"{b}: no complete control step recorded")
+    gaps = {str(b): r.gaps for b, r in zip(bags, runs) if r.gaps}
+    if gaps and not allow_gaps:
+        raise GapsError(gaps)
+    trs = [r.trajectory for r in runs]
+    labels = run_labels([tr.controller for tr in trs], bags)
+    rows, records, exports = [], [], []
+    for label, b, r, tr in zip(labels, bags, runs, trs):
+        m = metrics(tr, windows=windows)
+        m["controller_us_median"] = float("nan")  # wall time per step is not in the bag
+        rows.append(m)
+        records.append(run_record(label, str(b), m, tr.scenario, recorded_config(r.parameters).params,
+                                  gaps=r.gaps, non_defaults=non_defaults(r.parameters)))
+        stem = "trajectory" if len(bags) == 1 else f"trajectory-{label.replace(' ', '_').replace('/', '_')}"
+        exports += [write_trajectory(tr, out / f"{stem}.{kind}", kind) for kind in export]
+    write_metrics(out, "report", records)
+    scen = {scenario_title(tr.scenario) for tr in trs}
+    title = scen.pop() if len(scen) == 1 else f"{len(trs)} runs"
+    if len(trs) == 1:
+        title = scenario_title(trs[0].scenario, trs[0].controller)
+    figures = write_figures(trs, out, title=title, labels=labels)
+    return Report(labels, rows, gaps, {str(b): non_defaults(r.parameters) for b, r in zip(bags, runs)},
+                  figures, exports, [len(tr.t) for tr in trs])
 
 
 def parse_controller_sets(sets: list[str]) -> dict[str, str]:
@@ -77,28 +157,105 @@ class RerunResult:
     t: np.ndarray
     u_recorded: np.ndarray
     u_rerun: np.ndarray
+    timeline: list[tuple[float, dict]]  # (plant time, {parameter: value}) of each recorded live change applied
+    overridden: list[tuple[float, str]]  # (plant time, parameter) of recorded changes --set replaced
+    trajectory: object = None  # the recorded heli_control.experiment.Trajectory
+    parameters: object = None  # the rerun's controller parameters at t = 0
+
+
+def parameter_timeline(bag: Path) -> list[tuple[int, dict]]:
+    """The controller's live parameter changes: ``[(stamp_ns, {name: value}), ...]``, each in effect from
+    the measurement stamped ``stamp_ns`` on.  The values come from /parameter_events; the step from
+    /heli/controller/parameters_applied (the count of changes the controller had accepted when it
+    took them).  Changes made before the recorder subscribed are in its parameter snapshot."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.parameter import parameter_value_to_python
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_control.controller_node import controller_specs
+    from heli_msgs_py.bag import iter_messages
+    from heli_msgs_py.interface import APPLIED, TOPICS
+
+    names = {spec.name for spec in controller_specs()}
+    events, applied = [], []
+    for topic, _log, _pub, data in iter_messages(bag, [TOPICS["parameter_events"], TOPICS["parameters_applied"]]):
+        if topic == TOPICS["parameters_applied"]:
+            values, ns = APPLIED.read(deserialize_message(data, Float64MultiArray))
+            applied.append((int(values[0]), ns))
+            continue
+        ev = deserialize_message(data, ParameterEvent)
+        if ev.node.lstrip("/") != CONTROLLER_NODE:
+            continue
+        change = {p.name: parameter_value_to_python(p.value) for p in ev.changed_parameters if p.name in names}
+        if change:
+            events.append(change)
+    if not applied:
+        if events:
+            raise BagError(f"{bag}: {len(events)} live parameter changes of {CONTROLLER_NODE} recorded, but not "
+                           f"the steps they took effect at (a bag from before parameters_applied)")
+        return []
+    applied.sort(key=lambda a: a[0])
+    offset = applied[-1][0] - len(events)  # accepted before the recorder heard the events: in the snapshot
+    timeline, done = [], 0
+    for count, ns in applied:
+        upto = max(count - offset, 0)
+        if upto <= done:
+            continue
+        merged = {}
+        for change in events[done:upto]:
+            merged.update(change)
+        timeline.append((ns, merged))
+        done = upto
+    return timeline
 
 
 def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
-    """Offline what-if: the recorded measurements through another controller (or other gains), open loop."""
+    """Offline what-if: the recorded measurements through the controller again, open loop, with the
+    recorded parameter timeline (:func:`parameter_timeline`) applied at its steps; ``controller`` and
+    ``sets`` override from t = 0 (a recorded change of an overridden parameter is not applied)."""
     from heli_control.controller_node import build_config
     from heli_control.controllers import controller_from_params
-    from heli_control.experiment import open_loop
     from heli_sim.model import PRESETS
 
     from .from_messages import trajectory_from_bag
 
-    parse_controller_sets(sets)  # the command line first, before the bag is read
+    fixed = parse_controller_sets(sets)  # the command line first, before the bag is read
+    if controller:
+        fixed["controller"] = controller
     tr = trajectory_from_bag(bag)
     recorded = read_parameters(bag).get(CONTROLLER_NODE)
     if recorded is None:
         raise BagError(f"{bag}: no {CONTROLLER_NODE} parameters recorded")
     values = rerun_values(recorded, sets, controller)
+    timeline = parameter_timeline(Path(bag))
     cfg = build_config(values)
+    start = cfg.params
     ctrl = controller_from_params(cfg.controller, cfg.params, PRESETS[cfg.preset])
+    stamps = np.round(tr.t * 1e9).astype(np.int64)
     n = len(tr.t)
-    u = open_loop(ctrl, tr.t, tr.x, cfg.reference)
-    ref_err = float(np.max(np.abs(np.array([cfg.reference(t).xd for t in tr.t]) - tr.xd))) if n else 0.0
+    u = np.zeros((n, 2))
+    ref_err = 0.0
+    applied, overridden, pending = [], [], list(timeline)
+    for k in range(n):
+        change = {}
+        while pending and pending[0][0] <= stamps[k]:
+            change.update(pending.pop(0)[1])
+        if change:
+            overridden += [(tr.t[k], name) for name in change if name in fixed]
+            change = {name: v for name, v in change.items() if name not in fixed}
+        if change:
+            values = rerun_values({**values, **change}, [], None)
+            new = build_config(values)
+            if new.controller != cfg.controller:
+                ctrl = controller_from_params(new.controller, new.params, PRESETS[new.preset])
+            else:
+                ctrl.set_params(new.params)
+            cfg = new
+            applied.append((float(tr.t[k]), change))
+        ref = cfg.reference(tr.t[k])
+        ref_err = max(ref_err, float(np.max(np.abs(ref.xd - tr.xd[k]))))
+        u[k] = ctrl.update(tr.t[k], tr.t[k] - tr.t[k - 1] if k else 0.0, tr.x[k], ref)
     diff = u - tr.u
     rows = []
     for i, axis in enumerate(("pitch", "yaw")):
@@ -106,38 +263,8 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
                      "rms_rerun": float(np.sqrt(np.mean(u[:, i] ** 2))),
                      "rms_diff": float(np.sqrt(np.mean(diff[:, i] ** 2))),
                      "max_abs_diff": float(np.max(np.abs(diff[:, i])))})
+    start_values = rerun_values(recorded, sets, controller)
     plain = lambda v: list(v) if isinstance(v, tuple) else v  # noqa: E731
-    changed = {k: plain(v) for k, v in values.items() if k not in recorded or recorded[k] != plain(v)}
-    return RerunResult(Path(bag), cfg.controller, n, changed, rows, ref_err, tr.t, tr.u, u)
-
-
-def published_vs_recorded(bag) -> dict[str, tuple[int, int]]:
-    """``{topic: (published, recorded)}`` for every topic whose publishers count what they send (the
-    ``published[<topic>]`` values in their last /diagnostics report in the bag); /diagnostics is
-    counted per node (``/diagnostics <node>``), the recorder's own excluded (it reports while recording)."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-
-    from heli_msgs_py.bag import iter_messages
-    from heli_msgs_py.interface import NODE_NAMES, TOPICS
-
-    diag = TOPICS["diagnostics"]
-    last, statuses = {}, {}
-    for _t, _l, _p, data in iter_messages(bag, [diag]):
-        for st in deserialize_message(data, DiagnosticArray).status:
-            last[st.name] = {kv.key: kv.value for kv in st.values}
-            statuses[st.name] = statuses.get(st.name, 0) + 1
-    recorded = {t["name"]: t["count"] for t in read_info(bag).topics}
-    out: dict[str, tuple[int, int]] = {}
-    for node, values in sorted(last.items()):
-        for key, value in values.items():
-            if not key.startswith("published["):
-                continue
-            topic = key[len("published["):-1]
-            if topic == diag:
-                if node != NODE_NAMES["recorder"]:
-                    out[f"{diag} {node}"] = (int(value), statuses[node])
-                continue
-            sent = out.get(topic, (0, 0))[0] + int(value)
-            out[topic] = (sent, recorded.get(topic, 0))
-    return out
+    changed = {k: plain(v) for k, v in start_values.items() if k not in recorded or recorded[k] != plain(v)}
+    return RerunResult(Path(bag), build_config(start_values).controller, n, changed, rows, ref_err, tr.t, tr.u, u,
+                       applied, overridden, tr, start)

@@ -99,12 +99,12 @@ def _controllers(duration: float) -> dict:
 
 
 def _recorder(duration: float) -> dict:
-    from .bag_tools import published_vs_recorded
+    from heli_msgs_py.counts import counts_of_bag
 
     with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp:
         bag = str(Path(tmp) / "bag")
         g = _graph(duration, lockstep=False, composed=False, record=bag)
-        counts = published_vs_recorded(bag)
+        counts = counts_of_bag(bag)
     g["published_recorded"] = {t: list(v) for t, v in counts.items()}
     g["lost"] = sum(p - r for p, r in counts.values())
     return g

@@ -30,6 +30,8 @@ from .graphs import GRAPHS, RECORDER
 
 #: Exit code of a refused command line, a bad file or a missing service.
 EXIT_USAGE = 2
+#: Exit code of a report refused because the recording has gaps (heli report --allow-gaps).
+EXIT_GAPS = 1
 
 
 # -- argument types --------------------------------------------------------------------------
@@ -78,6 +80,18 @@ def seconds(text: str) -> float:
     return _checked(text, "time", lambda v: 0.0 <= v <= 3600.0, "in [0, 3600] s")
 
 
+def window(text: str) -> tuple[float, float | None]:
+    """``A:B`` (s) or ``A:`` (to the run's end)."""
+    a, sep, b = text.partition(":")
+    start = _checked(a, "window start", lambda v: v >= 0.0, ">= 0")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"a window is START:END or START: (to the end), got {text!r}")
+    if not b:
+        return start, None
+    end = _checked(b, "window end", lambda v: v > start, f"> the start ({start:g})")
+    return start, end
+
+
 # -- verbs -----------------------------------------------------------------------------------
 def _bag(path: str) -> Path:
     """A bag named on the command line, its metadata.yaml rebuilt first if that is all that is wrong."""
@@ -92,14 +106,15 @@ def _bag(path: str) -> Path:
 def cmd_batch(args) -> int:
     from heli_control.experiment import Scenario
 
-    from .batch import limit_text, run_batch
+    from .batch import run_batch
     from .paths import new_run_dir
+    from .results import limit_text
     from .tables import format_table
 
     names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
     scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration, voltage_limit=args.voltage_limit)
     out = Path(args.out) if args.out else new_run_dir(f"batch-case{args.case}-")
-    rows, paths = run_batch(names, scenario, out)
+    rows, paths = run_batch(names, scenario, out, windows=args.windows)
     print(f"case {args.case}, preset {args.preset}, {args.duration:g} s, voltage limit {limit_text(args.voltage_limit)}")
     print(format_table(rows))
     print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
@@ -141,25 +156,39 @@ def cmd_run(args) -> int:
                                                       if any(Path(record).glob("*.mcap")) else ""), file=sys.stderr)
     if code != 0 or not args.report:
         return code
-    return cmd_report(argparse.Namespace(bag=record, out=args.out))
+    return cmd_report(argparse.Namespace(bags=[record], out=args.out, allow_gaps=args.allow_gaps,
+                                         windows=args.windows, csv=False, mat=False))
 
 
 def cmd_demo(_args) -> int:
     return cmd_run(argparse.Namespace(target="sim", case=2, controller="irlc", duration=30.0, lockstep=True,
                                       composed=False, params=[], sets=[], out=None, report=True, record=None,
-                                      domain=None, preflight=2.0))
+                                      domain=None, preflight=2.0, allow_gaps=False, windows=None))
 
 
 def cmd_report(args) -> int:
-    from .bag_tools import report
+    from .bag_tools import GapsError, report
     from .tables import format_table
 
-    bag = _bag(args.bag)
-    out = Path(args.out) if args.out else (bag if bag.is_dir() else bag.parent) / "report"
-    m, paths, steps = report(bag, out)
-    print(f"{steps} steps from {bag}")
-    print(format_table([m]))
-    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
+    bags = [_bag(b) for b in args.bags]
+    first = bags[0]
+    out = Path(args.out) if args.out else (first if first.is_dir() else first.parent) / "report"
+    export = [k for k in ("csv", "mat") if getattr(args, k)]
+    try:
+        r = report(bags, out, allow_gaps=args.allow_gaps, windows=args.windows, export=export)
+    except GapsError as e:
+        print(f"heli: report refused: {e}", file=sys.stderr)
+        return EXIT_GAPS
+    for bag, steps in zip(bags, r.steps):
+        print(f"{steps} steps from {bag}")
+        for line in r.non_defaults[str(bag)]:
+            print(f"  recorded, not the default: {line}")
+    for bag, gaps in r.gaps.items():
+        print(f"heli: {bag} has gaps; the metrics are over the steps present (see the steps rows):", file=sys.stderr)
+        for g in gaps:
+            print(f"  {g}", file=sys.stderr)
+    print(format_table(r.metrics, r.labels))
+    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in r.figures + r.exports) + f" in {out}")
     return 0
 
 
@@ -167,11 +196,17 @@ def cmd_rerun(args) -> int:
     from heli_control.figures import write_rerun_figure
 
     from .bag_tools import parse_controller_sets, rerun
+    from .results import rerun_record, scenario_title, write_metrics
 
     parse_controller_sets(args.sets)  # the command line first
     r = rerun(_bag(args.bag), args.sets, args.controller)
+    changes = ", ".join(f"{k}={v}" for k, v in r.changed.items())
     print(f"rerun of {r.bag}: {r.steps} recorded steps through {r.controller}"
-          f"{' with ' + ', '.join(f'{k}={v}' for k, v in r.changed.items()) if r.changed else ' (recorded parameters)'}")
+          + (f"; overridden from t = 0: {changes}" if changes else " (recorded parameters)"))
+    for t, change in r.timeline:
+        print(f"  recorded live change applied at t = {t:.3f} s: " + ", ".join(f"{k}={v}" for k, v in change.items()))
+    for t, name in r.overridden:
+        print(f"  recorded live change of {name} at t = {t:.3f} s not applied: --set fixes it from t = 0")
     print("open loop: the recorded measurements are replayed; the plant does not react to the new commands")
     print(f"reference recomputed from the recorded parameters: max |x_d - recorded| = {r.reference_max_error:.2e} rad")
     print(f"{'axis':5s}  {'rms u rec':>10s}  {'rms u new':>10s}  {'rms diff':>10s}  {'max diff':>10s}  (V)")
@@ -179,12 +214,12 @@ def cmd_rerun(args) -> int:
         print(f"{row['axis']:5s}  {row['rms_recorded']:10.4f}  {row['rms_rerun']:10.4f}  {row['rms_diff']:10.4f}  "
               f"{row['max_abs_diff']:10.4f}")
     out = Path(args.out) if args.out else (r.bag if r.bag.is_dir() else r.bag.parent) / "rerun"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "rerun.json").write_text(json.dumps({"bag": str(r.bag), "controller": r.controller, "changed": r.changed,
-                                                "rows": r.rows, "reference_max_error": r.reference_max_error},
-                                               indent=2) + "\n")
-    fig = write_rerun_figure(r.t, r.u_recorded, r.u_rerun, out / "rerun.png", title=f"{r.controller} vs recorded")
-    print(f"wrote {out / 'rerun.json'} and {fig.name} in {out}")
+    path = write_metrics(out, "rerun", [rerun_record(r)])
+    title = scenario_title(r.trajectory.scenario, r.controller)
+    fig = write_rerun_figure(r.t, r.u_recorded, r.u_rerun, out / "rerun.png", title=title,
+                             changes=f"changed from t = 0: {changes}" if changes else "recorded parameters"
+                             + (f" and their {len(r.timeline)} live changes" if r.timeline else ""))
+    print(f"wrote {path} and {fig.name} in {out}")
     return 0
 
 
@@ -237,9 +272,10 @@ def _when(ns: int) -> str:
 
 
 def cmd_bag_info(args) -> int:
-    from heli_msgs_py.bag import read_info, read_parameters
+    from heli_msgs_py.bag import read_counts, read_info, read_parameters
+    from heli_msgs_py.counts import counts_of_bag
 
-    from .bag_tools import published_vs_recorded
+    from .bag_tools import non_defaults
 
     bag = _bag(args.bag)
     info = read_info(bag)
@@ -261,10 +297,14 @@ def cmd_bag_info(args) -> int:
     params = read_parameters(bag)
     if params:
         print(f"Parameters of:     {', '.join(sorted(params))}")
+        for line in non_defaults(params):
+            print(f"  not the default: {line}")
     if args.published:
-        rows = published_vs_recorded(bag)
+        rows = counts_of_bag(bag)
         lost = {t: p - r for t, (p, r) in rows.items() if p != r}
-        print("Published/recorded (publishers' own counts, from their last /diagnostics in the bag):")
+        whose = ("the recorder's count at the end" if read_counts(bag) is not None
+                 else "the publishers' last /diagnostics in the bag")
+        print(f"Published/recorded ({whose}):")
         for t, (p, r) in rows.items():
             print(f"  {t:{max(map(len, rows))}s}  {p:7d} / {r:7d}{'' if p == r else f'  ({p - r:+d})'}")
         print("  every published message recorded" if not lost else f"  missing: {lost}")
@@ -354,6 +394,14 @@ def _sub(sub, name: str, **kw) -> argparse.ArgumentParser:
     return sub.add_parser(name, formatter_class=_Formatter, **kw)
 
 
+def _report_options(p) -> None:
+    p.add_argument("--allow-gaps", action="store_true",
+                   help="compute the metrics of a recording with gaps over the steps present (default: refuse)")
+    p.add_argument("--window", type=window, action="append", dest="windows", metavar="A:B",
+                   help="a metric window, s (A: to the end; repeat for several; default: 5: and 10:, windows "
+                        "under 1 s left out)")
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="heli", formatter_class=_Formatter,
                                  description="IRLC control of the Quanser Aero 2 (ROS 2 graph).")
@@ -370,6 +418,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--voltage-limit", type=voltage, default=VOLTAGE_LIMIT, help="V before the quantizer; inf for none")
     b.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="plant parameters")
     b.add_argument("--out", help="output directory (default: runs/batch-case<N>-<time>/ in the current directory)")
+    b.add_argument("--window", type=window, action="append", dest="windows", metavar="A:B",
+                   help="a metric window, s (A: to the end; repeat for several; default: 5: and 10:)")
     b.set_defaults(func=cmd_batch)
 
     r = _sub(sub, "run", help="run the ROS 2 graph")
@@ -388,6 +438,7 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--report", action="store_true",
                        help="metrics and figures from the bag (records to runs/<time>/ unless --record)")
         p.add_argument("--out", help="with --report: directory for metrics and figures (default: BAG/report)")
+        _report_options(p)
         p.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of every process (default: the environment's)")
         p.add_argument("--preflight", type=seconds, default=2.0, metavar="S",
                        help="look this long for another graph in the domain before starting; refuse if one is "
@@ -404,9 +455,13 @@ def parser() -> argparse.ArgumentParser:
                     help="the emulated Aero 2 board (heli_sim's model; runs anywhere; armed once the graph is up)")
     hw.add_argument("--arm", action="store_true", help="arm the driver once the graph is up (otherwise: heli arm)")
 
-    rp = _sub(sub, "report", help="metrics table and figures of a recorded run, from the bag alone")
-    rp.add_argument("bag")
-    rp.add_argument("--out", help="output directory (default: BAG/report)")
+    rp = _sub(sub, "report", help="metrics table and figures of recorded runs, from the bags alone (several: "
+                                  "overlaid, e.g. hardware against sim)")
+    rp.add_argument("bags", nargs="+", metavar="BAG")
+    rp.add_argument("--out", help="output directory (default: the first BAG/report)")
+    _report_options(rp)
+    rp.add_argument("--csv", action="store_true", help="also export each trajectory as CSV")
+    rp.add_argument("--mat", action="store_true", help="also export each trajectory as a MATLAB .mat file")
     rp.set_defaults(func=cmd_report)
 
     rr = _sub(sub, "rerun", help="offline what-if: recorded measurements through another controller")

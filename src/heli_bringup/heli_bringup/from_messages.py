@@ -8,12 +8,15 @@ parameter snapshot the recorder stores in the bag (heli_msgs_py.bag).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.bag import BagError, iter_messages, read_parameters
+from heli_msgs_py.counts import counts_of_bag, missing
 from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, InvalidMessage, read_joint_state
 
 from heli_control.experiment import Scenario, Trajectory
@@ -22,7 +25,7 @@ from heli_control.quantizer import DELTA, MODE, U_MIN
 from heli_control.reference import SineReference
 
 __all__ = ["trajectory_from_messages", "messages_from_bag", "scenario_from_parameters", "trajectory_from_bag",
-           "LOOP_KEYS"]
+           "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS"]
 
 #: The topics a trajectory is made of (keys of heli_msgs_py.interface.TOPICS).
 LOOP_KEYS = ("joint_states", "reference", "voltage_command", "voltage_quantized", "controller_state")
@@ -53,13 +56,17 @@ def trajectory_from_messages(collected: dict, controller: str, scenario: Scenari
     """``collected`` maps joint_states / reference / voltage_command / voltage_quantized (and optionally
     controller_state) to messages (objects or serialized bytes).  Only steps with all four are kept, in
     stamp order; internals are NaN where no controller_state answered that step."""
+    return _read(collected, controller, scenario, kc)[0]
+
+
+def _read(collected, controller, scenario, kc) -> tuple[Trajectory, dict[str, set[int]]]:
     try:
         return _trajectory(collected, controller, scenario, kc)
     except InvalidMessage as e:
         raise BagError(f"a recorded loop message is not one this graph writes: {e}") from None
 
 
-def _trajectory(collected, controller, scenario, kc) -> Trajectory:
+def _trajectory(collected, controller, scenario, kc) -> tuple[Trajectory, dict[str, set[int]]]:
     js = {}
     for m in _decode(collected["joint_states"], JointState):
         ns, pos, vel = read_joint_state(m)
@@ -85,11 +92,14 @@ def _trajectory(collected, controller, scenario, kc) -> Trajectory:
     if not labels:
         labels = ("saturated",)
     internals = np.array([state.get(s, np.full(len(labels), np.nan)) for s in stamps]).reshape(n, len(labels))
-    return Trajectory(controller, scenario, tuple(kc), t,
-                      np.array([js[s] for s in stamps]).reshape(n, 4),
-                      np.array([ref[s] for s in stamps]).reshape(n, 2),
-                      np.array([cmd[s] for s in stamps]).reshape(n, 2), h,
-                      internals, labels, np.zeros(n, dtype=np.int64), changes)
+    tr = Trajectory(controller, scenario, tuple(kc), t,
+                    np.array([js[s] for s in stamps]).reshape(n, 4),
+                    np.array([ref[s] for s in stamps]).reshape(n, 2),
+                    np.array([cmd[s] for s in stamps]).reshape(n, 2), h,
+                    internals, labels, np.zeros(n, dtype=np.int64), changes)
+    seen = {"joint_states": set(js), "reference": set(ref), "voltage_command": set(cmd),
+            "voltage_quantized": set(quant), "controller_state": set(state)}
+    return tr, {k: v for k, v in seen.items() if k in collected}
 
 
 def messages_from_bag(bag) -> dict[str, list[bytes]]:
@@ -124,5 +134,55 @@ def scenario_from_parameters(params: dict[str, dict]) -> tuple[str, Scenario, tu
 
 def trajectory_from_bag(bag) -> Trajectory:
     """The run recorded in ``bag`` as a batch trajectory (scenario from its parameter snapshot)."""
-    controller, scenario, kc = scenario_from_parameters(read_parameters(bag))
-    return trajectory_from_messages(messages_from_bag(bag), controller, scenario, kc=kc)
+    return read_run(bag).trajectory
+
+
+@dataclass
+class RecordedRun:
+    """A bag's run: the trajectory, the nodes' parameters at the start, and what is missing."""
+
+    trajectory: Trajectory
+    parameters: dict[str, dict]
+    gaps: list[str]  # one line per topic with missing steps or messages; empty: complete
+
+
+def read_run(bag) -> RecordedRun:
+    """The run recorded in ``bag`` with its gaps (:func:`find_gaps`)."""
+    params = read_parameters(bag)
+    controller, scenario, kc = scenario_from_parameters(params)
+    tr, stamps = _read(messages_from_bag(bag), controller, scenario, kc)
+    return RecordedRun(tr, params, find_gaps(stamps, int(round(scenario.period * 1e9)), counts_of_bag(bag)))
+
+
+def _ranges(stamps: list[int], period_ns: int, limit: int = 3) -> str:
+    """Sorted missing stamps as plant-time ranges: ``t = 3.214-3.236 s, 5.000 s (+2 more)``."""
+    runs, start, prev = [], stamps[0], stamps[0]
+    for s in stamps[1:] + [None]:
+        if s is not None and s - prev == period_ns:
+            prev = s
+            continue
+        runs.append(f"{start * 1e-9:.3f} s" if start == prev else f"{start * 1e-9:.3f}-{prev * 1e-9:.3f} s")
+        if s is not None:
+            start = prev = s
+    more = f" (+{len(runs) - limit} more)" if len(runs) > limit else ""
+    return "t = " + ", ".join(runs[:limit]) + more
+
+
+def find_gaps(stamps: dict[str, set[int]], period_ns: int, counts: dict[str, tuple[int, int]]) -> list[str]:
+    """What a trajectory lacks: per loop topic, the steps without a message between the first
+    measurement and the last step every topic reached (a recording cut short shows in the counts),
+    and every topic whose publishers sent more than the bag holds (``counts``: topic -> (published,
+    recorded))."""
+    out = []
+    present = [v for v in stamps.values() if v]
+    if present and stamps.get("joint_states"):
+        first, last = min(stamps["joint_states"]), min(max(v) for v in present)
+        grid = range(first, last + 1, period_ns)
+        for key, seen in stamps.items():
+            lacking = [s for s in grid if s not in seen]
+            if lacking:
+                out.append(f"{TOPICS[key]}: {len(lacking)} of {len(grid)} steps missing, at "
+                           f"{_ranges(lacking, period_ns)}")
+    for topic, n in missing(counts).items():
+        out.append(f"{topic}: the bag holds {counts[topic][1]} of the {counts[topic][0]} messages published")
+    return out

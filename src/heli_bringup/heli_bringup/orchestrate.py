@@ -53,6 +53,7 @@ class Child:
     cpu_s: float = 0.0  # CPU time (user + system) at the last sample, s
     wall_s: float = 0.0  # wall time since start at that sample, s
     cpu_up: tuple[float, float] = (0.0, 0.0)  # (cpu_s, wall_s) when the graph was up
+    grace: float = 5.0  # s between SIGTERM and SIGKILL
 
     def cpu_fraction(self) -> float:
         """CPU used since the graph was up, as a fraction of one core."""
@@ -81,13 +82,13 @@ class Child:
             sys.stdout.write(f"[{self.name}] {line}" if line.endswith("\n") else f"[{self.name}] {line}\n")
             sys.stdout.flush()
 
-    def stop(self, grace: float = 5.0) -> int | None:
+    def stop(self) -> int | None:
         """SIGTERM, then SIGKILL; returns the exit code.  A running node takes SIGTERM as Ctrl-C (it stops
         cleanly: heli_msgs_py.runner); one still importing dies of it quietly, without a traceback."""
         p = self.proc
         if p is None:
             return None
-        for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, 5.0)):
+        for sig, wait in ((signal.SIGTERM, self.grace), (signal.SIGKILL, 5.0)):
             if p.poll() is not None:
                 break
             try:
@@ -129,6 +130,9 @@ class RunOptions:
 #: Exit codes of run_graph beyond 0 / 1 (a node failed) / 130 / 143 (signals); 2 is the CLI's (usage).
 EXIT_REFUSED = 3  # another graph in the domain: refused before anything started
 EXIT_RECORDING = 4  # the recorder could not write the bag (disk full, directory removed, permission)
+EXIT_LOST = 5  # the run ended, but the bag lacks messages the nodes published
+#: The recorder's time to drain on the way out (its drain_timeout) plus a margin, before SIGKILL, s.
+RECORDER_GRACE = 20.0
 #: Plant seconds a recording is assumed to last when the run has no duration (the hardware graph).
 UNBOUNDED_RECORDING_S = 600.0
 
@@ -224,7 +228,8 @@ def build_children(opt: RunOptions) -> list[Child]:
                          "(no --lockstep, no --composed)")
     base = {
         "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
-                     f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"],
+                     f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"]
+                    + (["wait_for_recorder:=true"] if opt.record and opt.lockstep else []),
         "heli_driver": [f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}",
                         f"emulated_case:={opt.case}"] + (["board:=emulated"] if opt.emulated else []),
         "heli_controller": [f"controller:={opt.controller}"],
@@ -249,7 +254,7 @@ def build_children(opt: RunOptions) -> list[Child]:
         argv = [py, "-m", RECORDER.module, "--ros-args", "-p", f"output:={bag}"]
         for item in (["use_sim_time:=true"] if opt.lockstep else []) + sets.get(RECORDER.name, []):
             argv += ["-p", item]
-        recorder = [Child(RECORDER.name, argv, nodes=(RECORDER.name,))]
+        recorder = [Child(RECORDER.name, argv, nodes=(RECORDER.name,), grace=RECORDER_GRACE)]
     if opt.composed:  # one process: node-scoped overrides go through a generated params file
         argv = [py, "-m", COMPOSED_MODULE, "--ros-args"]
         for cfg in dict.fromkeys(c for n in graph for c in n.configs):
@@ -546,4 +551,23 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
             monitor.close()
         for s, h in old.items():
             signal.signal(s, h)
+    if opt.record and code == 0:
+        code = check_recording(Path(opt.record))
     return code
+
+
+def check_recording(bag: Path) -> int:
+    """After a run: did the bag get everything the nodes published?  Prints the loss, per topic."""
+    from heli_msgs_py.bag import read_counts
+    from heli_msgs_py.counts import missing
+
+    if not (bag / "metadata.yaml").is_file():
+        return 0  # no complete bag: said by the caller
+    rows = read_counts(bag) or {}
+    lost = missing(rows)
+    if not lost:
+        print(f"heli: recorded every published message ({sum(r for _p, r in rows.values())} counted)", flush=True)
+        return 0
+    print(f"heli: the bag lacks {sum(lost.values())} published messages: "
+          + ", ".join(f"{t} {n} of {rows[t][0]}" for t, n in lost.items()), file=sys.stderr)
+    return EXIT_LOST

@@ -4,17 +4,19 @@ from __future__ import annotations
 
 import math
 
-from heli_control.experiment import METRIC_WINDOWS
+from heli_control.experiment import window_tag
 
 __all__ = ["metric_rows", "format_table", "clean"]
 
 
-def metric_rows() -> list[tuple[str, str, str]]:
-    """``(key, label, format)`` of every metric in the table, in order (keys of ``experiment.metrics``)."""
-    rows = []
-    for a, b in METRIC_WINDOWS:
-        tag, win = f"{a:g}_{b:g}", f"[{a:g},{b:g}] s"
-        rows += [(f"rms_z1_pitch_{tag}", f"rms |z1| pitch {win}", "{:.5f}"),
+def metric_rows(windows) -> list[tuple[str, str, str]]:
+    """``(key, label, format)`` of every metric in the table, in order (keys of ``experiment.metrics``);
+    ``windows``: the (a, b) windows of the runs shown."""
+    rows = [("steps", "steps", "{}")]
+    for a, b in windows:
+        tag, win = window_tag(a, b), f"[{a:g},{b:g}] s"
+        rows += [(f"steps_{tag}", f"steps in {win}", "{}"),
+                 (f"rms_z1_pitch_{tag}", f"rms |z1| pitch {win}", "{:.5f}"),
                  (f"rms_z1_yaw_{tag}", f"rms |z1| yaw {win}", "{:.5f}"),
                  (f"max_z1_pitch_{tag}", f"max |z1| pitch {win}", "{:.5f}"),
                  (f"max_z1_yaw_{tag}", f"max |z1| yaw {win}", "{:.5f}")]
@@ -32,16 +34,24 @@ def _cell(v, fmt: str) -> str:
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
 
 
-def format_table(runs: list[dict]) -> str:
-    """The metrics of ``runs`` (dicts from ``experiment.metrics``), one column per run, headed by its
-    controller; a metric a run lacks shows as n/a."""
-    head = ["metric"] + [str(r.get("controller", "?")) for r in runs]
-    body = [[label] + [_cell(r.get(key), fmt) for r in runs] for key, label, fmt in metric_rows()]
+def format_table(runs: list[dict], names: list[str] | None = None) -> str:
+    """The metrics of ``runs`` (dicts from ``experiment.metrics``), one column per run, headed by
+    ``names`` (default: each run's controller); the windows of all runs, a metric a run lacks as n/a."""
+    windows = list(dict.fromkeys(tuple(w) for r in runs for w in r.get("windows", [])))
+    head = ["metric"] + (names or [str(r.get("controller", "?")) for r in runs])
+    body = [[label] + [_cell(r.get(key), fmt) for r in runs] for key, label, fmt in metric_rows(windows)]
     widths = [max(len(row[i]) for row in [head] + body) for i in range(len(head))]
     fmt_row = lambda row: "  ".join([row[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(row[1:], widths[1:])])  # noqa: E731
     return "\n".join([fmt_row(head), "  ".join("-" * w for w in widths)] + [fmt_row(r) for r in body])
 
 
-def clean(d: dict) -> dict:
-    """``d`` with NaN floats as None (JSON has no NaN)."""
-    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
+def clean(d):
+    """``d`` for JSON, nested dicts and lists too: NaN as None, infinities as "inf" / "-inf" (JSON has
+    neither)."""
+    if isinstance(d, dict):
+        return {k: clean(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [clean(v) for v in d]
+    if isinstance(d, float) and not math.isfinite(d):
+        return None if math.isnan(d) else ("inf" if d > 0 else "-inf")
+    return d

@@ -2,7 +2,8 @@
 
 Thin: the maths is in irlc.py / pd.py; this node validates messages, swaps in
 live parameter snapshots at step boundaries and publishes command, reference
-and internals (each carrying the answered measurement's stamp).
+and internals (each carrying the answered measurement's stamp); when a change
+lands it says from which measurement on (/heli/controller/parameters_applied).
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from std_msgs.msg import Float64MultiArray
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, loop_subscription
-from heli_msgs_py.interface import (COMMAND, CONTROL_QOS, NODE_NAMES, TOPICS, ArrayLayout, InvalidMessage,
-                                    fill_joint_state, make_joint_state, read_joint_state)
+from heli_msgs_py.interface import (APPLIED, COMMAND, CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, TOPICS, ArrayLayout,
+                                    InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
@@ -108,9 +109,12 @@ class ControllerNode(Node):
         self._cmd = COMMAND.make()
         self._ref = make_joint_state()
         sent = self.health.published
-        self._pub_cmd = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_command"], CONTROL_QOS, sent, bus)
-        self._pub_ref = LoopPublisher(self, JointState, TOPICS["reference"], CONTROL_QOS, sent, bus)
-        self._pub_state = LoopPublisher(self, Float64MultiArray, TOPICS["controller_state"], CONTROL_QOS, sent, bus)
+        qos = LOOP_WRITER_QOS
+        self._pub_cmd = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_command"], qos, sent, bus)
+        self._pub_ref = LoopPublisher(self, JointState, TOPICS["reference"], qos, sent, bus)
+        self._pub_state = LoopPublisher(self, Float64MultiArray, TOPICS["controller_state"], qos, sent, bus)
+        self._applied = APPLIED.make()
+        self._pub_applied = self.create_publisher(Float64MultiArray, TOPICS["parameters_applied"], LOOP_WRITER_QOS)
         loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, CONTROL_QOS, bus)
         self.health.periodic(1.0, self._diagnostics)
 
@@ -151,6 +155,8 @@ class ControllerNode(Node):
         if new is not None:
             self._apply(new, new_instance=new.controller != self.cfg.controller)
             self.gate.max_gap_ns = self.cfg.max_step_gap_ns
+            self._pub_applied.publish(APPLIED.fill(self._applied, [self.live.accepted], ns))
+            self.health.published[TOPICS["parameters_applied"]] += 1
         if verdict == SWITCHED and (self.gate.jumped < 0 or self.gate.jumped > self.cfg.max_step_gap_ns):
             self.get_logger().warning(f"the measurements' stamps moved by {self.gate.jumped * 1e-9:+.3f} s (a "
                                       f"re-armed driver or a restarted plant): controller restarted (fresh "

@@ -23,10 +23,14 @@ from .reference import SineReference
 #: Reference ramp-in (s) on the aero2 preset.
 AERO2_RAMP = 2.0
 
-__all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "METRIC_WINDOWS"]
+__all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "metric_windows", "window_tag",
+           "WINDOW_STARTS", "MIN_WINDOW"]
 
-#: Windows (s) over which tracking errors are reported.
-METRIC_WINDOWS = ((5.0, 30.0), (10.0, 30.0))
+#: Tracking errors are reported over [a, T] for each start a (T: the run's end), the paper's
+#: transient left out ([5, 30] and [10, 30] s for Section IV's 30 s).
+WINDOW_STARTS = (5.0, 10.0)
+#: A window shorter than this (s) is left out, not computed from a handful of samples.
+MIN_WINDOW = 1.0
 
 
 @dataclass(frozen=True)
@@ -72,6 +76,7 @@ class Trajectory:
     labels: tuple[str, ...]
     step_ns: np.ndarray  # controller wall time per step
     quantizer_changes: tuple[int, int]
+    params: object = None  # the controller's parameters (IRLCParams or PDParams), when known
 
 
 def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajectory:
@@ -107,7 +112,7 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
         state = rk4_step(tk, state, hk, T, plant)
     kc = getattr(ctrl.params, "kc", IRLCParams().kc)  # PD has no constraint: report against the paper's
     return Trajectory(controller, scenario, tuple(kc), t, x, xd, u, h, internals,
-                      internal_labels(controller), step_ns, tuple(quant.changes))
+                      internal_labels(controller), step_ns, tuple(quant.changes), ctrl.params)
 
 
 def open_loop(ctrl, t: np.ndarray, x: np.ndarray, reference) -> np.ndarray:
@@ -119,15 +124,40 @@ def open_loop(ctrl, t: np.ndarray, x: np.ndarray, reference) -> np.ndarray:
     return u
 
 
-def metrics(tr: Trajectory, kc: tuple[float, float] | None = None) -> dict:
-    """The batch metrics of one run (see README, "Batch reproduction")."""
+def metric_windows(end: float, windows=None) -> list[tuple[float, float]]:
+    """The windows of a run ending at ``end`` s: ``windows`` ((a, b) pairs; b = None: the end), by default
+    [a, end] for each of :data:`WINDOW_STARTS` (the whole run if it is too short for them); each
+    clipped to the run, those shorter than :data:`MIN_WINDOW` left out."""
+    pairs = windows if windows is not None else [(a, None) for a in WINDOW_STARTS]
+    out = []
+    for a, b in pairs:
+        b = end if b is None else min(b, end)
+        a = max(a, 0.0)
+        if b - a >= MIN_WINDOW - 1e-9 and (a, b) not in out:
+            out.append((a, b))
+    if not out and windows is None and end >= MIN_WINDOW - 1e-9:
+        out.append((0.0, end))  # a run too short for the default windows: the whole run
+    return out
+
+
+def window_tag(a: float, b: float) -> str:
+    """A window in metric keys: ``5_30`` for [5, 30] s (``12.5`` as ``12p5``)."""
+    return f"{a:g}_{b:g}".replace(".", "p")
+
+
+def metrics(tr: Trajectory, kc: tuple[float, float] | None = None, windows=None) -> dict:
+    """The batch metrics of one run (see README, "Batch reproduction"); ``windows`` as for
+    :func:`metric_windows`.  ``steps`` and ``steps_<window>`` say over how many samples each is taken."""
     kc = np.asarray(kc if kc is not None else tr.kc)
     z1 = tr.x[:, :2] - tr.xd
-    out: dict = {"controller": tr.controller}
-    for a, b in METRIC_WINDOWS:
+    end = float(tr.t[-1]) if len(tr.t) else 0.0
+    wins = metric_windows(end, windows)
+    out: dict = {"controller": tr.controller, "steps": int(len(tr.t)), "windows": [[a, b] for a, b in wins]}
+    for a, b in wins:
         w = (tr.t >= a - 1e-9) & (tr.t <= b + 1e-9)
-        tag = f"{a:g}_{b:g}"
-        for i, axis in enumerate(("pitch", "yaw")):  # NaN when the run is shorter than the window
+        tag = window_tag(a, b)
+        out[f"steps_{tag}"] = int(np.count_nonzero(w))
+        for i, axis in enumerate(("pitch", "yaw")):
             e = z1[w, i]
             out[f"rms_z1_{axis}_{tag}"] = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
             out[f"max_z1_{axis}_{tag}"] = float(np.max(np.abs(e))) if e.size else math.nan

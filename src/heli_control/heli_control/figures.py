@@ -1,7 +1,14 @@
-"""Paper-style figures (Figs. 2-5): tracking, u against H(u), errors z11 and z12."""
+"""Paper-style figures (Figs. 2-5) — tracking, u against H(u), errors z11 and z12 — and the rerun
+figure: the one figure module of batch, report, rerun and sweeps.
+
+Made to go into a paper as they are: constrained layout (nothing clipped), legends outside the
+data, the ±Kc constraint and the voltage limit drawn, one y scale per row across controllers,
+H(u) drawn under u (u on top, thinner, so both show), titles naming the scenario.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from .experiment import Trajectory
@@ -11,85 +18,107 @@ __all__ = ["write_figures", "write_rerun_figure"]
 AXES = ("pitch", "yaw")
 
 
-def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "") -> list[Path]:
-    """Write tracking.png, inputs.png and errors.png with ``runs`` overlaid; returns the paths."""
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _legend_below(fig, axs) -> None:
+    """One legend for the figure, under the axes (outside every data area)."""
+    handles, labels = {}, []
+    for ax in axs:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in handles:
+                handles[lab] = h
+                labels.append(lab)
+    fig.legend([handles[lab] for lab in labels], labels, loc="outside lower center", ncol=min(len(labels), 6),
+               fontsize=8, frameon=False)
+
+
+def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "", labels: list[str] | None = None) -> list[Path]:
+    """Write tracking.png, inputs.png and errors.png with ``runs`` overlaid (named by ``labels``, default
+    their controllers); returns the paths."""
+    plt = _pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    labels = labels or [tr.controller.upper() for tr in runs]
+    suffix = f" — {title}" if title else ""
     paths = []
 
-    fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig, axs = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, layout="constrained")
+    ref = runs[0]
     for i, ax in enumerate(axs):
-        ref = runs[0]
-        ax.plot(ref.t, ref.xd[:, i], "k--", lw=1.2, label="$x_d$")
-        ax.axhline(ref.kc[i], color="r", lw=0.8, ls=":", label="$\\pm K_c$")
-        ax.axhline(-ref.kc[i], color="r", lw=0.8, ls=":")
-        for tr in runs:
-            ax.plot(tr.t, tr.x[:, i], lw=0.9, label=tr.controller.upper())
+        ax.plot(ref.t, ref.xd[:, i], "k--", lw=1.2, label="$x_d$", zorder=3)
+        ax.axhline(ref.kc[i], color="r", lw=0.9, ls=":", label="$\\pm K_c$")
+        ax.axhline(-ref.kc[i], color="r", lw=0.9, ls=":")
+        for tr, lab in zip(runs, labels):
+            ax.plot(tr.t, tr.x[:, i], lw=0.9, label=lab)
         ax.set_ylabel(f"{AXES[i]} (rad)")
         ax.grid(alpha=0.3)
-    axs[0].legend(loc="upper right", fontsize=8, ncol=3)
     axs[-1].set_xlabel("t (s)")
-    fig.suptitle(f"(a) Tracking {title}")
+    _legend_below(fig, axs)
+    fig.suptitle(f"Tracking{suffix}", fontsize=11)
     paths.append(_save(fig, out_dir / "tracking.png", plt))
 
-    fig, axs = plt.subplots(2, len(runs), figsize=(4.5 * len(runs), 6), sharex=True, squeeze=False)
-    for j, tr in enumerate(runs):
+    fig, axs = plt.subplots(2, len(runs), figsize=(max(4.2 * len(runs), 7.5), 6.5), sharex=True, sharey="row",
+                            squeeze=False, layout="constrained")
+    for j, (tr, lab) in enumerate(zip(runs, labels)):
+        limit = tr.scenario.voltage_limit
         for i in range(2):
             ax = axs[i, j]
-            ax.plot(tr.t, tr.u[:, i], lw=0.8, label="u")
-            ax.plot(tr.t, tr.h[:, i], lw=0.6, label="H(u)")
-            ax.set_title(f"{tr.controller.upper()} {AXES[i]}", fontsize=9)
+            ax.plot(tr.t, tr.h[:, i], lw=1.6, color="C1", alpha=0.8, label="H(u), applied")
+            ax.plot(tr.t, tr.u[:, i], lw=0.6, color="C0", label="u", zorder=3)
+            if math.isfinite(limit):
+                ax.axhline(limit, color="r", lw=0.9, ls=":", label="voltage limit")
+                ax.axhline(-limit, color="r", lw=0.9, ls=":")
+            ax.set_title(f"{lab}, {AXES[i]}", fontsize=9)
             ax.grid(alpha=0.3)
         axs[1, j].set_xlabel("t (s)")
     axs[0, 0].set_ylabel("V_p (V)")
     axs[1, 0].set_ylabel("V_y (V)")
-    axs[0, 0].legend(fontsize=8)
-    fig.suptitle(f"(b) Input u and quantized input H(u) {title}")
+    _legend_below(fig, axs.ravel())
+    fig.suptitle(f"Input u and quantized input H(u){suffix}", fontsize=11)
     paths.append(_save(fig, out_dir / "inputs.png", plt))
 
-    fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig, axs = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, layout="constrained")
     for i, ax in enumerate(axs):
-        for tr in runs:
-            ax.plot(tr.t, tr.x[:, i] - tr.xd[:, i], lw=0.9, label=tr.controller.upper())
-        ax.set_ylabel(f"$z_{{1{i + 1}}}$ (rad)")
+        for tr, lab in zip(runs, labels):
+            ax.plot(tr.t, tr.x[:, i] - tr.xd[:, i], lw=0.9, label=lab)
+        ax.set_ylabel(f"$z_{{1{i + 1}}}$ = {AXES[i]} $- x_d$ (rad)")
         ax.grid(alpha=0.3)
-    axs[0].legend(loc="upper right", fontsize=8, ncol=4)
     axs[-1].set_xlabel("t (s)")
-    fig.suptitle(f"(c) Tracking errors {title}")
+    _legend_below(fig, axs)
+    fig.suptitle(f"Tracking errors{suffix}", fontsize=11)
     paths.append(_save(fig, out_dir / "errors.png", plt))
     return paths
 
 
-def write_rerun_figure(t, u_recorded, u_rerun, path: Path, title: str = "") -> Path:
-    """The recorded commands against a rerun's, per axis, with their difference."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axs = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+def write_rerun_figure(t, u_recorded, u_rerun, path: Path, title: str = "", changes: str = "") -> Path:
+    """The recorded commands against a rerun's, per axis, with their difference; ``changes`` says what
+    the rerun changed (shown under the title)."""
+    plt = _pyplot()
+    fig, axs = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, layout="constrained")
     for i in range(2):
-        axs[i, 0].plot(t, u_recorded[:, i], lw=0.8, label="recorded")
-        axs[i, 0].plot(t, u_rerun[:, i], lw=0.8, label="rerun")
+        axs[i, 0].plot(t, u_recorded[:, i], lw=1.4, color="C1", alpha=0.8, label="recorded")
+        axs[i, 0].plot(t, u_rerun[:, i], lw=0.6, color="C0", label="rerun", zorder=3)
         axs[i, 0].set_ylabel(f"u {AXES[i]} (V)")
-        axs[i, 1].plot(t, u_rerun[:, i] - u_recorded[:, i], lw=0.8, color="C2")
-        axs[i, 1].set_ylabel(f"rerun - recorded {AXES[i]} (V)")
+        axs[i, 1].plot(t, u_rerun[:, i] - u_recorded[:, i], lw=0.8, color="C2", label="rerun $-$ recorded")
+        axs[i, 1].set_ylabel(f"difference {AXES[i]} (V)")
         for ax in axs[i]:
             ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=8)
     axs[1, 0].set_xlabel("t (s)")
     axs[1, 1].set_xlabel("t (s)")
-    fig.suptitle(f"Offline rerun (open loop): {title}")
+    _legend_below(fig, axs.ravel())
+    head = f"Offline rerun (open loop){' — ' + title if title else ''}"
+    fig.suptitle(head + (f"\n{changes}" if changes else ""), fontsize=10)
     return _save(fig, Path(path), plt)
 
 
 def _save(fig, path: Path, plt) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -10,7 +10,7 @@ from std_msgs.msg import Float64MultiArray
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, loop_subscription
-from heli_msgs_py.interface import COMMAND, CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS
+from heli_msgs_py.interface import COMMAND, CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
@@ -47,7 +47,7 @@ class QuantizerNode(Node):
         self.guard = PublisherGuard(self, "quantizer", self.live.values["expected_publishers"])
         self.steps = 0
         self._out = QUANTIZED.make()
-        self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS,
+        self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], LOOP_WRITER_QOS,
                                   self.health.published, bus)
         loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS, bus)
         self.health.periodic(1.0, self._diagnostics)

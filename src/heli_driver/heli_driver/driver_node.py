@@ -31,7 +31,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
-from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state,
+from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state,
                                     make_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
@@ -123,7 +123,7 @@ class DriverNode(Node):
         self.loop = BoardLoop(board, self.live.snapshot, hooks, rate_hz=p["rate_hz"], command_wait=p["command_wait"],
                               duration=p["duration"], stall_timeout=p["hil_watchdog_timeout"],
                               velocity_source=p["velocity_source"], realtime_priority=p["realtime_priority"])
-        self._pub_js = self.create_publisher(JointState, TOPICS["joint_states"], CONTROL_QOS)
+        self._pub_js = self.create_publisher(JointState, TOPICS["joint_states"], LOOP_WRITER_QOS)
         self._sub = self.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
                                              CONTROL_QOS)
         self.create_service(SetBool, "~/arm", self._srv_arm)

@@ -34,13 +34,16 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 __all__ = ["BagWriter", "BagError", "message_definition", "type_hash", "qos_yaml", "BagInfo", "read_info",
-           "iter_messages", "read_parameters", "recover", "check_metadata", "bytes_needed", "mcap_path", "INFINITE_DURATION", "PARAMETERS_RECORD"]
+           "iter_messages", "read_parameters", "read_counts", "recover", "check_metadata", "bytes_needed", "mcap_path",
+           "INFINITE_DURATION", "PARAMETERS_RECORD", "COUNTS_RECORD"]
 
 ROSBAG2_VERSION = 9
 #: rmw's RMW_DURATION_INFINITE as rosbag2 writes it.
 INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 #: MCAP metadata record names: the nodes' parameters at the start of the run.
 PARAMETERS_RECORD = "heli_parameters"
+#: ... and the recorder's own count at the end: per topic "published recorded" (heli_msgs_py.counts).
+COUNTS_RECORD = "heli_recording"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 DEFAULT_CHUNK_SIZE = 1024 * 768  # rosbag2's (mcap cpp DefaultChunkSize)
 #: Bag bytes per second of plant time at 500 Hz with every topic, zstd (a 10 s lockstep run: 1.68 MB);
@@ -394,6 +397,18 @@ def read_parameters(bag: Path) -> dict[str, dict]:
     for name, values in read_info(bag).metadata.items():
         if name.startswith(PARAMETERS_RECORD + "/"):
             out[name.split("/", 1)[1]] = {k: yaml.safe_load(v) for k, v in values.items()}
+    return out
+
+
+def read_counts(bag: Path) -> dict[str, tuple[int, int]] | None:
+    """The recorder's ``{topic: (published, recorded)}`` (None: a bag without that record)."""
+    record = read_info(bag).metadata.get(COUNTS_RECORD)
+    if record is None:
+        return None
+    out = {}
+    for topic, text in record.items():
+        published, recorded = (int(v) for v in text.split())
+        out[topic] = (published, recorded)
     return out
 
 

@@ -8,6 +8,7 @@ from collections import Counter
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from .counts import FINAL_KEY
 from .interface import DIAGNOSTICS_QOS, TOPICS, InvalidMessage
 from .stats import Window
 
@@ -28,6 +29,9 @@ class Health:
         self._pending = False
         self._answered_at = -1.0
         self.gc_ms = 0.0  # the last garbage collection's duration
+        #: set on the way out (heli_msgs_py.runner): the reports from then on are marked final, so a
+        #: recorder knows the counts will not grow (heli_msgs_py.counts)
+        self.closing = False
 
     def periodic(self, period: float, report, clock=None, in_slack: bool = True) -> None:
         """Housekeeping every ``period`` s — ``report()``, then a garbage collection — in the loop's
@@ -89,6 +93,8 @@ class Health:
         kv += [KeyValue(key=f"rejected[{k}]", value=str(n)) for k, n in sorted(self.rejected.items())]
         self.published[TOPICS["diagnostics"]] += 1  # this message included
         kv += [KeyValue(key=f"published[{k}]", value=str(n)) for k, n in sorted(self.published.items())]
+        if self.closing:
+            kv.append(KeyValue(key=FINAL_KEY, value="true"))
         status.values = kv
         arr = DiagnosticArray()
         arr.header.stamp = self._node.get_clock().now().to_msg()

@@ -25,7 +25,8 @@ from . import JOINT_NAMES
 
 __all__ = [
     "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
-    "ArrayLayout", "COMMAND", "QUANTIZED", "message_class", "stamp_ns", "stamp_from_ns", "make_joint_state", "fill_joint_state",
+    "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "message_class", "stamp_ns",
+    "stamp_from_ns", "make_joint_state", "fill_joint_state",
     "read_joint_state", "NODE_NAMES", "LOOP_PUBLISHERS", "expected_text", "parse_expected", "GUARDED_TOPICS",
 ]
 
@@ -39,6 +40,8 @@ TOPICS = {
     "diagnostics": "/diagnostics",
     "clock": "/clock",
     "parameter_events": "/parameter_events",
+    "recorder_progress": "/heli/recorder/progress",
+    "parameters_applied": "/heli/controller/parameters_applied",
 }
 
 #: The message type of each topic (what the recorder writes into the bag's schemas).
@@ -51,6 +54,8 @@ TOPIC_TYPES = {
     "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "clock": "rosgraph_msgs/msg/Clock",
     "parameter_events": "rcl_interfaces/msg/ParameterEvent",
+    "recorder_progress": "std_msgs/msg/Float64MultiArray",
+    "parameters_applied": "std_msgs/msg/Float64MultiArray",
 }
 #: The loop's topics: published once per step (the recorder waits for their publishers before
 #: it subscribes to the measurements, so no step goes unrecorded).
@@ -91,7 +96,17 @@ def parse_expected(text: str) -> dict[str, str]:
 #: history because a late measurement is worth nothing to a controller.
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-#: Observers (recorder, tests, status line): reliable with a deep queue so nothing is dropped.
+#: The loop's writers: keep-all, so that a reader which falls behind (the recorder, reading keep-all)
+#: gets every sample late instead of losing the oldest (rclpy-graph-facts: only keep-all on both sides
+#: lost nothing).  Readers with a keep-last history (the loop nodes, ros2 topic echo) do not hold
+#: the writer back.
+LOOP_WRITER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+#: The recorder's readers: keep-all (see LOOP_WRITER_QOS); in lockstep the plant also waits for the
+#: recorder's progress (heli_sim), so the queue stays short.
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: Observers (tests, status line): reliable with a deep queue.
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 #: /diagnostics: transient local, so a recorder or monitor that comes late still gets the last 20
@@ -183,6 +198,13 @@ class ArrayLayout:
 COMMAND = ArrayLayout(("V_p", "V_y"))
 #: /heli/voltage_quantized: H(u), what the plant applies.
 QUANTIZED = ArrayLayout(("H_p", "H_y"))
+#: /heli/recorder/progress: messages the recorder has written, then the stamp of the last measurement
+#: written (a lockstep plant stays within its ``recorder_window`` of it).
+PROGRESS = ArrayLayout(("written",))
+#: /heli/controller/parameters_applied: the parameter changes the controller has accepted since its
+#: start, then the stamp of the measurement from which they are in effect (published when one lands;
+#: with /parameter_events it is the run's parameter timeline: heli rerun).
+APPLIED = ArrayLayout(("accepted",))
 
 
 def make_joint_state() -> JointState:

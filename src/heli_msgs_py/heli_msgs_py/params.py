@@ -103,6 +103,8 @@ class LiveParams:
         self.values = declare(node, specs)
         self.snapshot = build(dict(self.values))
         self._pending = None
+        #: changes accepted since start (one per successful set, as /parameter_events has one event each)
+        self.accepted = 0
         node.add_on_set_parameters_callback(self._on_set)
 
     def _on_set(self, params) -> SetParametersResult:
@@ -123,6 +125,7 @@ class LiveParams:
             return result
         self.values = values
         self._pending = snapshot
+        self.accepted += 1
         return result
 
     def take(self):

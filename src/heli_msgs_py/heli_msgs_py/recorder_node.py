@@ -15,6 +15,13 @@ the other topics, with the QoS their publishers offer (a transient-local
 /diagnostics publisher hands over what it published before), and last to
 /heli/joint_states, which the plant waits for before its first step.
 The bag is flushed every ``flush_period`` s of wall time and closed on the way out.
+
+Nothing lost, nothing silent: every topic is read keep-all (the loop's writers are keep-all
+too: heli_msgs_py.interface), the recorder publishes its progress (/heli/recorder/progress,
+every 50 measurements) for a lockstep plant to wait on, and on the way out it keeps
+receiving until it holds what every node reports it published (their final /diagnostics;
+heli_msgs_py.counts), for at most ``drain_timeout`` s.  It stores those counts in the bag
+(MCAP metadata ``heli_recording``: per topic "published recorded") and logs any loss.
 """
 
 from __future__ import annotations
@@ -26,16 +33,20 @@ import struct
 import time
 
 import yaml
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
 
-from .bag import INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
+from .bag import COUNTS_RECORD, INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
+from .counts import PublishedCounts, missing
 from .health import Health
-from .interface import LOOP_TOPICS, MONITOR_QOS, NODE_NAMES, TOPIC_TYPES, TOPICS, message_class
+from .interface import (CONTROL_QOS, LOOP_TOPICS, NODE_NAMES, PROGRESS, RECORD_QOS, TOPIC_TYPES, TOPICS,
+                        message_class)
 from .params import ParamSpec, declare
 from .runner import StartupError, main_for
 
@@ -62,6 +73,8 @@ def recorder_specs() -> list[ParamSpec]:
                   "control loop cannot", lo=0, hi=19, read_only=True),
         ParamSpec("snapshot_timeout", 5.0, "wait this long for the parameter snapshot, s", lo=0.0, hi=60.0,
                   read_only=True),
+        ParamSpec("drain_timeout", 10.0, "on the way out, keep receiving until every node's published count is "
+                  "recorded, for at most this long, s", lo=0.0, hi=600.0, read_only=True),
     ]
 
 
@@ -96,9 +109,13 @@ def _yaml_value(v) -> str:
                           default_flow_style=True).split("\n...")[0].strip()
 
 
-class RecorderNode(Node):
-    drain_seconds = 0.5  # after SIGINT: what is still queued gets written
+#: Publish the progress every this many measurements.
+PROGRESS_EVERY = 50
+#: Nodes still running when the recorder stops send no final report: wait this long for more, s.
+DRAIN_LEAST = 1.0
 
+
+class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAMES["recorder"], **kwargs)
         p = declare(self, recorder_specs())
@@ -107,7 +124,14 @@ class RecorderNode(Node):
         if p["nice"]:
             os.nice(p["nice"])
         self.health = Health(self)
-        names = [t.strip() for t in p["topics"].split(",") if t.strip()] or list(TOPICS.values())
+        own = TOPICS["recorder_progress"]
+        names = [t.strip() for t in p["topics"].split(",") if t.strip()] or [t for t in TOPICS.values() if t != own]
+        self.drain_seconds = p["drain_timeout"]  # heli_msgs_py.runner: drained() is asked until then
+        self._stopped_at = None
+        self.counts = PublishedCounts()
+        self._progress = PROGRESS.make()
+        self._pub_progress = self.create_publisher(Float64MultiArray, own, CONTROL_QOS)
+        self._measurements = 0
         by_name = {v: k for k, v in TOPICS.items()}
         self.bag = BagWriter(p["output"], compression=p["compression"], chunk_size=p["chunk_size"])
         self._pending = {n: TOPIC_TYPES.get(by_name.get(n, "")) for n in names}  # None: ask the graph
@@ -115,6 +139,7 @@ class RecorderNode(Node):
         if self.get_parameter("use_sim_time").value and TOPICS["clock"] in names:
             self._loop.add(TOPICS["clock"])
         self._last = TOPICS["joint_states"] if TOPICS["joint_states"] in names else None
+        self._diagnostics_topic = TOPICS["diagnostics"]
         self._subs = {}
         self._types: dict[str, str] = {}
         self._handles = {}
@@ -140,7 +165,7 @@ class RecorderNode(Node):
     # -- start-up ---------------------------------------------------------------------------
     def _subscribe(self, topic: str, type_name: str) -> None:
         infos = self.get_publishers_info_by_topic(topic)
-        qos = QoSProfile(**{k: getattr(MONITOR_QOS, k) for k in ("history", "depth", "reliability", "durability")})
+        qos = QoSProfile(**{k: getattr(RECORD_QOS, k) for k in ("history", "depth", "reliability", "durability")})
         if infos and all(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
             qos.reliability = ReliabilityPolicy.BEST_EFFORT  # a reliable reader would not match
         if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
@@ -237,8 +262,6 @@ class RecorderNode(Node):
         if self.io_error:
             self.lost_after_error += 1
             return
-        if topic == self._last:
-            self._plant_ns = _joint_state_stamp(data)
         try:
             handle = self._handles.get(topic) or self._channel(topic)
             self.bag.write(handle, self.get_clock().now().nanoseconds, time.time_ns(), data)
@@ -246,6 +269,36 @@ class RecorderNode(Node):
             self._failed(e)
             return
         self.received += 1
+        if topic == self._last:
+            self._plant_ns = _joint_state_stamp(data)
+            self._measurements += 1
+            if self._measurements % PROGRESS_EVERY == 0 and self._plant_ns is not None:
+                self._pub_progress.publish(PROGRESS.fill(self._progress, [self.received], self._plant_ns))
+        elif topic == self._diagnostics_topic:
+            self._count(data)
+
+    def _count(self, data: bytes) -> None:
+        try:
+            self.counts.add_array(deserialize_message(data, DiagnosticArray))
+        except Exception as e:  # noqa: BLE001 -- rclpy raises its own error types for bytes it cannot decode
+            self.get_logger().warning(f"a /diagnostics message could not be read: {e}", throttle_duration_sec=5.0)
+
+    # -- the way out -------------------------------------------------------------------------
+    def recorded(self) -> dict[str, int]:
+        """Messages recorded per subscribed topic (silent ones with 0)."""
+        return {t: (self.bag.topics[t].count if t in self.bag.topics else 0) for t in self._subs}
+
+    def drained(self) -> bool:
+        """Asked by the runner after the stop: everything the nodes report published is recorded, and they
+        have sent their final reports (or :data:`DRAIN_LEAST` s passed: nodes that still run)."""
+        now = time.monotonic()
+        if self._stopped_at is None:
+            self._stopped_at = now
+        if self.io_error:
+            return True
+        if missing(self.counts.compare(self.recorded())):
+            return False
+        return self.counts.all_final() or now - self._stopped_at >= DRAIN_LEAST
 
     def _flush(self) -> None:
         if self.io_error:
@@ -290,11 +343,17 @@ class RecorderNode(Node):
         for topic in self._subs:  # a subscribed topic that stayed silent is listed with 0 messages
             if topic not in self._handles:
                 self._channel(topic)
+        rows = self.counts.compare(self.recorded())
+        lost = missing(rows)
         try:
+            self.bag.add_metadata(COUNTS_RECORD, {t: f"{p} {r}" for t, (p, r) in rows.items()})
             self.bag.close()
         except OSError as e:
             self._failed(e)
             return
+        if lost:
+            self.get_logger().error(f"missed {sum(lost.values())} published messages: "
+                                    + ", ".join(f"{t} {n}" for t, n in lost.items()))
         self.get_logger().info(f"closed {self.bag.bag_dir} ({self.received} messages)")
 
 

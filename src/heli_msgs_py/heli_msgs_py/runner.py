@@ -7,8 +7,9 @@ never fires and SIGINT does not stop it; README "The graph: running it"), while
 
 SIGINT and SIGTERM end the loop with the context still valid, so every node
 can still act on the way out: ``on_shutdown()`` publishes a final report (the
-driver writes 0 V there); a node with ``drain_seconds`` (the recorder) keeps
-receiving that long first.
+driver writes 0 V there, every node's last /diagnostics is marked final); a node
+with ``drained()`` (the recorder) keeps receiving until it has everything, for at
+most its ``drain_seconds``.
 """
 
 from __future__ import annotations
@@ -68,10 +69,15 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
                 ex.spin_once(timeout_sec=0.0 if bus.pending() else 0.1)
             else:
                 ex.spin_once(timeout_sec=0.1)
-        # composed: let the other nodes answer the last measurement; the recorder drains its queues
-        drain = max([0.3 if len(nodes) > 1 else 0.0] + [getattr(n, "drain_seconds", 0.0) for n in nodes])
-        end = time.monotonic() + drain
-        while rclpy.ok() and time.monotonic() < end:
+        # composed: let the other nodes answer the last measurement; a node with ``drained()`` (the
+        # recorder) keeps receiving until it says so, for at most its ``drain_seconds``
+        start = time.monotonic()
+        least = 0.3 if len(nodes) > 1 else 0.0
+        most = max([least] + [getattr(n, "drain_seconds", 0.0) for n in nodes])
+        draining = [n for n in nodes if hasattr(n, "drained")]
+        while rclpy.ok() and time.monotonic() - start < most:
+            if time.monotonic() - start >= least and all(n.drained() for n in draining):
+                break
             if bus is not None:
                 bus.drain()
             ex.spin_once(timeout_sec=0.05)
@@ -82,6 +88,9 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
         print(f"error: {e}", file=sys.stderr, flush=True)  # a bad start-up value or missing hardware
         code = 2
     finally:
+        for n in nodes:
+            if getattr(n, "health", None) is not None:
+                n.health.closing = True  # the reports from here on are the final ones
         for n in reversed(nodes):
             on_shutdown = getattr(n, "on_shutdown", None)
             if on_shutdown is not None:

@@ -9,7 +9,11 @@ Lockstep (``lockstep: true``): the node publishes /clock and the measurement,
 then advances only when the quantized command answering that measurement has
 arrived; the trajectory equals ``scripts/heli batch``'s.  A measurement left
 unanswered for ``resend_timeout`` s of wall time is sent again (nodes answer a
-repeated stamp without learning twice).
+repeated stamp without learning twice).  With ``wait_for_recorder`` (set by the
+orchestrator when it records) the plant also stays within ``recorder_window`` s of
+plant time of the last measurement the recorder reports written
+(/heli/recorder/progress): a lockstep loop runs far faster than a recorder can write
+(~14 000 steps/s composed), and would otherwise only fill the queues.
 
 Both modes start once ``wait_for_subscribers`` nodes subscribe to the
 measurements and a quantizer publishes commands, and stop after ``duration``
@@ -34,8 +38,8 @@ from std_msgs.msg import Float64MultiArray
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health, Window
 from heli_msgs_py.intra import LoopPublisher, loop_subscription
-from heli_msgs_py.interface import (CONTROL_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state, make_joint_state,
-                                    stamp_from_ns)
+from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, PROGRESS, QUANTIZED, TOPICS,
+                                    fill_joint_state, make_joint_state, stamp_from_ns)
 from heli_msgs_py.params import ParamSpec, declare
 from heli_msgs_py.runner import main_for
 
@@ -61,6 +65,10 @@ def sim_specs() -> list[ParamSpec]:
         ParamSpec("resend_timeout", 0.5, "resend an unanswered measurement after this wall time (lockstep; real "
                   "time: the first one), s",
                   lo=0.01, hi=60.0, read_only=True),
+        ParamSpec("wait_for_recorder", False, "lockstep: stay within recorder_window of the last measurement the "
+                  "recorder reports written", read_only=True),
+        ParamSpec("recorder_window", 1.0, "lockstep with wait_for_recorder: plant seconds the plant may run ahead "
+                  "of the recording", lo=0.01, hi=60.0, read_only=True),
         expected_spec(),
     ]
 
@@ -77,6 +85,12 @@ class SimNode(Node):
         self.duration = p["duration"]
         self.wait_for = p["wait_for_subscribers"]
         self.resend_timeout = p["resend_timeout"]
+        self._window_ns = int(p["recorder_window"] * 1e9) if self.lockstep and p["wait_for_recorder"] else None
+        self._recorded_ns = -1  # the last measurement the recorder reports written
+        self._held = False  # lockstep: the answer arrived, the step waits for the recorder
+        self.recorder_waits = 0
+        self._held_since = 0.0
+        self.recorder_wait_s = 0.0
         self.health = Health(self)
         self.guard = PublisherGuard(self, "sim", p["expected_publishers"])
 
@@ -100,10 +114,13 @@ class SimNode(Node):
         self._js = make_joint_state()
         self._clock_msg = ClockMsg()
         sent = self.health.published
-        self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], CONTROL_QOS, sent, bus)
-        self._pub_clock = LoopPublisher(self, ClockMsg, TOPICS["clock"], CONTROL_QOS, sent) if self.lockstep else None
+        self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], LOOP_WRITER_QOS, sent, bus)
+        self._pub_clock = (LoopPublisher(self, ClockMsg, TOPICS["clock"], LOOP_WRITER_QOS, sent) if self.lockstep
+                           else None)
         self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
                                       CONTROL_QOS, bus)
+        if self._window_ns is not None:
+            self.create_subscription(Float64MultiArray, TOPICS["recorder_progress"], self._on_progress, CONTROL_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # the plant is the time source: never sim time
         if self.lockstep:
             self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
@@ -161,8 +178,27 @@ class SimNode(Node):
         self._latency.add(time.monotonic() - self._sent_at)
         if self.lockstep and not self.finished:
             self.fresh += 1
-            self._advance()
+            self._advance_when_recorded()
         self.health.answered()  # real time: the next tick is most of a period away
+
+    # -- lockstep and the recorder ----------------------------------------------------------
+    def _advance_when_recorded(self) -> None:
+        if self._window_ns is None or (self.k + 1) * self.period_ns - self._recorded_ns <= self._window_ns:
+            self._advance()
+            return
+        self._held = True
+        self.recorder_waits += 1
+        self._held_since = time.monotonic()
+
+    def _on_progress(self, msg: Float64MultiArray) -> None:
+        parsed = self.health.parse(TOPICS["recorder_progress"], PROGRESS.read, msg)
+        if parsed is None:
+            return
+        self._recorded_ns = max(self._recorded_ns, parsed[1])
+        if self._held and (self.k + 1) * self.period_ns - self._recorded_ns <= self._window_ns:
+            self._held = False
+            self.recorder_wait_s += time.monotonic() - self._held_since
+            self._advance()
 
     @staticmethod
     def _read_command(msg):
@@ -189,7 +225,7 @@ class SimNode(Node):
 
     # -- lockstep -------------------------------------------------------------------------
     def _lockstep_watchdog(self) -> None:
-        if self.finished or not self._start():
+        if self.finished or not self._start() or self._held:  # held: answered, waiting for the recorder
             return
         if time.monotonic() - self._sent_at > self.resend_timeout:
             self.resends += 1
@@ -204,6 +240,8 @@ class SimNode(Node):
                   "stale_fraction": self.stale / max(self.fresh + self.stale, 1),
                   "resends": self.resends, "unexpected_commands": self.unexpected,
                   "mode": "lockstep" if self.lockstep else "realtime", **self.guard.diagnostics()}
+        if self._window_ns is not None:
+            values.update(recorder_waits=self.recorder_waits, recorder_wait_s=self.recorder_wait_s)
         values.update(self._periods.summary_ms("period", with_max=True))
         values.update(self._latency.summary_ms("latency"))
         self.health.publish(values)
