@@ -27,6 +27,10 @@ RESULT = {
     "lockstep_separate": {**_graph(1200.0, 100.0), "ratio_to_real_time": 2.4, "plant_time_s": 12.0},
     "lockstep_composed": {**_graph(5200.0, 100.0), "ratio_to_real_time": 10.4, "plant_time_s": 40.0},
     "recorder_500": {**_graph(), "published_recorded": {"/heli/joint_states": [2001, 2001]}, "lost": 0},
+    "recorded_lockstep_composed": {**_graph(1400.0, 100.0), "published_recorded": {"/heli/joint_states": [4001, 4001]},
+                                   "lost": 0, "plant_time_s": 8.0, "wall_s": 9.5},
+    "recorded_lockstep_composed_unpaced": {**_graph(9000.0, 100.0), "lost": 0, "plant_time_s": 8.0, "wall_s": 10.5,
+                                           "published_recorded": {"/heli/joint_states": [4001, 4001]}},
 }
 
 
@@ -42,6 +46,8 @@ def test_verdicts_follow_the_targets():
     assert not v["500 Hz separate: fresh >= 99.5 %, p99 jitter <= 0.5 ms"][1]
     assert v["recorder: no losses"] == ("3 lost", False)
     assert v["IRLC step <= 30 us (p50)"] == ("n/a", False)  # a missing figure is not a pass
+    worse["recorded_lockstep_composed"]["lost"] = 7
+    assert bench.verdicts(worse)["recorded composed lockstep: no losses"] == ("7 lost at 1400 steps/s", False)
 
 
 def test_table_has_every_graph_and_target():
@@ -51,6 +57,8 @@ def test_table_has_every_graph_and_target():
     assert "NOT MET  lockstep composed >= 8000 steps/s: 5200" in text
     assert "1 / (1.5 RTT) = 2222 steps/s" in text
     assert "realtime_500_separate: fresh % of 3 runs 99.60 / 99.70 / 99.80" in text
+    assert "recorded_lockstep_composed: 8 s of plant time in 9.5 s wall (start to end, drain included), loop 1400 " \
+           "steps/s, lost 0" in text
 
 
 def test_round_trip_between_two_processes():

@@ -387,7 +387,7 @@ def test_real_time_takes_its_first_step_with_the_first_answer():
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
+    from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, RECORD_QOS, TOPICS, read_joint_state
     from rosutil import NodeProc
 
     probe = RosProbe("first_answer_probe", domain=BASE_DOMAIN)
@@ -401,7 +401,8 @@ def test_real_time_takes_its_first_step_with_the_first_answer():
         if ns > 0:
             pub.publish(QUANTIZED.fill(out, [0.0, 0.0], ns))
 
-    probe.node.create_subscription(JointState, TOPICS["joint_states"], on_js, CONTROL_QOS)
+    # keep-all, as the recorder: a keep-last reader on a loaded machine loses measurements it then cannot count
+    probe.node.create_subscription(JointState, TOPICS["joint_states"], on_js, RECORD_QOS)
     sim = NodeProc("heli_sim.sim_node", "-p", "duration:=1.0", "-p", "resend_timeout:=5.0", domain=BASE_DOMAIN)
     try:
         end = time.monotonic() + 30

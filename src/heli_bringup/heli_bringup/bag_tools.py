@@ -74,7 +74,7 @@ def non_defaults(params: dict[str, dict]) -> list[str]:
 def run_labels(controllers: list[str], bags: list[Path]) -> list[str]:
     """Column and legend names: the controller, with the bag's name where that is not unique."""
     unique = len(set(controllers)) == len(controllers)
-    return [c if unique else f"{c} ({Path(b).name})" for c, b in zip(controllers, bags)]
+    return [c.upper() if unique else f"{c.upper()} ({Path(b).name})" for c, b in zip(controllers, bags)]
 
 
 def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, export=()) -> Report:

@@ -33,6 +33,9 @@ TARGETS = {
     "30 s batch <= 1 s": lambda r: (
         f"{r['controllers']['batch_30s_wall_s']:.2f} s", r["controllers"]["batch_30s_wall_s"] <= 1.0),
     "recorder: no losses": lambda r: (f"{r['recorder_500']['lost']} lost", r["recorder_500"]["lost"] == 0),
+    "recorded composed lockstep: no losses": lambda r: (
+        f"{r['recorded_lockstep_composed']['lost']} lost at "
+        f"{r['recorded_lockstep_composed']['steps_per_s']:.0f} steps/s", r["recorded_lockstep_composed"]["lost"] == 0),
 }
 
 
@@ -47,11 +50,13 @@ def verdicts(res: dict) -> dict[str, tuple[str, bool]]:
     return out
 
 
-def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0, record: str | None = None) -> dict:
+def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0, record: str | None = None,
+           sets: tuple[str, ...] = ()) -> dict:
     from .orchestrate import RunOptions, run_graph
 
-    sets = [f"heli_sim.rate_hz={rate!r}"] if rate != 500.0 else []
+    sets = [*sets] + ([f"heli_sim.rate_hz={rate!r}"] if rate != 500.0 else [])
     result: dict = {}
+    t0 = time.monotonic()
     code = run_graph(RunOptions(duration=duration, lockstep=lockstep, composed=composed, sets=sets, record=record,
                                 timeout=duration * 20 + 120), result)
     sim = result.get("status", {}).get("heli_sim", {})
@@ -61,7 +66,8 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
            "fresh_pct": 100.0 * fresh / (fresh + stale) if fresh + stale > 0 else math.nan,
            "period_ms_p50": f("period_ms_p50"), "period_ms_p99": f("period_ms_p99"), "period_ms_max": f("period_ms_max"),
            "latency_ms_p50": f("latency_ms_p50"), "latency_ms_p99": f("latency_ms_p99"),
-           "cpu_pct": {k: 100.0 * v for k, v in result.get("cpu", {}).items()}}
+           "cpu_pct": {k: 100.0 * v for k, v in result.get("cpu", {}).items()},
+           "wall_s": time.monotonic() - t0}
     if not math.isnan(out["period_ms_p50"]):
         out["jitter_ms_p99"] = out["period_ms_p99"] - 1e3 / rate
     return out
@@ -98,12 +104,12 @@ def _controllers(duration: float) -> dict:
     return out
 
 
-def _recorder(duration: float) -> dict:
+def _recorder(duration: float, lockstep: bool = False, composed: bool = False, sets: tuple[str, ...] = ()) -> dict:
     from heli_msgs_py.counts import counts_of_bag
 
     with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp:
         bag = str(Path(tmp) / "bag")
-        g = _graph(duration, lockstep=False, composed=False, record=bag)
+        g = _graph(duration, lockstep=lockstep, composed=composed, record=bag, sets=sets)
         counts = counts_of_bag(bag)
     g["published_recorded"] = {t: list(v) for t, v in counts.items()}
     g["lost"] = sum(p - r for p, r in counts.values())
@@ -206,6 +212,12 @@ def run_bench(quick: bool = False) -> dict:
         res[key]["plant_time_s"] = plant_time
         res[key]["ratio_to_real_time"] = res[key]["steps_per_s"] / 500.0
     res["recorder_500"] = _recorder(d)
+    # lockstep while recording: the plant waits for the recorder (heli_sim wait_for_recorder); unpaced, the
+    # loop runs ahead and the keep-all queues hold what the recorder has not written yet
+    for key, sets in (("recorded_lockstep_composed", ()),
+                      ("recorded_lockstep_composed_unpaced", ("heli_sim.wait_for_recorder=false",))):
+        res[key] = _recorder(d * 2.0, lockstep=True, composed=True, sets=sets)
+        res[key]["plant_time_s"] = d * 2.0
     return res
 
 
@@ -222,7 +234,8 @@ def table(res: dict) -> str:
            f"{'lat p50':>8s} {'lat p99':>8s}  CPU % per node"
     lines += [head, "-" * len(head)]
     for key in ("realtime_500_separate", "realtime_500_composed", "realtime_1000_separate", "realtime_1000_composed",
-                "lockstep_separate", "lockstep_composed", "recorder_500"):
+                "lockstep_separate", "lockstep_composed", "recorder_500", "recorded_lockstep_composed",
+                "recorded_lockstep_composed_unpaced"):
         g = res[key]
         cpu = ", ".join(f"{k.replace('heli_', '')} {v:.0f}" for k, v in g["cpu_pct"].items() if not math.isnan(v))
         lines.append(f"{key:26s} {_fmt(g['steps_per_s'], '{:.0f}'):>8s} {_fmt(g['fresh_pct']):>8s} "
@@ -249,6 +262,10 @@ def table(res: dict) -> str:
     r = res["recorder_500"]
     lines.append("recorder at 500 Hz, published/recorded: " + ", ".join(
         f"{t} {p}/{n}" for t, (p, n) in r["published_recorded"].items()) + f"; lost {r['lost']}")
+    for key in ("recorded_lockstep_composed", "recorded_lockstep_composed_unpaced"):
+        r = res[key]
+        lines.append(f"{key}: {r['plant_time_s']:g} s of plant time in {r['wall_s']:.1f} s wall (start to end, "
+                     f"drain included), loop {_fmt(r['steps_per_s'], '{:.0f}')} steps/s, lost {r['lost']}")
     lines.append("")
     lines.append("targets:")
     for name, (value, met) in verdicts(res).items():
