@@ -9,4 +9,6 @@ heli_sim:
     duration: 0.0
     wait_for_subscribers: 1
     resend_timeout: 0.5
+    wait_for_recorder: false   # lockstep: stay within recorder_window of what the recorder has written (set by heli run --record)
+    recorder_window: 1.0       # s of plant time
     expected_publishers: "/heli/joint_states=heli_sim,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only: any other publisher on a loop topic is foreign

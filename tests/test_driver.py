@@ -48,6 +48,7 @@ def _child(graph, module) -> int:
 
 def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
     from heli_bringup.bag_tools import report
+    from heli_control.experiment import window_tag
     from heli_msgs_py.counts import counts_of_bag
 
     bag = tmp_path / "bag"
@@ -55,11 +56,15 @@ def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
                         "--duration", "12", "--record", str(bag)], capture_output=True, text=True, timeout=120,
                        env=dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2)))
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
-    m, _paths, steps = report(bag, tmp_path / "report")
+    r = report([bag], tmp_path / "report")
+    m, steps = r.metrics[0], r.steps[0]
+    assert not r.gaps, r.gaps  # every armed step has every loop message
     assert 5900 <= steps <= 6000  # 12 s armed at 500 Hz; the last answers may be cut off when the graph stops
     assert m["constraint_held"], m
     # after the 2 s ramp-in and the first learning transient; batch (aero2, 18 V) gives 0.00092 / 0.00080
-    assert m["rms_z1_pitch_5_30"] < 0.005 and m["rms_z1_yaw_5_30"] < 0.005, m
+    assert m["windows"][0][0] == 5.0 and m["windows"][0][1] > 11.9, m["windows"]
+    tag = window_tag(*m["windows"][0])
+    assert m[f"rms_z1_pitch_{tag}"] < 0.005 and m[f"rms_z1_yaw_{tag}"] < 0.005, m
     assert m["max_abs_u"] <= 18.0 + 1e-9
     counts = counts_of_bag(bag)
     assert all(sent == got for sent, got in counts.values()), counts

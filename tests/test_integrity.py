@@ -84,7 +84,6 @@ def _copy_without(src: Path, dst: Path, drop) -> dict[str, int]:
     """A copy of bag ``src`` in ``dst`` without the messages ``drop(topic, data)`` picks; the recorder's
     count record says what the copy holds (as a recorder that missed them would).  Returns the drops."""
     from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState  # noqa: F401 -- the joint_states type for drop()
 
     dropped: dict[str, int] = {}
     with open(next(src.glob("*.mcap")), "rb") as f:

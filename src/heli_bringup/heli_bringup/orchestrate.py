@@ -229,7 +229,8 @@ def build_children(opt: RunOptions) -> list[Child]:
     base = {
         "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
                      f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"]
-                    + (["wait_for_recorder:=true"] if opt.record and opt.lockstep else []),
+                    + (["wait_for_recorder:=true"] if opt.record and opt.lockstep and _records_measurements(opt)
+                       else []),
         "heli_driver": [f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}",
                         f"emulated_case:={opt.case}"] + (["board:=emulated"] if opt.emulated else []),
         "heli_controller": [f"controller:={opt.controller}"],
@@ -272,6 +273,20 @@ def build_children(opt: RunOptions) -> list[Child]:
             argv += ["-p", item]
         children.append(Child(n.name, argv, nodes=(n.name,)))
     return children + recorder
+
+
+def _records_measurements(opt: RunOptions) -> bool:
+    """Does the recorder record /heli/joint_states (its progress is the last one written)?"""
+    from heli_msgs_py.interface import TOPICS
+
+    from .overrides import parse_value
+
+    topics = ""
+    for item in opt.sets:
+        key, _, value = item.partition("=")
+        if key == f"{RECORDER.name}.topics":
+            topics = str(parse_value(value) or "")
+    return not topics.strip() or TOPICS["joint_states"] in [t.strip() for t in topics.split(",")]
 
 
 def _override_file(per_node: dict[str, list[str]]) -> Path:

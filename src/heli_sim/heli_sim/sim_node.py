@@ -13,7 +13,7 @@ repeated stamp without learning twice).  With ``wait_for_recorder`` (set by the
 orchestrator when it records) the plant also stays within ``recorder_window`` s of
 plant time of the last measurement the recorder reports written
 (/heli/recorder/progress): a lockstep loop runs far faster than a recorder can write
-(~14 000 steps/s composed), and would otherwise only fill the queues.
+(~10 000 steps/s composed), and would otherwise only fill the queues.
 
 Both modes start once ``wait_for_subscribers`` nodes subscribe to the
 measurements and a quantizer publishes commands, and stop after ``duration``
