@@ -472,3 +472,22 @@ def test_a_second_graph_in_the_same_domain_is_refused():
         assert first.proc.poll() is None  # the first graph still runs
     finally:
         first.stop()
+
+
+def test_a_limit_change_waits_for_a_peer_of_its_graph_not_yet_discovered():
+    """The controller's graph (expected_publishers) has a quantizer it has not heard from: raising the
+    controller's voltage limit is refused until the quantizer's limit is known (a loaded machine discovers
+    late; the rule must not pass for want of a value)."""
+    from rosutil import NodeProc
+
+    ctl = NodeProc("heli_control.controller_node", domain=BASE_DOMAIN)
+    probe = RosProbe("limit_probe", domain=BASE_DOMAIN)
+    try:
+        client = probe.node.create_client(SetParameters, "/heli_controller/set_parameters")
+        req = SetParameters.Request(parameters=[Parameter(name="voltage_limit", value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=1000.0))])
+        result = probe.call(client, req, timeout=30.0).results[0]
+        assert not result.successful and "heli_quantizer's limit is not known here yet" in result.reason, result
+    finally:
+        probe.close()
+        ctl.stop()

@@ -2,7 +2,9 @@
 
 Each value comes from one ``get_parameters`` call once the peer's service is there, then from
 every change the peer announces on ``/parameter_events`` (the standard topic).  A peer that is not
-running has no values (its rules do not apply: the sim graph has no driver).
+running has no values (its rules do not apply: the sim graph has no driver); a peer the node's
+``expected_publishers`` names is taken as running even before its service is discovered (a loaded
+machine discovers late: the limit rule must not pass for want of a value).
 """
 
 from __future__ import annotations
@@ -83,18 +85,23 @@ class LimitChain:
 
     def rule(self, old: dict, new: dict) -> None:
         """Refuse a change of this node's limit that would put it above a later one or below an earlier one."""
+        from .interface import parse_expected
         from .params import ParamError
 
         mine = new[self.param]
         if mine == old[self.param]:
             return
+        try:  # the nodes of this node's graph (expected_publishers): each is running, discovered here or not yet
+            expected = set(parse_expected(str(new.get("expected_publishers", ""))).values())
+        except ValueError:
+            expected = set()
         for i, (peer, name) in enumerate(self.chain):
             if i == self.index:
                 continue
             other = self.peers.get(peer, name)
-            if other is None and self.peers.running(peer):
-                raise ParamError(f"{self.param}: {peer}'s {name} is not known here yet (it is being read): "
-                                 f"try again in a moment")
+            if other is None and (peer in expected or self.peers.running(peer)):
+                raise ParamError(f"{self.param}: {peer}'s {name} is not known here yet (it is being read, or "
+                                 f"{peer}, expected in this graph, is not running): try again in a moment")
             if other is None:
                 continue  # not running: nothing to agree with
             if i > self.index and mine > other:
