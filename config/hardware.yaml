@@ -17,7 +17,10 @@ heli_driver:
     command_wait: 0.0015       # s to wait for the command answering a measurement before writing
     velocity_source: "tachometer"
     duration: 0.0              # s of armed time, then stop (0: until stopped)
-    realtime_priority: 0       # SCHED_FIFO priority of the board loop, 1-99 (0: normal scheduling; README)
+    wait_for_reset: false      # with a duration: a trip does not end the run (heli run hardware --wait-for-reset)
+    lock_memory: false         # mlockall: no page faults in the loop (heli run hardware --rt)
+    cpu_affinity: [-1]         # CPUs of the board loop thread (-1: any)
+    realtime_priority: 0       # SCHED_FIFO priority of the board loop, 1-99 (0: normal scheduling; --rt: 50; README)
     wait_for_subscribers: 1
     emulated_case: 2
     emulated_fault: ""

@@ -143,10 +143,13 @@ def test_real_board_without_the_sdk_says_how_to_install(monkeypatch):
         QuanserAero2Board()
 
 
-def test_faults_failing_reads_and_stuck_encoder():
+def test_faults_count_from_arming_failing_reads_and_stuck_encoder():
     b = EmulatedAero2Board(fault="failing_reads", fault_after=0.05)
     b.open()
     b.start()
+    for _ in range(50):  # 0.1 s of samples, never armed: no fault yet
+        b.read()
+    b.enable(True)
     with pytest.raises(BoardError, match="task_read failed"):
         for _ in range(100):
             b.read()
@@ -154,6 +157,7 @@ def test_faults_failing_reads_and_stuck_encoder():
     b = EmulatedAero2Board(fault="stuck_encoder", fault_after=0.0)
     b.open()
     b.start()
+    b.enable(True)
     first = b.read().counts.tolist()
     b.card.x[:2] = [0.2, 0.2]
     s = b.read()

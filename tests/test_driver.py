@@ -72,9 +72,12 @@ def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
 
 
 def _emulated_graph(trace) -> Graph:
-    """The emulated hardware graph (60 s), tracing the board's outputs to ``trace``."""
+    """The emulated hardware graph (60 s), tracing the board's outputs to ``trace``.  The attitude trips at
+    their widest: these tests are about the watchdogs and exits, and on a loaded machine late commands can
+    swing the emulated body past the default 0.5 rad (a trip would end the run before the test's event)."""
     return Graph("--emulated", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}",
-                 target="hardware", domain=BASE_DOMAIN + 2)
+                 "heli_driver.pitch_limit=1.2", "heli_driver.yaw_limit=3.2", target="hardware",
+                 domain=BASE_DOMAIN + 2)
 
 
 def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period(tmp_path):
@@ -296,3 +299,25 @@ def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
         n.stop()
     assert n.proc.returncode == 0, n.output()[-2000:]
     assert "foreign publisher on /heli/joint_states: node 'student_sim'" in n.output()
+
+
+def test_a_trip_ends_a_run_with_a_duration_and_faults_count_from_arming(tmp_path):
+    """A frozen encoder 2 s after arming trips the driver: the run ends (exit 6, the reason in the last line),
+    outputs off, instead of running disarmed forever; the fault came after 2 s of armed time, not 2 s after
+    the board's start (the emulated board's trace: amplifiers first on -> first trip)."""
+    trace = tmp_path / "trace.jsonl"
+    p = subprocess.run([*HELI, "run", "hardware", "--emulated", "--duration", "30", "--set",
+                        "heli_driver.emulated_fault=stuck_encoder", "heli_driver.emulated_fault_after=2.0",
+                        "heli_driver.stuck_time=0.2", f"heli_driver.emulated_trace={trace}"],
+                       capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2)))
+    assert p.returncode == 6, p.stdout[-2000:] + p.stderr[-2000:]
+    last = p.stderr.strip().splitlines()[-1]
+    assert "the run ends: the driver tripped (" in last and "encoder" in last, last
+    events = _trace(trace)
+    armed = next(e for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
+    off = [e for e in events if e["event"] == "write_digital" and e["digital"] == [0, 0] and e["t_ns"] > armed["t_ns"]]
+    assert off, events[-5:]
+    armed_for = (off[0]["board_ns"] - armed["board_ns"]) * 1e-9
+    assert 2.0 + 0.2 <= armed_for < 10.0, armed_for  # the fault at 2 s of armed time, then stuck_time
+    assert events[-1]["digital"] == [0, 0] and events[-1]["analog"] == [0.0, 0.0]

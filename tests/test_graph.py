@@ -347,7 +347,8 @@ def test_hardware_yaml_matches_the_driver_spec_and_the_controller_limits():
     specs = driver_specs()
     assert set(drv) == {s.name for s in specs}
     for s in specs:
-        assert drv[s.name] == s.default and type(drv[s.name]) is type(s.default), s.name
+        value = tuple(drv[s.name]) if isinstance(s.default, tuple) else drv[s.name]
+        assert value == s.default and type(value) is type(s.default), s.name
     ctl, qnt = doc["heli_controller"]["ros__parameters"], doc["heli_quantizer"]["ros__parameters"]
     assert set(ctl) <= {s.name for s in controller_specs()} and set(qnt) <= {s.name for s in quantizer_specs()}
     assert ctl["voltage_limit"] == qnt["limit"] == drv["voltage_limit"] == 18.0

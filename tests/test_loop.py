@@ -44,6 +44,10 @@ def test_armed_loop_publishes_applies_and_closes_the_board_at_the_end():
     assert loop.fresh == 100 and loop.stale == 0
     d = loop.diagnostics()
     assert d["armed"] is True and d["trip"] == "-" and d["board"] == "closed" and d["steps"] == 100
+    # the deadline budget, each from the sample; here the answer comes inside the publish call, so only
+    # "written last" holds
+    assert 0.0 < d["answered_ms_p50"] <= d["published_ms_p50"] <= d["written_ms_p50"]
+    assert d["answered_ms_max"] >= d["answered_ms_p99"] >= d["answered_ms_p50"]
     assert ("info", "armed") in log and ("info", "finished 0.2 s of armed time") in log
     assert not board.is_open and board.card.analog_out.tolist() == [0.0, 0.0] and not board.amplifiers
 
@@ -71,3 +75,25 @@ def test_a_trip_disarms_through_the_hook_and_latches():
     loop.stop()
     assert "pitch" in loop.safety.trip and ("disarmed", "") in log
     assert loop.reset_refusal().startswith("cannot reset, still")
+
+
+def test_a_trip_ends_a_run_with_a_duration_unless_told_to_wait():
+    """With a duration a trip ends the loop (exit 3, board closed); end_on_trip=False keeps it running."""
+    from heli_driver.loop import EXIT_TRIPPED
+
+    for end_on_trip in (True, False):
+        loop, board, log, _ = _loop(lambda ns, q: np.array([0.0, 0.0]), duration=5.0, end_on_trip=end_on_trip)
+        loop.limits = SafetyLimits(pitch_limit=0.01)
+        board.card.x[0] = 0.05
+        loop.request(lambda: loop.arm(True))
+        loop.start()
+        end = time.monotonic() + 10
+        while not loop.safety.trip and time.monotonic() < end:
+            time.sleep(0.01)
+        time.sleep(0.2)
+        if end_on_trip:
+            assert loop.finished and loop.exit_code == EXIT_TRIPPED and not board.is_open
+            assert any(text.startswith("the run ends: tripped (pitch") for _lvl, text in log), log
+        else:
+            assert not loop.finished and board.is_open and not board.amplifiers
+            loop.stop()

@@ -80,7 +80,7 @@ def run_labels(controllers: list[str], bags: list[Path]) -> list[str]:
 def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, export=()) -> Report:
     """Metrics (as batch computes them), figures and exports of the runs in ``bags`` (overlaid); refuses
     gapped data (:class:`GapsError`) unless ``allow_gaps``."""
-    from heli_control.experiment import metrics
+    from heli_control.experiment import WINDOW_STARTS, metrics
     from heli_control.figures import write_figures
 
     from .export import write_trajectory
@@ -97,6 +97,9 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
         raise GapsError(gaps)
     trs = [r.trajectory for r in runs]
     labels = run_labels([tr.controller for tr in trs], bags)
+    if windows is None and len(trs) > 1:  # runs compared over the same windows: up to the shortest run's end
+        end = min(float(tr.t[-1]) for tr in trs)
+        windows = [(a, end) for a in WINDOW_STARTS]
     rows, records, exports = [], [], []
     for label, b, r, tr in zip(labels, bags, runs, trs):
         m = metrics(tr, windows=windows)

@@ -130,9 +130,10 @@ def cmd_run(args) -> int:
         record = str(new_run_dir())
     hardware = args.target == "hardware"
     opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
-                     lockstep=not hardware and args.lockstep, composed=not hardware and args.composed,
+                     lockstep=not hardware and args.lockstep, composed=args.composed,
                      params=args.params, sets=args.sets, record=record, hardware=hardware,
                      emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated),
+                     wait_for_reset=hardware and args.wait_for_reset, rt=hardware and args.rt,
                      domain=args.domain, preflight=args.preflight)
     mode = "lockstep" if opt.lockstep else "real time"
     what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
@@ -443,17 +444,27 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--preflight", type=seconds, default=2.0, metavar="S",
                        help="look this long for another graph in the domain before starting; refuse if one is "
                             "there (0: do not look)")
-        p.set_defaults(func=cmd_run, lockstep=False, composed=False, emulated=False, arm=False)
+        p.set_defaults(func=cmd_run, lockstep=False, composed=False, emulated=False, arm=False, wait_for_reset=False,
+                       rt=False)
     sim.add_argument("--duration", type=duration, default=30.0, help="seconds of plant time")
     mode = sim.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="the plant waits for each command (deterministic)")
     mode.add_argument("--realtime", action="store_true", help="the plant's timer paces the graph (the default mode)")
     sim.add_argument("--composed", action="store_true", help="all nodes in one process")
+    hw.add_argument("--composed", action="store_true",
+                    help="driver, controller and quantizer in one process: each step read, controlled, quantized "
+                         "and written on the board loop's thread (the recorder stays a process of its own)")
     hw.add_argument("--duration", type=armed_duration, default=0.0,
                     help="seconds of armed time, then stop (0: until Ctrl-C)")
     hw.add_argument("--emulated", action="store_true",
                     help="the emulated Aero 2 board (heli_sim's model; runs anywhere; armed once the graph is up)")
     hw.add_argument("--arm", action="store_true", help="arm the driver once the graph is up (otherwise: heli arm)")
+    hw.add_argument("--rt", action="store_true",
+                    help="real-time settings for the board loop: SCHED_FIFO priority 50, memory locked (a refused "
+                         "setting: one line saying which limit to raise, and the run goes on)")
+    hw.add_argument("--wait-for-reset", action="store_true",
+                    help="with --duration: a trip does not end the run (heli reset, heli arm go on); default: a trip "
+                         "ends it, exit code 6")
 
     rp = _sub(sub, "report", help="metrics table and figures of recorded runs, from the bags alone (several: "
                                   "overlaid, e.g. hardware against sim)")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from heli_msgs_py.interface import NODE_NAMES, expected_text
 
-__all__ = ["NodeDef", "SIM_GRAPH", "HARDWARE_GRAPH", "GRAPHS", "COMPOSED_MODULE", "RECORDER", "ARM_SETTLE",
+__all__ = ["NodeDef", "SIM_GRAPH", "HARDWARE_GRAPH", "GRAPHS", "COMPOSED_MODULES", "RECORDER", "ARM_SETTLE",
            "node_names", "expected_publishers"]
 
 
@@ -44,8 +44,8 @@ HARDWARE_GRAPH = (
             ("voltage_quantized",), "heli_control.quantizer_node:quantizer_specs"),
 )
 GRAPHS = {"sim": SIM_GRAPH, "hardware": HARDWARE_GRAPH}
-#: The sim graph's three nodes in one process (``--composed``).
-COMPOSED_MODULE = "heli_control.composed"
+#: Each graph's three nodes in one process (``--composed``).
+COMPOSED_MODULES = {"sim": "heli_control.composed", "hardware": "heli_driver.composed"}
 #: The recorder: started first (so it hears every node from its first message), stopped last.
 RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_msgs_py.recorder_node", (), (),
                    "heli_msgs_py.recorder_node:recorder_specs")

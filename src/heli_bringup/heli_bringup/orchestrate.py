@@ -25,10 +25,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from heli_driver.loop import EXIT_TRIPPED
 from heli_msgs_py.interface import parse_expected
 from heli_msgs_py.recorder_node import EXIT_IO
 
-from .graphs import ARM_SETTLE, COMPOSED_MODULE, GRAPHS, RECORDER, expected_publishers, node_names
+from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, RECORDER, expected_publishers, node_names
 from .paths import config_dir
 
 
@@ -122,6 +123,8 @@ class RunOptions:
     hardware: bool = False  # the driver instead of the sim (real time only, the driver in its own process)
     emulated: bool = False  # hardware graph on the emulated board
     arm: bool = False  # hardware graph: arm the driver at start
+    wait_for_reset: bool = False  # hardware graph with a duration: a trip does not end the run
+    rt: bool = False  # hardware graph: the board loop at SCHED_FIFO 50 with its memory locked
     timeout: float | None = None  # wall seconds before the run is aborted as failed
     domain: int | None = None  # ROS_DOMAIN_ID for every process (None: the environment's)
     preflight: float = 2.0  # s to look for another graph in the domain before starting anything (0: none)
@@ -131,6 +134,9 @@ class RunOptions:
 EXIT_REFUSED = 3  # another graph in the domain: refused before anything started
 EXIT_RECORDING = 4  # the recorder could not write the bag (disk full, directory removed, permission)
 EXIT_LOST = 5  # the run ended, but the bag lacks messages the nodes published
+EXIT_TRIPPED_RUN = 6  # the hardware run (with a duration) ended on a trip of the driver
+#: ``--rt``: the board loop's SCHED_FIFO priority (ros2_control's controller_manager default).
+RT_PRIORITY = 50
 #: The recorder's time to drain on the way out (its drain_timeout) plus a margin, before SIGKILL, s.
 RECORDER_GRACE = 20.0
 #: Plant seconds a recording is assumed to last when the run has no duration (the hardware graph).
@@ -223,16 +229,17 @@ def build_children(opt: RunOptions) -> list[Child]:
     graph = graph_of(opt)
     sets = checked_sets(opt, graph, parse_sets(opt.sets, graph))
     subscribers = opt.wait_for_subscribers + (1 if opt.record else 0)
-    if opt.hardware and (opt.lockstep or opt.composed):
-        raise ValueError("the hardware graph runs in real time with the driver in its own process "
-                         "(no --lockstep, no --composed)")
+    if opt.hardware and opt.lockstep:
+        raise ValueError("the hardware graph runs in real time (no --lockstep)")
     base = {
         "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
                      f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"]
                     + (["wait_for_recorder:=true"] if opt.record and opt.lockstep and _records_measurements(opt)
                        else []),
         "heli_driver": [f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}",
-                        f"emulated_case:={opt.case}"] + (["board:=emulated"] if opt.emulated else []),
+                        f"emulated_case:={opt.case}"] + (["board:=emulated"] if opt.emulated else [])
+                       + (["wait_for_reset:=true"] if opt.wait_for_reset else [])
+                       + ([f"realtime_priority:={RT_PRIORITY}", "lock_memory:=true"] if opt.rt else []),
         "heli_controller": [f"controller:={opt.controller}"],
         "heli_quantizer": [],
     }
@@ -257,8 +264,8 @@ def build_children(opt: RunOptions) -> list[Child]:
             argv += ["-p", item]
         recorder = [Child(RECORDER.name, argv, nodes=(RECORDER.name,), grace=RECORDER_GRACE)]
     if opt.composed:  # one process: node-scoped overrides go through a generated params file
-        argv = [py, "-m", COMPOSED_MODULE, "--ros-args"]
-        for cfg in dict.fromkeys(c for n in graph for c in n.configs):
+        argv = [py, "-m", COMPOSED_MODULES["hardware" if opt.hardware else "sim"], "--ros-args"]
+        for cfg in _config_order(graph):
             argv += ["--params-file", str(config / cfg)]
         overrides = _override_file(per_node)
         argv += extra_files + ["--params-file", str(overrides)]
@@ -273,6 +280,18 @@ def build_children(opt: RunOptions) -> list[Child]:
             argv += ["-p", item]
         children.append(Child(n.name, argv, nodes=(n.name,)))
     return children + recorder
+
+
+def _config_order(graph) -> list[str]:
+    """One params-file list for all the graph's nodes that keeps each node's order (a file named again
+    moves to the end: hardware.yaml after controller.yaml and quantizer.yaml, which it overrides)."""
+    order: list[str] = []
+    for n in graph:
+        for cfg in n.configs:
+            if cfg in order:
+                order.remove(cfg)
+            order.append(cfg)
+    return order
 
 
 def _records_measurements(opt: RunOptions) -> bool:
@@ -545,6 +564,11 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                   f"{rec.get('safe_until', 'its last flush')}; stopping the graph. `heli bag recover "
                   f"{opt.record}` makes it a whole bag", file=sys.stderr)
             code = EXIT_RECORDING
+        elif failed is not None and opt.hardware and failed == (plant.name, EXIT_TRIPPED):
+            trip = monitor.status.get(plant.name, {}).get("trip", "see the driver's log")
+            print(f"heli: the run ends: the driver tripped ({trip}); 0 V, amplifiers off "
+                  f"(--wait-for-reset keeps a tripped run waiting for heli reset)", file=sys.stderr)
+            code = EXIT_TRIPPED_RUN
         elif failed is not None:
             print(f"heli: node {failed[0]} exited with code {failed[1]}; stopping the graph", file=sys.stderr)
             code = 1

@@ -116,7 +116,9 @@ class ControllerNode(Node):
         self._applied = APPLIED.make()
         self._pub_applied = self.create_publisher(Float64MultiArray, TOPICS["parameters_applied"], LOOP_WRITER_QOS)
         loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, CONTROL_QOS, bus)
-        self.health.periodic(1.0, self._diagnostics)
+        # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
+        # housekeeping then runs on this node's timer, not in the loop
+        self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))
 
     def _apply(self, cfg: Config, new_instance: bool) -> None:
         if new_instance:

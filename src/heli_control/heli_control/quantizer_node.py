@@ -50,7 +50,9 @@ class QuantizerNode(Node):
         self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], LOOP_WRITER_QOS,
                                   self.health.published, bus)
         loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS, bus)
-        self.health.periodic(1.0, self._diagnostics)
+        # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
+        # housekeeping then runs on this node's timer, not in the loop
+        self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         parsed = self.health.parse(TOPICS["voltage_command"], self._read_command, msg)

@@ -31,6 +31,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
+from heli_msgs_py.intra import LoopPublisher, loop_subscription
 from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state,
                                     make_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
@@ -69,13 +70,20 @@ def driver_specs() -> list[ParamSpec]:
         ParamSpec("velocity_source", "tachometer", "tachometer (board channels 14002/14003) or difference "
                   "(encoder differences, 10 ms low-pass)", choices=("tachometer", "difference"), read_only=True),
         ParamSpec("duration", 0.0, "stop after this much armed time, s (0: never)", lo=0.0, hi=1e6, read_only=True),
+        ParamSpec("wait_for_reset", False, "with a duration: a trip does not end the run (it waits for reset and "
+                  "re-arming); without one a trip never ends it", read_only=True),
+        ParamSpec("lock_memory", False, "lock the driver's memory (mlockall): no page fault in the loop",
+                  read_only=True),
+        ParamSpec("cpu_affinity", (-1,), "CPUs the board loop thread may run on (-1: any)", lo=-1, hi=1023,
+                  read_only=True),
         ParamSpec("realtime_priority", 0, "SCHED_FIFO priority of the board loop thread (0: normal scheduling)",
                   lo=0, hi=99, read_only=True),
         ParamSpec("wait_for_subscribers", 1, "publish once this many nodes subscribe to the measurements",
                   lo=0, hi=100, read_only=True),
         ParamSpec("emulated_case", 2, "emulated board: Section IV uncertainty case", choices=(1, 2), read_only=True),
         ParamSpec("emulated_fault", "", "emulated board: injected fault", choices=FAULTS, read_only=True),
-        ParamSpec("emulated_fault_after", 0.0, "emulated board: fault starts this long after start, s", lo=0.0,
+        ParamSpec("emulated_fault_after", 0.0, "emulated board: fault starts this long after the amplifiers are "
+                  "first enabled (armed), s", lo=0.0,
                   hi=1e6, read_only=True),
         ParamSpec("emulated_trace", "", "emulated board: append every output change to this file (JSON lines)",
                   read_only=True),
@@ -91,8 +99,11 @@ def _limits(v: dict) -> safety.SafetyLimits:
 
 
 class DriverNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, bus=None, **kwargs):
         super().__init__(NODE_NAMES["driver"], **kwargs)
+        if bus is not None and not bus.threaded:
+            raise StartupError("heli_driver: a composed driver needs a threaded bus (its loop drains it)")
+        self._bus = bus
         self.limit_chain = LimitChain(self, "driver")
         self.live = LiveParams(self, driver_specs(), _limits, rule=self.limit_chain.rule)
         p = self.live.values
@@ -122,10 +133,13 @@ class DriverNode(Node):
                           disarmed=self._disarmed, take_limits=self.live.take)
         self.loop = BoardLoop(board, self.live.snapshot, hooks, rate_hz=p["rate_hz"], command_wait=p["command_wait"],
                               duration=p["duration"], stall_timeout=p["hil_watchdog_timeout"],
-                              velocity_source=p["velocity_source"], realtime_priority=p["realtime_priority"])
-        self._pub_js = self.create_publisher(JointState, TOPICS["joint_states"], LOOP_WRITER_QOS)
-        self._sub = self.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
-                                             CONTROL_QOS)
+                              velocity_source=p["velocity_source"], realtime_priority=p["realtime_priority"],
+                              end_on_trip=not p["wait_for_reset"], lock_memory=p["lock_memory"],
+                              cpus=tuple(c for c in p["cpu_affinity"] if c >= 0))
+        self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], LOOP_WRITER_QOS, self.health.published,
+                                     bus)
+        self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
+                                      CONTROL_QOS, bus)
         self.create_service(SetBool, "~/arm", self._srv_arm)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(Trigger, "~/zero_encoders", self._srv_zero)
@@ -147,8 +161,9 @@ class DriverNode(Node):
 
     # -- the loop's hooks (loop thread) ----------------------------------------------------
     def _publish(self, ns: int, position, velocity) -> None:
-        self._pub_js.publish(fill_joint_state(self._js, ns, position, velocity))
-        self.health.published[TOPICS["joint_states"]] += 1
+        self._pub_js.publish(fill_joint_state(self._js, ns, position, velocity))  # counts it
+        if self._bus is not None:  # composed: controller and quantizer answer now, on this thread
+            self._bus.drain()
 
     def _may_publish(self) -> bool:
         return self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1

@@ -19,7 +19,8 @@ What it emulates (facts: Quanser Aero 2 user manual and HIL API documentation):
 - the watchdog: expiration states set before ``watchdog_start``; not reloaded within the
   timeout -> analog outputs to their expiration state, digital outputs low, LEDs blue, and
   every output write raises -QERR_HIL_WATCHDOG_EXPIRED until ``watchdog_clear``;
-- faults (``fault`` and ``fault_after`` s after the task starts): ``stuck_encoder``
+- faults (``fault``, ``fault_after`` s after the amplifiers are first enabled — armed — on
+  the board's clock): ``stuck_encoder``
   (counts and tachometers freeze), ``failing_reads`` (``task_read`` raises),
   ``hung_board`` (``task_read`` never returns while the board is open).
 
@@ -117,6 +118,7 @@ class EmulatedHIL:
         self.x = np.zeros(4)  # pitch, yaw, rates: the helicopter starts level and at rest
         self.t_model = 0.0  # model time of self.x (s since open)
         self._t_run: float | None = None  # t_model when the amplifiers were first enabled
+        self._armed_at: float | None = None  # ... on the board's clock (faults count from there)
         self.samples_read = 0  # samples the driver has taken from the task (the trace's "sample")
         self.wd_reloaded = 0.0  # when the watchdog was last reloaded (board clock)
         self._t0 = 0.0
@@ -126,7 +128,6 @@ class EmulatedHIL:
         self.offsets = np.zeros(4, dtype=np.int64)  # counts at zeroing
         self._frozen: np.ndarray | None = None
         self.task: _Task | None = None
-        self._task_started_at = 0.0
         self.wd_timeout = 0.0
         self.wd_deadline = math.inf
         self.wd_expired = False
@@ -209,8 +210,8 @@ class EmulatedHIL:
         return counts
 
     def _faulty(self, kind: str) -> bool:
-        return (self.fault == kind and self.task is not None and self.task.running
-                and self._clock() - self._task_started_at >= self.fault_after)
+        return (self.fault == kind and self.task is not None and self.task.running and self._armed_at is not None
+                and self._clock() - self._armed_at >= self.fault_after)
 
     def _sample(self, analog_ch, encoder_ch, other_ch):
         counts = self._counts()
@@ -295,6 +296,7 @@ class EmulatedHIL:
             self.digital_out[c] = 1 if v else 0
             if self._t_run is None and v:
                 self._t_run = self.t_model
+                self._armed_at = self._clock()
 
         self._write("write_digital", channels, num_channels, buffer, np.int8, store)
 
@@ -335,7 +337,6 @@ class EmulatedHIL:
             task.period = 1.0 / float(frequency)
             task.next_due = self._clock()
             task.running = True
-            self._task_started_at = self._clock()
             task.buffer = deque(maxlen=task.samples_in_buffer)
             self._emit("task_start")
 

@@ -15,13 +15,13 @@ limits (``take_limits``), calls :meth:`supervise` from a timer, and publishes wh
 :meth:`diagnostics` returns.  Stamps are board time, ``k / rate_hz`` from the first published
 sample, so a re-arm after a disarm shows as a gap (the controller then restarts).
 
-Every way out of the loop (end of ``duration``, :meth:`stop`, a board error, a bug) ends in
-``Aero2Board.close()``: 0 V, amplifiers off, LED red, task stopped, board closed.
+Every way out of the loop (end of ``duration``, a trip during a run with a ``duration`` unless
+``end_on_trip`` is off, :meth:`stop`, a board error, a bug) ends in ``Aero2Board.close()``: 0 V,
+amplifiers off, LED red, task stopped, board closed.
 """
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections import deque
@@ -35,10 +35,11 @@ from heli_msgs_py.stats import Window
 from . import safety
 from .board import LED, Aero2Board, BoardError, DifferenceVelocity, SampleClock, WatchdogExpired
 
-__all__ = ["BoardLoop", "LoopHooks", "EXIT_BOARD", "EXIT_CRASH"]
+__all__ = ["BoardLoop", "LoopHooks", "EXIT_BOARD", "EXIT_CRASH", "EXIT_TRIPPED"]
 
-#: Exit codes of the driver: the board failed or hung; the loop itself crashed (a bug).
-EXIT_BOARD, EXIT_CRASH = 4, 5
+#: Exit codes of the driver: a trip ended a run with a duration; the board failed or hung; the loop
+#: itself crashed (a bug).
+EXIT_TRIPPED, EXIT_BOARD, EXIT_CRASH = 3, 4, 5
 
 
 @dataclass
@@ -57,7 +58,8 @@ class BoardLoop:
 
     def __init__(self, board: Aero2Board, limits: safety.SafetyLimits, hooks: LoopHooks, *, rate_hz: float,
                  command_wait: float, duration: float = 0.0, stall_timeout: float = 0.1,
-                 velocity_source: str = "tachometer", realtime_priority: int = 0):
+                 velocity_source: str = "tachometer", realtime_priority: int = 0, end_on_trip: bool = True,
+                 lock_memory: bool = False, cpus: tuple[int, ...] = ()):
         self.board = board
         self.limits = limits
         self.hooks = hooks
@@ -65,10 +67,13 @@ class BoardLoop:
         self.period_ns = int(round(1e9 / rate_hz))
         self.command_wait = command_wait
         self.duration = duration
+        self.end_on_trip = end_on_trip and duration > 0.0  # a run of a given length ends on a trip
         # the software watchdog's limit: as the HIL watchdog's (Python can pause for a few ms, so the
         # period itself would be too tight)
         self.stall_timeout = stall_timeout
         self.realtime_priority = realtime_priority
+        self.lock_memory = lock_memory
+        self.cpus = tuple(cpus)
         self._velocity = DifferenceVelocity() if velocity_source == "difference" else None
         self.safety = safety.SafetyState()
         self._requests: deque = deque()  # actions for the loop thread (it owns the board and the state)
@@ -87,7 +92,12 @@ class BoardLoop:
         self._last_iteration = None
         self._supervised_at = None  # when supervise() last ran
         self._periods = Window()
-        self._latency = Window()  # sample read -> its command arrived, s
+        self._latency = Window()  # sample read -> its command arrived, s (fresh commands)
+        # the deadline budget, each from the sample's time: measurement published; every answer's arrival,
+        # late ones included (what command_wait is chosen from); the command written to the board
+        self._published = Window()
+        self._answers = Window()
+        self._written = Window()
         self._applied = np.zeros(2)
         self._armed_time = 0.0
         self.last_sample = None
@@ -121,6 +131,8 @@ class BoardLoop:
             # command_timeout after the controller's last measurement, whatever was still in flight
             self._cmd = (h, ns, self._sample_times.get(ns, arrived))
             self._arrived = arrived
+            if ns in self._sample_times:
+                self._answers.add(arrived - self._sample_times[ns])
             if ns == self._pub_ns:
                 self._answer.set()
 
@@ -197,7 +209,8 @@ class BoardLoop:
             if new is not None:
                 self.limits = new
             velocity = sample.velocity if self._velocity is None else self._velocity(sample.position, self.period)
-            if self.safety.armed and not self.safety.trip and hooks.may_publish():
+            measured = self.safety.armed and not self.safety.trip and hooks.may_publish()
+            if measured:
                 self._measure(sample, velocity, sample_time)
             h, _ns, arrived = self._cmd
             self.safety, out = safety.step(self.safety, time.monotonic(), h, arrived, sample.position,
@@ -207,6 +220,8 @@ class BoardLoop:
                 hooks.log("error" if out.led == "tripped" else "info", out.event)
             try:
                 self._apply(out)
+                if measured:
+                    self._written.add(time.monotonic() - sample_time)
             except WatchdogExpired as e:  # the loop was late: the board has put the outputs off
                 board.recover_watchdog()
                 self.safety = safety.latch(self.safety, f"HIL watchdog expired ({e})")
@@ -218,6 +233,10 @@ class BoardLoop:
                 led = out.led
             if out.led == "tripped":
                 hooks.disarmed()
+                if self.end_on_trip:
+                    hooks.log("error", f"the run ends: tripped ({self.safety.trip})")
+                    self.exit_code = EXIT_TRIPPED
+                    return
             if self.duration > 0.0 and self._armed_time >= self.duration - 1e-9:
                 hooks.log("info", f"finished {self.duration:g} s of armed time")
                 return
@@ -233,6 +252,7 @@ class BoardLoop:
             self._sample_times[ns] = sample_time
             self._sample_times.pop(ns - 100 * self.period_ns, None)
         self.hooks.publish(ns, sample.position, velocity)
+        self._published.add(time.monotonic() - sample_time)
         wait = sample_time + self.command_wait - time.monotonic()
         if wait > 0:  # never past the sample's deadline, so the loop cannot fall behind
             self._answer.wait(wait)
@@ -244,17 +264,11 @@ class BoardLoop:
         self._armed_time += self.period
 
     def _realtime(self) -> None:
-        """SCHED_FIFO for this thread when ``realtime_priority`` > 0 (off by default: on a machine with
-        few cores the loop thread then competes with the controller's process; README, "Running on the
-        Aero 2")."""
-        if self.realtime_priority <= 0:
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
-            self.hooks.log("info", f"board loop at SCHED_FIFO priority {self.realtime_priority}")
-        except (PermissionError, OSError) as e:
-            self.hooks.log("warning", f"no real-time priority for the board loop ({e}): give the user rtprio "
-                                      f"(README, \"Running on the Aero 2\") or set realtime_priority 0")
+        """The opt-in real-time settings of this thread (heli_driver.realtime; off by default: on a machine
+        with few cores a SCHED_FIFO loop thread competes with the controller's process)."""
+        from .realtime import apply_realtime
+
+        apply_realtime(self.realtime_priority, self.lock_memory, self.cpus, self.hooks.log)
 
     def _apply(self, out: safety.Output) -> None:
         board = self.board
@@ -320,4 +334,8 @@ class BoardLoop:
                   "sim_time": self._armed_time, "steps": self.fresh + self.stale}  # measurements published
         values.update(self._periods.summary_ms("period"))
         values.update(self._latency.summary_ms("latency"))
+        # the deadline budget (from the sample): published, answered (every answer, late ones too), written
+        values.update(self._published.summary_ms("published", with_max=True))
+        values.update(self._answers.summary_ms("answered", with_max=True))
+        values.update(self._written.summary_ms("written", with_max=True))
         return values

@@ -26,9 +26,15 @@ __all__ = ["IntraProcessBus", "LoopPublisher", "loop_subscription"]
 
 
 class IntraProcessBus:
-    """Same-process delivery of loop messages (one per composed process)."""
+    """Same-process delivery of loop messages (one per composed process).
 
-    def __init__(self):
+    ``threaded``: the plant publishes from a thread of its own (the driver's board loop) and drains the
+    bus itself, right after publishing, so the whole read -> control -> quantize -> write chain of a step
+    runs on that thread (as ros2_control's loop does); the executor never drains it.  The nodes' other
+    callbacks (parameters, services, timers) stay on the executor's thread."""
+
+    def __init__(self, threaded: bool = False):
+        self.threaded = threaded
         self._callbacks: dict[str, list] = {}
         self._publishers: Counter[str] = Counter()
         self._queue: deque = deque()

@@ -12,6 +12,7 @@ at its next step boundary, so one step never sees half a change.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -103,6 +104,7 @@ class LiveParams:
         self.values = declare(node, specs)
         self.snapshot = build(dict(self.values))
         self._pending = None
+        self._lock = threading.Lock()  # take() may run on another thread (the composed hardware graph's loop)
         #: changes accepted since start (one per successful set, as /parameter_events has one event each)
         self.accepted = 0
         node.add_on_set_parameters_callback(self._on_set)
@@ -123,14 +125,16 @@ class LiveParams:
             result.successful = False
             result.reason = str(e)
             return result
-        self.values = values
-        self._pending = snapshot
-        self.accepted += 1
+        with self._lock:
+            self.values = values
+            self._pending = snapshot
+            self.accepted += 1
         return result
 
     def take(self):
         """The snapshot accepted since the last call, or ``None``."""
-        snap, self._pending = self._pending, None
-        if snap is not None:
-            self.snapshot = snap
-        return snap
+        with self._lock:
+            snap, self._pending = self._pending, None
+            if snap is not None:
+                self.snapshot = snap
+            return snap

@@ -1,0 +1,36 @@
+"""The hardware graph composed in one process: heli_driver, heli_controller, heli_quantizer.
+
+Three nodes (each with its own name, parameters, services and /diagnostics, as in separate
+processes) and one executor for their parameters, services and timers.  The loop does not go
+through the executor: the driver's board loop thread publishes the measurement on a threaded
+intra-process bus (heli_msgs_py.intra) and drains it at once, so the controller and the quantizer
+answer on that thread and the command is back before the loop waits for it — read, control,
+quantize, write in one thread, as ros2_control runs a hardware interface.  Observers outside the
+process (recorder, ros2 topic echo, Foxglove) get every loop message over DDS.
+
+Safety in this shape (tests/test_driver.py): an exception in the controller or the quantizer ends
+the board loop (0 V, amplifiers off, board closed, exit 5); a controller that stops answering leaves
+each measurement without a command, and the command watchdog holds 0 V; the whole process stalled
+leaves the HIL watchdog unreloaded, and the board turns its outputs off.
+"""
+
+import sys
+from functools import partial
+
+from heli_control.controller_node import ControllerNode
+from heli_control.quantizer_node import QuantizerNode
+from heli_msgs_py.intra import IntraProcessBus
+from heli_msgs_py.runner import run_nodes
+
+from .driver_node import DriverNode
+
+
+def main(args=None):
+    bus = IntraProcessBus(threaded=True)  # drained by the driver's loop thread, never by the executor
+    # the driver last: its board loop starts in its constructor, and the others subscribe to the bus first
+    nodes = [partial(ControllerNode, bus=bus), partial(QuantizerNode, bus=bus), partial(DriverNode, bus=bus)]
+    sys.exit(run_nodes(nodes, args=args))
+
+
+if __name__ == "__main__":
+    main()
