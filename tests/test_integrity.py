@@ -133,6 +133,25 @@ def test_a_bag_with_messages_removed_is_refused_by_report_with_the_gap_named(loc
     assert "steps in [5,10] s" in p.stdout
 
 
+def test_missing_steps_are_gaps_unless_the_counts_show_they_were_never_published():
+    """A real-time controller that did not answer a measurement leaves a step incomplete, not a gap in the
+    recording; the same hole with the publisher's count above the bag's (or with no count) is a gap."""
+    from heli_bringup.from_messages import find_gaps
+
+    period = 2_000_000
+    js = set(range(0, 20 * period, period))
+    answered = js - {4 * period, 5 * period}
+    stamps = {"joint_states": js, "voltage_command": answered}
+    cmd = TOPICS["voltage_command"]
+    gaps, incomplete = find_gaps(stamps, period, {cmd: (18, 18), TOPICS["joint_states"]: (20, 20)})
+    assert gaps == [] and incomplete == [f"{cmd}: 2 of 20 steps missing, at t = 0.008-0.010 s (never published: "
+                                         "nothing was lost in the recording)"]
+    gaps, incomplete = find_gaps(stamps, period, {cmd: (20, 18)})
+    assert incomplete == [] and gaps == [f"{cmd}: 2 of 20 steps missing, at t = 0.008-0.010 s",
+                                         f"{cmd}: the bag holds 18 of the 20 messages published"]
+    assert find_gaps(stamps, period, {})[0] == [f"{cmd}: 2 of 20 steps missing, at t = 0.008-0.010 s"]
+
+
 def test_a_run_whose_bag_lacks_published_messages_exits_nonzero_naming_them(tmp_path, capsys):
     from heli_bringup.orchestrate import EXIT_LOST, check_recording
 

@@ -34,7 +34,8 @@ class GapsError(BagError):
 class Report:
     labels: list[str]
     metrics: list[dict]
-    gaps: dict[str, list[str]]  # bag -> what it lacks (only bags with gaps)
+    gaps: dict[str, list[str]]  # bag -> what it lost (only bags with gaps)
+    incomplete: dict[str, list[str]]  # bag -> steps never published (only bags with such)
     non_defaults: dict[str, list[str]]  # bag -> recorded parameters that differ from the defaults
     figures: list[Path]
     exports: list[Path]
@@ -106,7 +107,7 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
         m["controller_us_median"] = float("nan")  # wall time per step is not in the bag
         rows.append(m)
         records.append(run_record(label, str(b), m, tr.scenario, recorded_config(r.parameters).params,
-                                  gaps=r.gaps, non_defaults=non_defaults(r.parameters)))
+                                  gaps=r.gaps, incomplete=r.incomplete, non_defaults=non_defaults(r.parameters)))
         stem = "trajectory" if len(bags) == 1 else f"trajectory-{label.replace(' ', '_').replace('/', '_')}"
         exports += [write_trajectory(tr, out / f"{stem}.{kind}", kind) for kind in export]
     write_metrics(out, "report", records)
@@ -115,8 +116,9 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
     if len(trs) == 1:
         title = scenario_title(trs[0].scenario, trs[0].controller)
     figures = write_figures(trs, out, title=title, labels=labels)
-    return Report(labels, rows, gaps, {str(b): non_defaults(r.parameters) for b, r in zip(bags, runs)},
-                  figures, exports, [len(tr.t) for tr in trs])
+    return Report(labels, rows, gaps, {str(b): r.incomplete for b, r in zip(bags, runs) if r.incomplete},
+                  {str(b): non_defaults(r.parameters) for b, r in zip(bags, runs)}, figures, exports,
+                  [len(tr.t) for tr in trs])
 
 
 def parse_controller_sets(sets: list[str]) -> dict[str, str]:

@@ -188,6 +188,11 @@ def cmd_report(args) -> int:
         print(f"heli: {bag} has gaps; the metrics are over the steps present (see the steps rows):", file=sys.stderr)
         for g in gaps:
             print(f"  {g}", file=sys.stderr)
+    for bag, lines in r.incomplete.items():
+        print(f"heli: {bag}: some steps were never complete in the run; the metrics are over the complete ones "
+              f"(see the steps rows):")
+        for line in lines:
+            print(f"  {line}")
     print(format_table(r.metrics, r.labels))
     print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in r.figures + r.exports) + f" in {out}")
     return 0

@@ -143,7 +143,8 @@ class RecordedRun:
 
     trajectory: Trajectory
     parameters: dict[str, dict]
-    gaps: list[str]  # one line per topic with missing steps or messages; empty: complete
+    gaps: list[str]  # messages lost to the recording (or not known not to be), one line per topic
+    incomplete: list[str]  # steps whose messages were never published (real time: unanswered measurements)
 
 
 def read_run(bag) -> RecordedRun:
@@ -151,7 +152,7 @@ def read_run(bag) -> RecordedRun:
     params = read_parameters(bag)
     controller, scenario, kc = scenario_from_parameters(params)
     tr, stamps = _read(messages_from_bag(bag), controller, scenario, kc)
-    return RecordedRun(tr, params, find_gaps(stamps, int(round(scenario.period * 1e9)), counts_of_bag(bag)))
+    return RecordedRun(tr, params, *find_gaps(stamps, int(round(scenario.period * 1e9)), counts_of_bag(bag)))
 
 
 def _ranges(stamps: list[int], period_ns: int, limit: int = 3) -> str:
@@ -168,21 +169,32 @@ def _ranges(stamps: list[int], period_ns: int, limit: int = 3) -> str:
     return "t = " + ", ".join(runs[:limit]) + more
 
 
-def find_gaps(stamps: dict[str, set[int]], period_ns: int, counts: dict[str, tuple[int, int]]) -> list[str]:
-    """What a trajectory lacks: per loop topic, the steps without a message between the first
-    measurement and the last step every topic reached (a recording cut short shows in the counts),
-    and every topic whose publishers sent more than the bag holds (``counts``: topic -> (published,
-    recorded))."""
-    out = []
+def find_gaps(stamps: dict[str, set[int]], period_ns: int,
+              counts: dict[str, tuple[int, int]]) -> tuple[list[str], list[str]]:
+    """What a trajectory lacks, as ``(gaps, incomplete)``.
+
+    Per loop topic, the steps without a message between the first measurement and the last step every
+    topic reached (a recording cut short shows in the counts).  Where the topic's publishers sent no more
+    than the bag holds (``counts``: topic -> (published, recorded)), those messages never existed — a
+    measurement the controller did not answer in real time (its keep-last reader dropped it, or it came
+    too late), steps the plant did not publish (disarmed) — and the run is ``incomplete`` there, not
+    gapped.  ``gaps``: every topic whose publishers sent more than the bag holds, and missing steps on a
+    topic nobody's count covers (a bag without counts: loss cannot be ruled out)."""
+    gaps, incomplete = [], []
     present = [v for v in stamps.values() if v]
     if present and stamps.get("joint_states"):
         first, last = min(stamps["joint_states"]), min(max(v) for v in present)
         grid = range(first, last + 1, period_ns)
         for key, seen in stamps.items():
             lacking = [s for s in grid if s not in seen]
-            if lacking:
-                out.append(f"{TOPICS[key]}: {len(lacking)} of {len(grid)} steps missing, at "
-                           f"{_ranges(lacking, period_ns)}")
+            if not lacking:
+                continue
+            line = f"{TOPICS[key]}: {len(lacking)} of {len(grid)} steps missing, at {_ranges(lacking, period_ns)}"
+            sent = counts.get(TOPICS[key])
+            if sent is not None and sent[0] <= sent[1]:
+                incomplete.append(line + " (never published: nothing was lost in the recording)")
+            else:
+                gaps.append(line)
     for topic, n in missing(counts).items():
-        out.append(f"{topic}: the bag holds {counts[topic][1]} of the {counts[topic][0]} messages published")
-    return out
+        gaps.append(f"{topic}: the bag holds {counts[topic][1]} of the {counts[topic][0]} messages published")
+    return gaps, incomplete

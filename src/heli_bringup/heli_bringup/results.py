@@ -8,7 +8,8 @@
                               "quantizer": {delta, u_min, mode, voltage_limit}},
                "changed": {...},                          # rerun: what --set / --controller changed
                "live_changes": [...], "overridden": [...], # rerun: the recorded timeline applied / not
-               "gaps": [...],                             # report: what the bag lacks (empty: nothing)
+               "gaps": [...],                             # report: what the recording lost (empty: nothing)
+               "incomplete": [...],                       # report: steps never complete in the run itself
                "metrics": {steps, windows, steps_<a>_<b>, rms_z1_pitch_<a>_<b>, ...}}]}
 
 NaN is written as null (JSON has no NaN).
