@@ -346,7 +346,10 @@ def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
-    stamps = [read_joint_state(deserialize_message(d, JointState))[0] for d in messages_from_bag(bag)["joint_states"]]
+    # a measurement resent at the start (its first answer came after resend_timeout: a loaded machine) is
+    # recorded twice; the steps are the distinct stamps
+    stamps = sorted({read_joint_state(deserialize_message(d, JointState))[0]
+                     for d in messages_from_bag(bag)["joint_states"]})
     steps = np.diff(stamps)
     assert len(stamps) > 1000 and np.all(steps == 2_000_000), "a step is missing between first and last"
     last_wall = max(p for _t, _l, p, _d in iter_messages(bag))

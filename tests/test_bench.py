@@ -31,6 +31,13 @@ RESULT = {
                                    "lost": 0, "plant_time_s": 8.0, "wall_s": 9.5},
     "recorded_lockstep_composed_unpaced": {**_graph(9000.0, 100.0), "lost": 0, "plant_time_s": 8.0, "wall_s": 10.5,
                                            "published_recorded": {"/heli/joint_states": [4001, 4001]}},
+    "hardware_separate": _graph(500.0, 88.0), "hardware_composed": _graph(500.0, 100.0),
+    "hardware_separate_recorded": {**_graph(500.0, 97.5), "lost": 0, "published_recorded": {}},
+    "hardware_composed_recorded": {**_graph(500.0, 99.9), "latency_ms_p99": 0.6, "lost": 0, "published_recorded": {},
+                                   "budget_ms": {"published_ms_p50": 0.05, "published_ms_p99": 0.1,
+                                                 "published_ms_max": 0.4, "answered_ms_p50": 0.3,
+                                                 "answered_ms_p99": 0.6, "answered_ms_max": 2.0,
+                                                 "written_ms_p50": 0.35, "written_ms_p99": 0.7, "written_ms_max": 2.1}},
 }
 
 
@@ -57,6 +64,8 @@ def test_table_has_every_graph_and_target():
     assert "NOT MET  lockstep composed >= 8000 steps/s: 5200" in text
     assert "1 / (1.5 RTT) = 2222 steps/s" in text
     assert "realtime_500_separate: fresh % of 3 runs 99.60 / 99.70 / 99.80" in text
+    assert "hardware_composed_recorded budget from the sample (p50/p99/max ms): published 0.050/0.100/0.400, " \
+           "answered 0.300/0.600/2.000, written 0.350/0.700/2.100" in text
     assert "recorded_lockstep_composed: 8 s of plant time in 9.5 s wall (start to end, drain included), loop 1400 " \
            "steps/s, lost 0" in text
 

@@ -33,6 +33,11 @@ TARGETS = {
     "30 s batch <= 1 s": lambda r: (
         f"{r['controllers']['batch_30s_wall_s']:.2f} s", r["controllers"]["batch_30s_wall_s"] <= 1.0),
     "recorder: no losses": lambda r: (f"{r['recorder_500']['lost']} lost", r["recorder_500"]["lost"] == 0),
+    "hardware composed + recorder: fresh >= 99.5 %, latency p99 <= 1 ms": lambda r: (
+        f"{r['hardware_composed_recorded']['fresh_pct']:.2f} %, {r['hardware_composed_recorded']['latency_ms_p99']:.3f} ms",
+        r["hardware_composed_recorded"]["fresh_pct"] >= 99.5 and r["hardware_composed_recorded"]["latency_ms_p99"] <= 1.0),
+    "hardware separate + recorder: fresh >= 97 %": lambda r: (
+        f"{r['hardware_separate_recorded']['fresh_pct']:.2f} %", r["hardware_separate_recorded"]["fresh_pct"] >= 97.0),
     "recorded composed lockstep: no losses": lambda r: (
         f"{r['recorded_lockstep_composed']['lost']} lost at "
         f"{r['recorded_lockstep_composed']['steps_per_s']:.0f} steps/s", r["recorded_lockstep_composed"]["lost"] == 0),
@@ -51,15 +56,17 @@ def verdicts(res: dict) -> dict[str, tuple[str, bool]]:
 
 
 def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0, record: str | None = None,
-           sets: tuple[str, ...] = ()) -> dict:
+           sets: tuple[str, ...] = (), hardware: bool = False) -> dict:
     from .orchestrate import RunOptions, run_graph
 
-    sets = [*sets] + ([f"heli_sim.rate_hz={rate!r}"] if rate != 500.0 else [])
+    plant = "heli_driver" if hardware else "heli_sim"
+    sets = [*sets] + ([f"{plant}.rate_hz={rate!r}"] if rate != 500.0 else [])
     result: dict = {}
     t0 = time.monotonic()
     code = run_graph(RunOptions(duration=duration, lockstep=lockstep, composed=composed, sets=sets, record=record,
+                                hardware=hardware, emulated=hardware, arm=hardware,
                                 timeout=duration * 20 + 120), result)
-    sim = result.get("status", {}).get("heli_sim", {})
+    sim = result.get("status", {}).get(plant, {})
     f = lambda k: float(sim[k]) if k in sim else math.nan  # noqa: E731
     fresh, stale = f("fresh"), f("stale")
     out = {"exit_code": code, "steps_per_s": f("steps_per_s"),
@@ -70,6 +77,8 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
            "wall_s": time.monotonic() - t0}
     if not math.isnan(out["period_ms_p50"]):
         out["jitter_ms_p99"] = out["period_ms_p99"] - 1e3 / rate
+    if hardware:  # the driver's deadline budget, from the sample (heli_driver.loop)
+        out["budget_ms"] = {k: f(k) for k in sorted(sim) if k.split("_ms_")[0] in ("published", "answered", "written")}
     return out
 
 
@@ -104,12 +113,13 @@ def _controllers(duration: float) -> dict:
     return out
 
 
-def _recorder(duration: float, lockstep: bool = False, composed: bool = False, sets: tuple[str, ...] = ()) -> dict:
+def _recorder(duration: float, lockstep: bool = False, composed: bool = False, sets: tuple[str, ...] = (),
+              hardware: bool = False) -> dict:
     from heli_msgs_py.counts import counts_of_bag
 
     with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp:
         bag = str(Path(tmp) / "bag")
-        g = _graph(duration, lockstep=lockstep, composed=composed, record=bag, sets=sets)
+        g = _graph(duration, lockstep=lockstep, composed=composed, record=bag, sets=sets, hardware=hardware)
         counts = counts_of_bag(bag)
     g["published_recorded"] = {t: list(v) for t, v in counts.items()}
     g["lost"] = sum(p - r for p, r in counts.values())
@@ -218,6 +228,11 @@ def run_bench(quick: bool = False) -> dict:
                       ("recorded_lockstep_composed_unpaced", ("heli_sim.wait_for_recorder=false",))):
         res[key] = _recorder(d * 2.0, lockstep=True, composed=True, sets=sets)
         res[key]["plant_time_s"] = d * 2.0
+    # the emulated hardware graph (armed d s), separate and composed, each without and with the recorder
+    for composed in (False, True):
+        shape = "composed" if composed else "separate"
+        res[f"hardware_{shape}"] = _graph(d, lockstep=False, composed=composed, hardware=True)
+        res[f"hardware_{shape}_recorded"] = _recorder(d, composed=composed, hardware=True)
     return res
 
 
@@ -235,7 +250,8 @@ def table(res: dict) -> str:
     lines += [head, "-" * len(head)]
     for key in ("realtime_500_separate", "realtime_500_composed", "realtime_1000_separate", "realtime_1000_composed",
                 "lockstep_separate", "lockstep_composed", "recorder_500", "recorded_lockstep_composed",
-                "recorded_lockstep_composed_unpaced"):
+                "recorded_lockstep_composed_unpaced", "hardware_separate", "hardware_separate_recorded",
+                "hardware_composed", "hardware_composed_recorded"):
         g = res[key]
         cpu = ", ".join(f"{k.replace('heli_', '')} {v:.0f}" for k, v in g["cpu_pct"].items() if not math.isnan(v))
         lines.append(f"{key:26s} {_fmt(g['steps_per_s'], '{:.0f}'):>8s} {_fmt(g['fresh_pct']):>8s} "
@@ -262,6 +278,12 @@ def table(res: dict) -> str:
     r = res["recorder_500"]
     lines.append("recorder at 500 Hz, published/recorded: " + ", ".join(
         f"{t} {p}/{n}" for t, (p, n) in r["published_recorded"].items()) + f"; lost {r['lost']}")
+    for key in ("hardware_separate", "hardware_separate_recorded", "hardware_composed", "hardware_composed_recorded"):
+        b = res[key].get("budget_ms", {})
+        if b:
+            lines.append(f"{key} budget from the sample (p50/p99/max ms): " + ", ".join(
+                f"{stage} {_fmt(b.get(stage + '_ms_p50'), '{:.3f}')}/{_fmt(b.get(stage + '_ms_p99'), '{:.3f}')}/"
+                f"{_fmt(b.get(stage + '_ms_max'), '{:.3f}')}" for stage in ("published", "answered", "written")))
     for key in ("recorded_lockstep_composed", "recorded_lockstep_composed_unpaced"):
         r = res[key]
         lines.append(f"{key}: {r['plant_time_s']:g} s of plant time in {r['wall_s']:.1f} s wall (start to end, "
