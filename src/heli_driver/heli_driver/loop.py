@@ -256,7 +256,9 @@ class BoardLoop:
         wait = sample_time + self.command_wait - time.monotonic()
         if wait > 0:  # never past the sample's deadline, so the loop cannot fall behind
             self._answer.wait(wait)
-        if self._cmd[1] == ns:
+        # fresh: this sample's command, there by the deadline (composed, the answer comes within the publish
+        # call, so a step that started late is late as a whole: it counts as stale too)
+        if self._cmd[1] == ns and self._arrived - sample_time <= self.command_wait:
             self.fresh += 1
             self._latency.add(self._arrived - sample_time)
         else:
