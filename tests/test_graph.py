@@ -111,8 +111,10 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
         # the probe may lag the graph (it takes every message of four 500 Hz topics), so the switch is
         # found in the data: every step uses k1 = 10 up to one step and k1 = 20 from the next on
         joined = sorted((ns, v) for v, ns in states if ns in js and ns in ref)
-        uses = [20.0 if z2_matches(20.0, v, ns) else 10.0 if z2_matches(10.0, v, ns) else None for ns, v in joined]
-        assert None not in uses
+        # a step with z1 = 0 (the run's first steps: x(0) = x_d(0) = 0) fits either gain: it says nothing
+        fits = [(z2_matches(10.0, v, ns), z2_matches(20.0, v, ns)) for ns, v in joined]
+        assert all(a or b for a, b in fits)
+        uses = [20.0 if b else 10.0 for a, b in fits if a != b]
         switch = uses.index(20.0)
         assert switch >= 50 and len(uses) - switch >= 50 and set(uses[switch:]) == {20.0}, (switch, len(uses))
         assert n_before <= n_changed

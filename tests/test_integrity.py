@@ -61,13 +61,11 @@ def test_lockstep_recording_holds_every_published_message(lockstep_bag):
     assert own == from_diagnostics
 
 
-def test_composed_lockstep_report_equals_batch(lockstep_bag, tmp_path):
+def test_lockstep_report_equals_batch(lockstep_bag, tmp_path):
     from heli_bringup.bag_tools import report
     from heli_control.experiment import Scenario, metrics, run
 
-    mode, bag = lockstep_bag
-    if mode != "composed":
-        pytest.skip("the composed bag is the one that lost most before")
+    _mode, bag = lockstep_bag
     m = report([bag], tmp_path).metrics[0]
     b = metrics(run("irlc", Scenario(case=2, duration=10.0)))
     assert m["windows"] == [[5.0, 10.0]] and m["steps"] == 5001
@@ -208,3 +206,18 @@ def test_rerun_reproduces_a_run_with_two_live_parameter_changes(tmp_path):
     doc = json.loads((tmp_path / "rr" / "metrics.json").read_text())["runs"][0]
     assert [c["values"] for c in doc["live_changes"]] == [{"k1": [12.0, 11.0]}, {"kc": [0.36, 0.27]}]
     assert np.isfinite(doc["metrics"]["max_abs_diff_pitch"])
+
+
+def test_a_5_s_run_has_no_30_s_window():
+    """Windows follow the run: a 5 s run is too short for [5, T] and [10, T] (under 1 s), so its table has
+    the whole run [0, 5] and nothing labelled 30; chosen windows are clipped to the run."""
+    from heli_bringup.tables import format_table
+    from heli_control.experiment import Scenario, metrics, run
+
+    tr = run("pd", Scenario(duration=5.0))
+    m = metrics(tr)
+    assert m["windows"] == [[0.0, 5.0]] and m["steps_0_5"] == 2501
+    text = format_table([m])
+    assert "[0,5] s" in text and "30" not in text and not any("30" in k for k in m)
+    clipped = metrics(tr, windows=[(2.0, 30.0), (4.5, None)])
+    assert clipped["windows"] == [[2.0, 5.0]]  # [4.5, 5] is under 1 s: left out
