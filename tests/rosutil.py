@@ -32,16 +32,23 @@ class RosProbe:
         while not self._stop.is_set() and self.ctx.ok():
             self.ex.spin_once(timeout_sec=0.02)
 
-    def call(self, client, request, timeout=10.0):
+    def call(self, client, request, timeout=10.0, resend: float | None = None):
+        """The service's answer; ``resend``: ask again every that many seconds while unanswered (a request
+        sent while the reply path is still being discovered can be lost in ROS 2, as heli's ServiceClient
+        knows) — only for requests that may safely arrive twice."""
         if not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f"service {client.srv_name} not available")
-        fut = client.call_async(request)
-        end = time.monotonic() + timeout
-        while not fut.done():
+        futures = [client.call_async(request)]
+        sent = time.monotonic()
+        end = sent + timeout
+        while not any(f.done() for f in futures):
             if time.monotonic() > end:
                 raise TimeoutError(f"no answer from {client.srv_name}")
+            if resend is not None and time.monotonic() - sent > resend:
+                futures.append(client.call_async(request))
+                sent = time.monotonic()
             time.sleep(0.01)
-        return fut.result()
+        return next(f for f in futures if f.done()).result()
 
     def close(self):
         self._stop.set()

@@ -489,7 +489,7 @@ def test_a_limit_change_waits_for_a_peer_of_its_graph_not_yet_discovered():
         client = probe.node.create_client(SetParameters, "/heli_controller/set_parameters")
         req = SetParameters.Request(parameters=[Parameter(name="voltage_limit", value=ParameterValue(
             type=ParameterType.PARAMETER_DOUBLE, double_value=1000.0))])
-        result = probe.call(client, req, timeout=30.0).results[0]
+        result = probe.call(client, req, timeout=30.0, resend=2.0).results[0]  # refused each time: safe to repeat
         assert not result.successful and "heli_quantizer's limit is not known here yet" in result.reason, result
     finally:
         probe.close()

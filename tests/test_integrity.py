@@ -171,7 +171,7 @@ def _set(probe, name, value):
     client = probe.node.create_client(SetParameters, "/heli_controller/set_parameters")
     req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
         type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value))])
-    result = probe.call(client, req, timeout=20.0).results[0]
+    result = probe.call(client, req, timeout=20.0, resend=2.0).results[0]  # a lost request is asked again
     assert result.successful, result.reason
 
 
