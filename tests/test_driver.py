@@ -353,9 +353,9 @@ def test_composed_hardware_an_exception_in_the_controller_gives_zero_volts_and_a
         p.stop()
     events = _trace(trace)
     assert code == 5 and "injected controller bug" in p.output(), p.output()[-3000:]
-    armed = _armed_at(events)
+    armed = _armed_at(events)  # the trace has a line per output *change*: the last change to a voltage <= 2 s
     last_volts = max(e["board_ns"] for e in events if e["event"] == "write_analog" and e["analog"] != [0.0, 0.0])
-    assert 1.9 < (last_volts - armed) * 1e-9 < 2.5  # commands for 1000 steps, then none
+    assert 0.5 < (last_volts - armed) * 1e-9 < 2.5  # commands for 1000 steps (2 s), then none
     last = {e["event"]: e for e in events[-6:]}
     assert events[-1]["event"] == "close" and last["write_analog"]["analog"] == [0.0, 0.0]
     assert last["write_digital"]["digital"] == [0, 0]
@@ -371,12 +371,14 @@ def test_composed_hardware_a_silent_controller_meets_the_command_watchdog(tmp_pa
         events = _trace(trace)
     finally:
         p.stop()
+    # the trace has a line per output change: after the last voltage, the 0 V onset, and nothing else
     writes = [e for e in events if e["event"] == "write_analog"]
     last_volts = max(i for i, e in enumerate(writes) if e["analog"] != [0.0, 0.0])
-    assert all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:]) and len(writes) > last_volts + 50
-    answered = 1000  # steps the controller answered: samples 0..999 of armed time carry commands
-    first_zero = writes[last_volts + 1]["sample"] - writes[0]["sample"]
-    assert first_zero <= answered + 12, first_zero  # command_timeout (10 samples) + the write's own sample
+    assert last_volts + 1 < len(writes) and all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:])
+    armed = next(e["sample"] for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
+    answered = 1000  # measurements the controller answered: armed samples 0..999 carry commands
+    zero_from = writes[last_volts + 1]["sample"] - armed
+    assert zero_from <= answered + 12, zero_from  # command_timeout (10 samples) + the write's own sample
 
 
 def test_composed_hardware_a_stalled_process_meets_the_boards_watchdog(tmp_path):
