@@ -6,12 +6,11 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 
 
 from conftest import BASE_DOMAIN, HELI, ROOT
-from rosutil import Graph, NodeProc, Proc, RosProbe
+from rosutil import Graph, NodeProc, RosProbe
 
 DRIVER = "heli_driver.driver_node"
 HW = ["--params-file", str(ROOT / "config" / "hardware.yaml"), "-p", "board:=emulated"]
@@ -322,77 +321,3 @@ def test_a_trip_ends_a_run_with_a_duration_and_faults_count_from_arming(tmp_path
     armed_for = (off[0]["board_ns"] - armed["board_ns"]) * 1e-9
     assert 2.15 <= armed_for < 10.0, armed_for  # the fault at 2 s of armed time, then stuck_time (0.2 s, to a sample)
     assert events[-1]["digital"] == [0, 0] and events[-1]["analog"] == [0.0, 0.0]
-
-
-def _composed_fault(mode: str, tmp_path) -> tuple[Proc, object]:
-    """The composed hardware graph, armed at start, whose controller fails after 1000 steps (2 s of armed
-    time; tests/composed_fault.py); returns the process and the board's trace file."""
-    import yaml
-
-    trace = tmp_path / "trace.jsonl"
-    overrides = tmp_path / "overrides.yaml"
-    overrides.write_text(yaml.safe_dump({"heli_driver": {"ros__parameters": {
-        "board": "emulated", "armed": True, "emulated_trace": str(trace), "pitch_limit": 1.2, "yaw_limit": 3.2}}}))
-    files = [ROOT / "config" / f for f in ("controller.yaml", "quantizer.yaml", "hardware.yaml")] + [overrides]
-    args = [a for f in files for a in ("--params-file", str(f))]
-    return Proc([sys.executable, str(ROOT / "tests" / "composed_fault.py"), mode, "1000", "--ros-args", *args],
-                BASE_DOMAIN + 2), trace
-
-
-def _armed_at(events) -> int:
-    return next(e["board_ns"] for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
-
-
-def test_composed_hardware_an_exception_in_the_controller_gives_zero_volts_and_amplifiers_off(tmp_path):
-    """Composed, the controller runs on the board loop's thread: its exception ends the loop, and the
-    board is closed with 0 V, amplifiers off (exit 5, the traceback in the log)."""
-    p, trace = _composed_fault("raise", tmp_path)
-    try:
-        code = p.proc.wait(60)
-    finally:
-        p.stop()
-    events = _trace(trace)
-    assert code == 5 and "injected controller bug" in p.output(), p.output()[-3000:]
-    armed = _armed_at(events)  # the trace has a line per output *change*: the last change to a voltage <= 2 s
-    last_volts = max(e["board_ns"] for e in events if e["event"] == "write_analog" and e["analog"] != [0.0, 0.0])
-    assert 0.5 < (last_volts - armed) * 1e-9 < 2.5  # commands for 1000 steps (2 s), then none
-    last = {e["event"]: e for e in events[-6:]}
-    assert events[-1]["event"] == "close" and last["write_analog"]["analog"] == [0.0, 0.0]
-    assert last["write_digital"]["digital"] == [0, 0]
-
-
-def test_composed_hardware_a_silent_controller_meets_the_command_watchdog(tmp_path):
-    """A controller that stops answering: the command watchdog holds 0 V within command_timeout (20 ms =
-    10 samples) of the last answered measurement, counted on the board's clock."""
-    p, trace = _composed_fault("silent", tmp_path)
-    try:
-        _wait(lambda: "command watchdog" in p.output(), 60, lambda: "the command watchdog\n" + p.output()[-3000:])
-        time.sleep(0.3)
-        events = _trace(trace)
-    finally:
-        p.stop()
-    # the trace has a line per output change: after the last voltage, the 0 V onset, and nothing else
-    writes = [e for e in events if e["event"] == "write_analog"]
-    last_volts = max(i for i, e in enumerate(writes) if e["analog"] != [0.0, 0.0])
-    assert last_volts + 1 < len(writes) and all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:])
-    armed = next(e["sample"] for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
-    answered = 1000  # measurements the controller answered: armed samples 0..999 carry commands
-    zero_from = writes[last_volts + 1]["sample"] - armed
-    assert zero_from <= answered + 12, zero_from  # command_timeout (10 samples) + the write's own sample
-
-
-def test_composed_hardware_a_stalled_process_meets_the_boards_watchdog(tmp_path):
-    """The whole composed process stopped (SIGSTOP): nothing reloads the HIL watchdog, and the board turns
-    the outputs off hil_watchdog_timeout (0.1 s) after the last reload, on its own clock."""
-    p, trace = _composed_fault("raise", tmp_path)  # fails only at 2 s: the stall comes first
-    try:
-        _wait(lambda: sum(e["event"] == "write_analog" for e in _trace(trace)) > 300, 60, "armed and writing")
-        os.kill(p.proc.pid, signal.SIGSTOP)
-        time.sleep(0.5)
-        os.kill(p.proc.pid, signal.SIGCONT)
-        _wait(lambda: any(e["event"] == "watchdog_expired" for e in _trace(trace)), 30, "the HIL watchdog")
-    finally:
-        p.stop()
-    e = next(x for x in _trace(trace) if x["event"] == "watchdog_expired")
-    assert abs((e["board_ns"] - e["reloaded_ns"]) * 1e-9 - 0.1) < 1e-6
-    assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0]

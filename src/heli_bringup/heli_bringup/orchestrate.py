@@ -231,6 +231,9 @@ def build_children(opt: RunOptions) -> list[Child]:
     subscribers = opt.wait_for_subscribers + (1 if opt.record else 0)
     if opt.hardware and opt.lockstep:
         raise ValueError("the hardware graph runs in real time (no --lockstep)")
+    if opt.hardware and opt.composed and not opt.emulated:
+        raise ValueError("--composed runs on the emulated board only for now: its safety tests (a controller "
+                         "exception, a silent controller, a stalled process) are not reliable yet (README)")
     base = {
         "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
                      f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"]

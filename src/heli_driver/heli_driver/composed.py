@@ -8,10 +8,10 @@ answer on that thread and the command is back before the loop waits for it — r
 quantize, write in one thread, as ros2_control runs a hardware interface.  Observers outside the
 process (recorder, ros2 topic echo, Foxglove) get every loop message over DDS.
 
-Safety in this shape (tests/test_driver.py): an exception in the controller or the quantizer ends
-the board loop (0 V, amplifiers off, board closed, exit 5); a controller that stops answering leaves
-each measurement without a command, and the command watchdog holds 0 V; the whole process stalled
-leaves the HIL watchdog unreloaded, and the board turns its outputs off.
+Experimental, emulated board only (the orchestrator refuses it on the real Aero 2): by design an
+exception in the controller or the quantizer ends the board loop (0 V, amplifiers off, board closed),
+a silent controller meets the command watchdog and a stalled process the HIL watchdog, but the tests
+of these did not pass every run yet (issue 14).
 """
 
 import sys
