@@ -14,3 +14,18 @@ BASE_DOMAIN = 20 + (os.getpid() % 60) * 3
 os.environ["ROS_DOMAIN_ID"] = str(BASE_DOMAIN)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
+
+def assert_metrics_equal(m: dict, b: dict, rel: float, abs_: float) -> None:
+    """Every metric of ``b`` (a batch run's) equal in ``m`` (a report's); the wall time per step is not in a bag."""
+    import math
+
+    import pytest
+
+    for k, v in b.items():
+        if k == "controller_us_median":
+            continue
+        if isinstance(v, float):
+            assert (math.isnan(v) and math.isnan(m[k])) or m[k] == pytest.approx(v, rel=rel, abs=abs_), k
+        else:
+            assert m[k] == v, k

@@ -1,7 +1,6 @@
 """Recording to rosbag2-compatible MCAP bags, and what the bag commands do with them."""
 
 import json
-import math
 import os
 import re
 import signal
@@ -17,7 +16,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from conftest import BASE_DOMAIN, HELI
+from conftest import BASE_DOMAIN, HELI, assert_metrics_equal
 from heli_bringup.tables import metric_rows
 from heli_msgs_py.bag import (BagError, BagWriter, iter_messages, message_definition, qos_yaml, read_info,
                               read_parameters, recover)
@@ -172,13 +171,7 @@ def test_report_from_the_bag_equals_batch(lockstep_bag, tmp_path):
 
     mat = loadmat(tmp_path / "report" / "trajectory.mat")
     assert mat["x"].shape == (3001, 4) and np.array_equal(mat["u"], r_u(lockstep_bag))
-    for k, v in b.items():
-        if k == "controller_us_median":
-            continue
-        if isinstance(v, float):
-            assert (math.isnan(v) and math.isnan(m[k])) or m[k] == pytest.approx(v, rel=1e-6, abs=1e-9), k
-        else:
-            assert m[k] == v, k
+    assert_metrics_equal(m, b, rel=1e-6, abs_=1e-9)
 
 
 def r_u(bag):

@@ -2,7 +2,6 @@
 recorded parameter timeline (issue 13)."""
 
 import json
-import math
 import subprocess
 import time
 from pathlib import Path
@@ -12,7 +11,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from conftest import BASE_DOMAIN, HELI
+from conftest import BASE_DOMAIN, HELI, assert_metrics_equal
 from heli_msgs_py.bag import COUNTS_RECORD, PARAMETERS_RECORD, BagWriter, read_counts, read_info
 from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
 from rosutil import Graph, RosProbe
@@ -69,13 +68,7 @@ def test_lockstep_report_equals_batch(lockstep_bag, tmp_path):
     m = report([bag], tmp_path).metrics[0]
     b = metrics(run("irlc", Scenario(case=2, duration=10.0)))
     assert m["windows"] == [[5.0, 10.0]] and m["steps"] == 5001
-    for k, v in b.items():
-        if k == "controller_us_median":
-            continue
-        if isinstance(v, float):
-            assert (math.isnan(v) and math.isnan(m[k])) or m[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
-        else:
-            assert m[k] == v, k
+    assert_metrics_equal(m, b, rel=1e-9, abs_=1e-12)
 
 
 def _copy_without(src: Path, dst: Path, drop) -> dict[str, int]:
