@@ -1,12 +1,13 @@
 """heli_recorder: records the graph's topics into a rosbag2-compatible MCAP bag (heli_msgs_py.bag).
 
-Messages arrive serialized (``raw=True``) and go to the bag undecoded.  Times:
-``log_time`` is the receive time on the node's clock (sim time when
-``use_sim_time`` is set, as rosbag2 does); ``publish_time`` is the wall-clock
-receive time, because the rmw source timestamp is only delivered with message
-info, which rclpy 7.1.6's EventsExecutor does not support (a callback taking
-message info raises ``SystemError: null argument to internal routine``), and the
-SingleThreadedExecutor that does support it receives only ~300 messages/s here.
+Messages are taken serialized and go to the bag undecoded.  The hot path avoids the executor:
+the subscriptions belong to a second node, ``heli_recorder_reader``, that no executor spins, and a
+wall timer (``take_period``, 50 ms) takes everything they hold, merges the topics by receive time
+and writes it — one wake-up per 50 ms instead of an executor callback per message (which cost a
+third of a core at 500 Hz).  Times, as rosbag2 records them: ``log_time`` is the rmw receive
+timestamp (sim time when ``use_sim_time`` is set: the plant time of the last /clock message
+received before it, when /clock is recorded, else the node's clock), ``publish_time`` the rmw
+source timestamp (both from the message info that ``take_message`` returns).
 
 Start-up order, so that no step of the loop goes unrecorded: subscribe to the
 loop topics; once they and the plant have publishers, snapshot the parameters of
@@ -31,6 +32,7 @@ import functools
 import os
 import struct
 import time
+from operator import itemgetter
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -65,6 +67,8 @@ def recorder_specs() -> list[ParamSpec]:
         ParamSpec("compression", "zstd", "chunk compression", choices=("zstd", "lz4", "none"), read_only=True),
         ParamSpec("chunk_size", 786432, "chunk size, bytes (rosbag2's default)", lo=4096, hi=1 << 30,
                   read_only=True),
+        ParamSpec("take_period", 0.05, "take what the subscriptions hold every this many wall seconds", lo=0.001,
+                  hi=0.5, read_only=True),
         ParamSpec("flush_period", 1.0, "write the open chunk to disk every this many wall seconds", lo=0.05,
                   hi=60.0, read_only=True),
         ParamSpec("snapshot_nodes", _GRAPH_NODES, "comma-separated nodes whose parameters are stored at start",
@@ -95,9 +99,10 @@ def qos_dict(q: QoSProfile) -> dict:
             "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
 
 
-def _joint_state_stamp(data: bytes) -> int | None:
-    """header.stamp of a serialized sensor_msgs/JointState (CDR: 4-byte encapsulation, then int32 sec,
-    uint32 nanosec), without decoding the message."""
+def _leading_stamp(data: bytes) -> int | None:
+    """The stamp a serialized message starts with — sensor_msgs/JointState's header.stamp,
+    rosgraph_msgs/Clock's clock (CDR: 4-byte encapsulation, then int32 sec, uint32 nanosec) — in ns,
+    without decoding the message."""
     if len(data) < 12:
         return None
     sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
@@ -140,6 +145,13 @@ class RecorderNode(Node):
             self._loop.add(TOPICS["clock"])
         self._last = TOPICS["joint_states"] if TOPICS["joint_states"] in names else None
         self._diagnostics_topic = TOPICS["diagnostics"]
+        # log time: the receive time, or with use_sim_time the plant time of the last /clock received
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._clock_topic = TOPICS["clock"] if TOPICS["clock"] in names else None
+        self._sim_ns = None
+        # the subscriptions' node: never spun, so no executor callback runs per message (_take reads them)
+        self._reader = Node(f"{NODE_NAMES['recorder']}_reader", context=self.context, use_global_arguments=False,
+                            start_parameter_services=False, enable_rosout=False)
         self._subs = {}
         self._types: dict[str, str] = {}
         self._handles = {}
@@ -158,6 +170,7 @@ class RecorderNode(Node):
         self._safe_plant_ns = None  # ... at the last successful flush: the bag holds the run up to here
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._setup_timer = self.create_timer(0.02, self._setup, clock=wall)
+        self.create_timer(p["take_period"], self._take, clock=wall)
         self.create_timer(p["flush_period"], self._flush, clock=wall)
         self.create_timer(1.0, self._diagnostics, clock=wall)
         self.get_logger().info(f"recording {len(names)} topics to {self.bag.bag_dir}")
@@ -171,8 +184,8 @@ class RecorderNode(Node):
         if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
             qos.durability = DurabilityPolicy.TRANSIENT_LOCAL  # get what they published before we came
         self._types[topic] = type_name
-        cb = functools.partial(self._on_message, topic)
-        self._subs[topic] = self.create_subscription(message_class(type_name), topic, cb, qos, raw=True)
+        self._subs[topic] = self._reader.create_subscription(message_class(type_name), topic, _untaken, qos,
+                                                             raw=True)
 
     def _channel(self, topic: str):
         """The bag channel, made on the first message: by then the publishers (and their QoS) are known."""
@@ -258,19 +271,40 @@ class RecorderNode(Node):
         self._snapshot_waiting.discard(node)
 
     # -- hot path ---------------------------------------------------------------------------
-    def _on_message(self, topic: str, data: bytes) -> None:
+    def _take(self) -> None:
+        """Everything the subscriptions hold, in receive order across the topics, into the bag."""
+        batch = []
+        for topic, sub in self._subs.items():
+            with sub.handle:
+                while (got := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    data, info = got
+                    batch.append((info["received_timestamp"] or time.time_ns(), info["source_timestamp"], topic, data))
+        batch.sort(key=itemgetter(0))  # stable: each topic stays in its order
+        for received_ns, source_ns, topic, data in batch:
+            self._on_message(topic, data, received_ns, source_ns)
+
+    def _log_time(self, topic: str, data: bytes, received_ns: int) -> int:
+        if not self._sim_time:
+            return received_ns
+        if topic == self._clock_topic:
+            self._sim_ns = _leading_stamp(data)
+        if self._clock_topic is not None and self._sim_ns is not None:
+            return self._sim_ns
+        return self.get_clock().now().nanoseconds
+
+    def _on_message(self, topic: str, data: bytes, received_ns: int, source_ns: int) -> None:
         if self.io_error:
             self.lost_after_error += 1
             return
         try:
             handle = self._handles.get(topic) or self._channel(topic)
-            self.bag.write(handle, self.get_clock().now().nanoseconds, time.time_ns(), data)
+            self.bag.write(handle, self._log_time(topic, data, received_ns), source_ns or received_ns, data)
         except OSError as e:
             self._failed(e)
             return
         self.received += 1
         if topic == self._last:
-            self._plant_ns = _joint_state_stamp(data)
+            self._plant_ns = _leading_stamp(data)
             self._measurements += 1
             if self._measurements % PROGRESS_EVERY == 0 and self._plant_ns is not None:
                 self._pub_progress.publish(PROGRESS.fill(self._progress, [self.received], self._plant_ns))
@@ -338,6 +372,7 @@ class RecorderNode(Node):
             self.health.publish(values)
 
     def on_shutdown(self) -> None:
+        self._take()  # what arrived since the last tick
         if self.io_error:
             return  # abandoned: no summary to write (heli bag recover)
         for topic in self._subs:  # a subscribed topic that stayed silent is listed with 0 messages
@@ -355,6 +390,15 @@ class RecorderNode(Node):
             self.get_logger().error(f"missed {sum(lost.values())} published messages: "
                                     + ", ".join(f"{t} {n}" for t, n in lost.items()))
         self.get_logger().info(f"closed {self.bag.bag_dir} ({self.received} messages)")
+
+
+    def destroy_node(self) -> None:
+        self._reader.destroy_node()
+        super().destroy_node()
+
+
+def _untaken(_msg) -> None:
+    """The reader's subscriptions have no executor: RecorderNode._take reads them."""
 
 
 main = main_for(RecorderNode)
