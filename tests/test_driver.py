@@ -6,11 +6,12 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 
 
 from conftest import BASE_DOMAIN, HELI, ROOT
-from rosutil import Graph, NodeProc, RosProbe
+from rosutil import Graph, NodeProc, Proc, RosProbe
 
 DRIVER = "heli_driver.driver_node"
 HW = ["--params-file", str(ROOT / "config" / "hardware.yaml"), "-p", "board:=emulated"]
@@ -31,13 +32,14 @@ def _trace(path, retries: int = 3) -> list[dict]:
     return _trace(path, retries - 1)
 
 
-def _wait(pred, timeout, what):
-    """Wait for ``pred()``; ``what`` (text, or a callable giving it at the time out) names it."""
+def _wait(pred, timeout, what, period: float = 0.02):
+    """Wait for ``pred()``, asking every ``period`` s; ``what`` (text, or a callable giving it at the time
+    out) names it."""
     end = time.monotonic() + timeout
     while not pred():
         if time.monotonic() > end:
             raise AssertionError(f"timed out waiting for {what() if callable(what) else what}")
-        time.sleep(0.02)
+        time.sleep(period)
 
 
 def _child(graph, module) -> int:
@@ -323,3 +325,94 @@ def test_a_trip_ends_a_run_with_a_duration_and_faults_count_from_arming(tmp_path
     armed_for = (off[0]["board_ns"] - armed["board_ns"]) * 1e-9
     assert 2.15 <= armed_for < 10.0, armed_for  # the fault at 2 s of armed time, then stuck_time (0.2 s, to a sample)
     assert events[-1]["digital"] == [0, 0] and events[-1]["analog"] == [0.0, 0.0]
+
+
+def _composed_fault(mode: str, tmp_path, after: int = 1000) -> tuple[Proc, object]:
+    """The composed hardware graph, armed at start, whose controller fails after ``after`` steps (1000: 2 s
+    of armed time; tests/composed_fault.py); returns the process and the board's trace file."""
+    import yaml
+
+    trace = tmp_path / "trace.jsonl"
+    overrides = tmp_path / "overrides.yaml"
+    overrides.write_text(yaml.safe_dump({"heli_driver": {"ros__parameters": {
+        "board": "emulated", "armed": True, "emulated_trace": str(trace), "pitch_limit": 1.2, "yaw_limit": 3.2}}}))
+    files = [ROOT / "config" / f for f in ("controller.yaml", "quantizer.yaml", "hardware.yaml")] + [overrides]
+    args = [a for f in files for a in ("--params-file", str(f))]
+    return Proc([sys.executable, str(ROOT / "tests" / "composed_fault.py"), mode, str(after), "--ros-args", *args],
+                BASE_DOMAIN + 2), trace
+
+
+def _exit_code(p: Proc, timeout: float) -> int:
+    """The process's exit code; if it does not end in time, every thread's stack (tests/composed_fault.py
+    prints them on SIGUSR1) goes into the failure."""
+    try:
+        return p.proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        p.proc.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)
+        raise AssertionError(f"still running after {timeout:g} s:\n" + p.output()[-6000:]) from None
+
+
+def _armed_at(events) -> int:
+    return next(e["board_ns"] for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
+
+
+def test_composed_hardware_an_exception_in_the_controller_gives_zero_volts_and_amplifiers_off(tmp_path):
+    """Composed, the controller runs on the board loop's thread: its exception ends the loop, and the
+    board is closed with 0 V, amplifiers off (exit 5, the traceback in the log)."""
+    p, trace = _composed_fault("raise", tmp_path)
+    try:
+        code = _exit_code(p, 60)
+    finally:
+        p.stop()
+    events = _trace(trace)
+    assert code == 5 and "injected controller bug" in p.output(), p.output()[-3000:]
+    armed = _armed_at(events)  # the trace has a line per output *change*: the last change to a voltage <= 2 s
+    last_volts = max(e["board_ns"] for e in events if e["event"] == "write_analog" and e["analog"] != [0.0, 0.0])
+    assert 0.5 < (last_volts - armed) * 1e-9 < 2.5  # commands for 1000 steps (2 s), then none
+    last = {e["event"]: e for e in events[-6:]}
+    assert events[-1]["event"] == "close" and last["write_analog"]["analog"] == [0.0, 0.0]
+    assert last["write_digital"]["digital"] == [0, 0]
+
+
+def test_composed_hardware_a_silent_controller_meets_the_command_watchdog(tmp_path):
+    """A controller that stops answering: the command watchdog holds 0 V within command_timeout (20 ms =
+    10 samples) of the last answered measurement, counted on the board's clock."""
+    p, trace = _composed_fault("silent", tmp_path)
+    try:
+        _wait(lambda: "command watchdog" in p.output(), 60, lambda: "the command watchdog\n" + p.output()[-3000:])
+        time.sleep(0.3)
+        events = _trace(trace)
+    finally:
+        p.stop()
+    # the trace has a line per output change: after the last voltage, the 0 V onset, and nothing else
+    writes = [e for e in events if e["event"] == "write_analog"]
+    last_volts = max(i for i, e in enumerate(writes) if e["analog"] != [0.0, 0.0])
+    assert last_volts + 1 < len(writes) and all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:])
+    armed = next(e["sample"] for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
+    answered = 1000  # measurements the controller answered: armed samples 0..999 carry commands
+    zero_from = writes[last_volts + 1]["sample"] - armed
+    assert zero_from <= answered + 12, zero_from  # command_timeout (10 samples) + the write's own sample
+
+
+def test_composed_hardware_a_stalled_process_meets_the_boards_watchdog(tmp_path):
+    """The whole composed process stopped (SIGSTOP): nothing reloads the HIL watchdog, and the board turns
+    the outputs off hil_watchdog_timeout (0.1 s) after the last reload, on its own clock."""
+    p, trace = _composed_fault("raise", tmp_path, after=10**9)  # a controller that never fails
+    try:
+        p.wait_for("armed", 60)
+        # polled slowly: this test's reading of the trace must not be the load that delays the loop
+        _wait(lambda: any(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace))
+              or p.proc.poll() is not None, 30, "a voltage written", period=0.1)
+        assert p.proc.poll() is None, p.output()[-3000:]
+        time.sleep(0.3)
+        os.kill(p.proc.pid, signal.SIGSTOP)
+        time.sleep(0.5)
+        os.kill(p.proc.pid, signal.SIGCONT)
+        _wait(lambda: any(e["event"] == "watchdog_expired" for e in _trace(trace)), 30,
+              lambda: "the HIL watchdog\n" + p.output()[-3000:], period=0.1)
+    finally:
+        p.stop()
+    e = next(x for x in _trace(trace) if x["event"] == "watchdog_expired")
+    assert abs((e["board_ns"] - e["reloaded_ns"]) * 1e-9 - 0.1) < 1e-6
+    assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0]

@@ -54,6 +54,8 @@ class Child:
     cpu_s: float = 0.0  # CPU time (user + system) at the last sample, s
     wall_s: float = 0.0  # wall time since start at that sample, s
     cpu_up: tuple[float, float] = (0.0, 0.0)  # (cpu_s, wall_s) when the graph was up
+    rss_mb: float = float("nan")  # resident memory at the last sample, MiB
+    rss_up_mb: float = float("nan")  # ... when the graph was up
     grace: float = 5.0  # s between SIGTERM and SIGKILL
 
     def cpu_fraction(self) -> float:
@@ -62,14 +64,16 @@ class Child:
         return (self.cpu_s - self.cpu_up[0]) / wall if wall > 0 else float("nan")
 
     def sample_cpu(self) -> None:
-        """Read this child's CPU time from /proc (kept when the process is gone)."""
+        """Read this child's CPU time and resident memory from /proc (kept when the process is gone)."""
         try:
             fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        except (OSError, IndexError):
+            pages = int(Path(f"/proc/{self.proc.pid}/statm").read_text().split()[1])
+        except (OSError, IndexError, ValueError):
             return
         ticks = os.sysconf("SC_CLK_TCK")
         self.cpu_s = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
         self.wall_s = time.monotonic() - self.started_at
+        self.rss_mb = pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
     def start(self, env) -> None:
         self.started_at = time.monotonic()
@@ -231,9 +235,6 @@ def build_children(opt: RunOptions) -> list[Child]:
     subscribers = opt.wait_for_subscribers + (1 if opt.record else 0)
     if opt.hardware and opt.lockstep:
         raise ValueError("the hardware graph runs in real time (no --lockstep)")
-    if opt.hardware and opt.composed and not opt.emulated:
-        raise ValueError("--composed runs on the emulated board only for now: its safety tests (a controller "
-                         "exception, a silent controller, a stalled process) are not reliable yet (README)")
     base = {
         "heli_sim": [f"case:={opt.case}", f"lockstep:={'true' if opt.lockstep else 'false'}",
                      f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"]
@@ -519,6 +520,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
             for c in children:
                 c.sample_cpu()
                 c.cpu_up = (c.cpu_s, c.wall_s)
+                c.rss_up_mb = c.rss_mb
             if opt.arm:  # once start-up load has settled: a burst of late commands is worst at the start
                 monitor.spin(ARM_SETTLE)
                 refusal = monitor.arm_driver(opt.discovery_timeout)
@@ -590,6 +592,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
             if result is not None:
                 result["status"] = monitor.status
                 result["cpu"] = {c.name: c.cpu_fraction() for c in children}
+                result["rss_mb"] = {c.name: (c.rss_up_mb, c.rss_mb) for c in children}
             monitor.close()
         for s, h in old.items():
             signal.signal(s, h)

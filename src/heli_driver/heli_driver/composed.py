@@ -8,10 +8,9 @@ answer on that thread and the command is back before the loop waits for it — r
 quantize, write in one thread, as ros2_control runs a hardware interface.  Observers outside the
 process (recorder, ros2 topic echo, Foxglove) get every loop message over DDS.
 
-Experimental, emulated board only (the orchestrator refuses it on the real Aero 2): by design an
-exception in the controller or the quantizer ends the board loop (0 V, amplifiers off, board closed),
-a silent controller meets the command watchdog and a stalled process the HIL watchdog, but the tests
-of these did not pass every run yet (issue 14).
+Safety in this shape (tests/test_driver.py): an exception in the controller or the quantizer ends
+the board loop (0 V, amplifiers off, board closed, exit 5), a silent controller meets the command
+watchdog and a stalled process the HIL watchdog.
 """
 
 import sys

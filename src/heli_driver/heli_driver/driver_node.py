@@ -147,6 +147,13 @@ class DriverNode(Node):
         self.create_timer(0.01, self.loop.supervise, clock=wall)
         self.create_timer(0.1, self._guard, clock=wall)
         self.health.periodic(1.0, self._diagnostics, clock=wall, in_slack=False)  # the loop has its own thread
+        # the loop starts with the executor, not here: the runner's start-up work (the other nodes, a full
+        # garbage collection, the executor) holds the GIL for up to ~100 ms under load, and an armed loop
+        # thread kept from its board that long meets the watchdogs before its first command
+        self._starter = self.create_timer(0.0, self._start_loop, clock=wall)
+
+    def _start_loop(self) -> None:
+        self._starter.cancel()
         self.loop.start()
         if self.get_parameter("armed").value:
             self.loop.request(lambda: self.loop.arm(True))

@@ -28,7 +28,9 @@ Every buffer must have exactly the C element type the real wrapper reinterprets 
 (channels uint32, encoder counts int32, digital writes int8, watchdog digital states
 int32, analog and other float64): the real wrapper would silently read garbage, so the
 emulator refuses a wrong dtype loudly (TypeError).  ``trace`` (a path) gets one JSON line
-per output change, stamped with CLOCK_MONOTONIC ns, so another process can watch the outputs.
+per output change, stamped with CLOCK_MONOTONIC ns, so another process can watch the outputs;
+a thread of its own writes the file (within 10 ms), never the caller holding the board: one
+write to a busy disk blocked here for 333 ms, and the board's watchdog expired behind it.
 """
 
 from __future__ import annotations
@@ -99,6 +101,38 @@ class _Task:
     buffer: deque = field(default_factory=deque)
 
 
+class _TraceWriter:
+    """The trace file, appended to by a thread of its own (the board's calls only queue the lines)."""
+
+    def __init__(self, path: str):
+        self._file = open(path, "a")
+        self._lines: deque[str] = deque()
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="emulated-hil-trace", daemon=True)
+        self._thread.start()
+
+    def write(self, line: str) -> None:
+        self._lines.append(line)
+
+    def _drain(self) -> None:
+        out = []
+        while self._lines:
+            out.append(self._lines.popleft())
+        if out:
+            self._file.write("".join(out))
+            self._file.flush()
+
+    def _run(self) -> None:
+        while not self._done.wait(0.01):
+            self._drain()
+
+    def close(self) -> None:
+        self._done.set()
+        self._thread.join(5.0)
+        self._drain()
+        self._file.close()
+
+
 class EmulatedHIL:
     """An Aero 2 on the bench that exists only in this process (see the module docstring)."""
 
@@ -110,7 +144,7 @@ class EmulatedHIL:
         self.plant = make_plant("aero2", case, disturbance_amplitude)
         self.fault, self.fault_after = fault, fault_after
         self._clock = clock
-        self._trace = open(trace, "a", buffering=1) if trace else None
+        self._trace = _TraceWriter(trace) if trace else None
         self._lock = threading.RLock()
         self.record_calls = record_calls
         self.calls: list[tuple] = []  # with record_calls: (name, {argument: dtype or value}), for the tests
@@ -181,14 +215,15 @@ class EmulatedHIL:
 
     def _now(self) -> float:
         """Bring the emulation up to the present; returns the time since open."""
-        now = self._clock() - self._t0
+        t = self._clock()  # one reading: a second one, after a thread switch, could lie past the deadline
+        now = t - self._t0
         self._advance(now)
-        if self._clock() > self.wd_deadline and not self.wd_expired:
+        if t > self.wd_deadline and not self.wd_expired:
             self._expire()
         return now
 
     def _expire(self) -> None:
-        at = min(self.wd_deadline, self._t0 + self.t_model)  # when it expired on the board's clock
+        at = self.wd_deadline  # it expired at its deadline, on the board's clock, however late we got here
         self.wd_expired = True
         self.wd_deadline = math.inf
         if self.wd_analog is not None:

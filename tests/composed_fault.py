@@ -1,0 +1,35 @@
+"""The composed hardware graph (heli_driver.composed's nodes, bus and runner) with a controller that
+fails after ``AFTER`` steps — a stand-in for a bug in the controller, the only thing not real here:
+``python composed_fault.py raise|silent AFTER --ros-args ...``.  SIGUSR1 prints every thread's stack
+(a test that times out asks for it before it kills the process)."""
+
+import faulthandler
+import signal
+import sys
+from functools import partial
+
+from heli_control.controller_node import ControllerNode
+from heli_control.quantizer_node import QuantizerNode
+from heli_driver.driver_node import DriverNode
+from heli_msgs_py.intra import IntraProcessBus
+from heli_msgs_py.runner import run_nodes
+
+
+def faulty(mode: str, after: int):
+    class FaultyController(ControllerNode):
+        def _on_joint_state(self, msg):
+            if self.steps >= after:
+                if mode == "raise":
+                    raise RuntimeError("injected controller bug")
+                return  # silent: it stops answering
+            super()._on_joint_state(msg)
+
+    return FaultyController
+
+
+if __name__ == "__main__":
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    mode, after = sys.argv[1], int(sys.argv[2])
+    bus = IntraProcessBus(threaded=True)
+    nodes = [partial(faulty(mode, after), bus=bus), partial(QuantizerNode, bus=bus), partial(DriverNode, bus=bus)]
+    sys.exit(run_nodes(nodes, args=sys.argv[3:]))
