@@ -75,3 +75,44 @@ def test_round_trip_between_two_processes():
     r = bench._round_trip(1.0)
     assert r["round_trips"] > 100 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
     assert r["lockstep_ceiling_steps_per_s"] == pytest.approx(1e6 / (1.5 * r["rtt_us_p50"]))
+
+
+def _soak_bag(path):
+    """A bag like a soak's: the driver's cumulative fresh/stale reports over 3 minutes of armed time, and
+    measurements filling small chunks."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.serialization import serialize_message
+
+    from heli_msgs_py.bag import BagWriter
+
+    w = BagWriter(path, chunk_size=4096)
+    diag = w.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", [])
+    js = w.add_topic("/heli/joint_states", "sensor_msgs/msg/JointState", [])
+    t0 = 1_700_000_000 * 10**9
+    # (armed s, fresh, stale): minute 0 ends with 29990/10, minute 1 adds 29970/30, minute 2 adds 14985/15
+    for sim_time, fresh, stale in ((0.0, 0, 0), (30.0, 14995, 5), (59.5, 29990, 10), (61.0, 30480, 20),
+                                   (119.9, 59960, 40), (150.0, 74945, 55)):
+        values = [KeyValue(key="sim_time", value=repr(sim_time)), KeyValue(key="fresh", value=str(fresh)),
+                  KeyValue(key="stale", value=str(stale))]
+        msg = DiagnosticArray(status=[DiagnosticStatus(name="heli_driver", values=values),
+                                      DiagnosticStatus(name="heli_controller", values=values[:1])])
+        w.write(diag, t0 + int(sim_time * 1e9), t0, serialize_message(msg))
+    for i in range(300):  # two messages a second, 2 kB each: the chunks spread over 150 s
+        w.write(js, t0 + i * 500_000_000, t0, os.urandom(2000))
+    w.close()
+
+
+def test_soak_figures_per_minute_from_the_bag(tmp_path):
+    _soak_bag(tmp_path / "bag")
+    minutes, sizes = bench._per_minute(tmp_path / "bag")
+    assert [(m["minute"], m["fresh"], m["stale"]) for m in minutes] == [(0, 29990, 10), (1, 29970, 30), (2, 14985, 15)]
+    assert minutes[1]["fresh_pct"] == pytest.approx(99.9)
+    assert len(sizes) == 3 and sizes[0] > 200_000 and sizes[2] < sizes[0]  # 120, 120 and 60 messages of 2 kB
+    res = {"soak_minutes": 2.5, "exit_code": 0, "wall_s": 160.0, "minutes": minutes, "bag_bytes_per_minute": sizes,
+           "rss_mb": {"heli_composed": [80.0, 82.0], "heli_recorder": [60.0, 66.0]}, "lost": 0,
+           "rss_growth_pct": {"heli_composed": 2.5, "heli_recorder": 10.0}, "cpu_pct": {"heli_composed": 40.0},
+           "latency_ms_p50": 0.2, "latency_ms_p99": 0.5}
+    text = bench.soak_table(res)
+    assert "met      every minute fresh >= 99.5 %: worst minute 99.90 %" in text
+    assert "NOT MET  RSS growth <= 5 % (every process): composed +2.5 %, recorder +10.0 %" in text
+    assert "recorder 60.0 -> 66.0" in text and "met      no losses: 0 lost" in text

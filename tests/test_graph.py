@@ -90,7 +90,10 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
         t.node.create_subscription(Float64MultiArray, TOPICS["voltage_quantized"],
                                    lambda m: quant.append(QUANTIZED.read(m)), MONITOR_QOS)
         end = time.monotonic() + 20.0  # discovery of this probe can take seconds on a loaded machine
-        while len([s for s in states if s[1] in js and s[1] in ref]) < 200 and time.monotonic() < end:
+        # every topic matched: one publisher can match this probe seconds after another did (a fresh-clone run
+        # got two quantizer outputs in all)
+        while (len([s for s in states if s[1] in js and s[1] in ref]) < 200 or len(quant) < 200) \
+                and time.monotonic() < end:
             time.sleep(0.05)
         n_before = len(states)
         res = _set(t, "heli_controller", _double_array("k1", [20.0, 20.0]))

@@ -4,7 +4,7 @@
     heli batch [options]           batch reproduction of Section IV (no ROS)
     heli run sim|hardware ...      the simulated graph, or the Aero 2 graph (--emulated: the emulated board)
     heli report | rerun | replay BAG, heli bag info | recover BAG
-    heli bench [--quick] [--json FILE]   measurements against the performance targets
+    heli bench [--quick] [--json FILE] | --soak MINUTES   measurements against the performance targets
     heli param list|get|set|dump NODE ...; heli arm | disarm | reset | zero-encoders
 
 Thin verbs: each parses its arguments, calls the library (orchestrate, batch, bag_tools, bench,
@@ -60,6 +60,10 @@ def duration(text: str) -> float:
 
 def armed_duration(text: str) -> float:
     return _checked(text, "duration", lambda v: 0.0 <= v <= 1e6, "in [0, 1e6] s (0: until stopped)")
+
+
+def minutes(text: str) -> float:
+    return _checked(text, "soak length", lambda v: 0.0 < v <= 600.0, "in (0, 600] minutes")
 
 
 def rate(text: str) -> float:
@@ -326,11 +330,15 @@ def cmd_bag_recover(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import run_bench, table, verdicts
+    from .bench import run_bench, soak, soak_table, table, verdicts
 
-    res = run_bench(quick=args.quick)
-    res["targets"] = {k: {"value": v, "met": m} for k, (v, m) in verdicts(res).items()}
-    print(table(res))
+    if args.soak is not None:
+        res = soak(args.soak)
+        print(soak_table(res))
+    else:
+        res = run_bench(quick=args.quick)
+        res["targets"] = {k: {"value": v, "met": m} for k, (v, m) in verdicts(res).items()}
+        print(table(res))
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2, default=lambda v: None) + "\n")
         print(f"wrote {args.json}")
@@ -513,6 +521,8 @@ def parser() -> argparse.ArgumentParser:
     bn = _sub(sub, "bench", help="measure the graph, the controllers and the recorder on this machine")
     bn.add_argument("--quick", action="store_true", help="4 s per graph run instead of 20 s")
     bn.add_argument("--json", metavar="FILE", help="also write every figure to FILE")
+    bn.add_argument("--soak", type=minutes, metavar="MINUTES", help="instead: the composed emulated hardware "
+                    "graph with the recorder for MINUTES (freshness per minute, RSS, bag size, losses)")
     bn.set_defaults(func=cmd_bench)
 
     pa = _sub(sub, "param", help="a running node's parameters (like ros2 param), through its standard services")

@@ -34,7 +34,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 __all__ = ["BagWriter", "BagError", "message_definition", "type_hash", "qos_yaml", "BagInfo", "read_info",
-           "iter_messages", "read_parameters", "read_counts", "recover", "check_metadata", "bytes_needed", "mcap_path",
+           "iter_messages", "chunk_sizes", "read_parameters", "read_counts", "recover", "check_metadata", "bytes_needed", "mcap_path",
            "INFINITE_DURATION", "PARAMETERS_RECORD", "COUNTS_RECORD"]
 
 ROSBAG2_VERSION = 9
@@ -389,6 +389,20 @@ def iter_messages(bag: Path, topics=None) -> Iterator[tuple[str, int, int, bytes
                 yield channel.topic, msg.log_time, msg.publish_time, msg.data
         except (McapError, struct.error, ValueError, KeyError, EOFError) as e:
             raise BagError(f"{path}: not a readable MCAP file ({e.__class__.__name__}: {e})") from None
+
+
+def chunk_sizes(bag: Path) -> list[tuple[int, int]]:
+    """``(log time of its first message ns, bytes on disk)`` of every chunk, from the summary."""
+    path = _resolve(bag)
+    _check_magic(path)
+    with open(path, "rb") as f:
+        try:
+            summary = make_reader(f).get_summary()
+        except (McapError, struct.error, ValueError, KeyError, EOFError) as e:
+            raise BagError(f"{path}: not a readable MCAP file ({e.__class__.__name__}: {e})") from None
+    if summary is None:
+        raise BagError(f"{path}: no summary (the recorder was killed? heli bag recover)")
+    return [(c.message_start_time, c.chunk_length) for c in summary.chunk_indexes]
 
 
 def read_parameters(bag: Path) -> dict[str, dict]:
