@@ -26,7 +26,8 @@ RESULT = {
     "realtime_1000_separate": _graph(1000.0, 98.0), "realtime_1000_composed": _graph(1000.0, 100.0),
     "lockstep_separate": {**_graph(1200.0, 100.0), "ratio_to_real_time": 2.4, "plant_time_s": 12.0},
     "lockstep_composed": {**_graph(5200.0, 100.0), "ratio_to_real_time": 10.4, "plant_time_s": 40.0},
-    "recorder_500": {**_graph(), "published_recorded": {"/heli/joint_states": [2001, 2001]}, "lost": 0},
+    "recorder_500": {**_graph(), "cpu_pct": {"heli_sim": 20.0, "heli_recorder": 9.0},
+                     "published_recorded": {"/heli/joint_states": [2001, 2001]}, "lost": 0},
     "recorded_lockstep_composed": {**_graph(1400.0, 100.0), "published_recorded": {"/heli/joint_states": [4001, 4001]},
                                    "lost": 0, "plant_time_s": 8.0, "wall_s": 9.5},
     "recorded_lockstep_composed_unpaced": {**_graph(9000.0, 100.0), "lost": 0, "plant_time_s": 8.0, "wall_s": 10.5,
@@ -55,6 +56,10 @@ def test_verdicts_follow_the_targets():
     assert v["IRLC step <= 30 us (p50)"] == ("n/a", False)  # a missing figure is not a pass
     worse["recorded_lockstep_composed"]["lost"] = 7
     assert bench.verdicts(worse)["recorded composed lockstep: no losses"] == ("7 lost at 1400 steps/s", False)
+    assert v["lockstep separate >= 60 % of the round-trip ceiling (same bench run)"] == (
+        "1200 steps/s = 54 % of 2222", False)
+    worse["recorder_500"]["cpu_pct"]["heli_recorder"] = 12.5
+    assert bench.verdicts(worse)["recorder at 500 Hz, every topic: <= 10 % of a core"] == ("12.5 %", False)
 
 
 def test_table_has_every_graph_and_target():

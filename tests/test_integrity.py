@@ -175,7 +175,7 @@ def test_rerun_reproduces_a_run_with_two_live_parameter_changes(tmp_path):
     g = Graph("--realtime", "--duration", "8", "--record", str(bag), domain=BASE_DOMAIN)
     probe = RosProbe("live_changes_probe", domain=BASE_DOMAIN)
     try:
-        g.wait_for("graph up", timeout=90)
+        g.wait_for("starting (real time", timeout=90)  # the plant's first step (graph up can be seconds before)
         time.sleep(2.0)
         _set(probe, "k1", [12.0, 11.0])
         time.sleep(2.0)

@@ -74,3 +74,32 @@ def test_without_bus_messages_go_over_dds(node):
         ex.spin_once(timeout_sec=0.05)
     assert got == [[0.0], [1.0], [2.0]] and sent["/t/c"] == 3
     ex.shutdown()
+
+
+def test_threaded_bus_sends_the_observers_copies_after_the_step(node):
+    """Composed hardware: in-process subscribers get the message at once, an observer outside (here a
+    plain rclpy subscription) only after the loop's write calls send_deferred — then all of them, in order."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    bus = IntraProcessBus(threaded=True)
+    sent, inside, outside = Counter(), [], []
+    pub = LoopPublisher(node, Float64MultiArray, "/t/d", CONTROL_QOS, sent, bus)
+    loop_subscription(node, Float64MultiArray, "/t/d", lambda m: inside.append(m.data[0]), CONTROL_QOS, bus)
+    node.create_subscription(Float64MultiArray, "/t/d", lambda m: outside.append(m.data[0]), CONTROL_QOS)
+    ex = SingleThreadedExecutor(context=node.context)
+    ex.add_node(node)
+    end = time.monotonic() + 10.0
+    while pub.get_subscription_count() < 2 and time.monotonic() < end:  # the bus's and the observer
+        ex.spin_once(timeout_sec=0.05)
+    for k in range(3):
+        pub.publish(Float64MultiArray(data=[float(k)]))
+    bus.drain()
+    ex.spin_once(timeout_sec=0.3)
+    assert inside == [0.0, 1.0, 2.0] and outside == [] and sent["/t/d"] == 3
+    bus.send_deferred()
+    while len(outside) < 3 and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    assert outside == [0.0, 1.0, 2.0]
+    ex.shutdown()

@@ -26,6 +26,11 @@ TARGETS = {
         f"{r['realtime_1000_composed']['fresh_pct']:.2f} %", r["realtime_1000_composed"]["fresh_pct"] >= 99.5),
     "lockstep separate >= 2000 steps/s": lambda r: (
         f"{r['lockstep_separate']['steps_per_s']:.0f}", r["lockstep_separate"]["steps_per_s"] >= 2000),
+    "lockstep separate >= 60 % of the round-trip ceiling (same bench run)": lambda r: (
+        f"{r['lockstep_separate']['steps_per_s']:.0f} steps/s = "
+        f"{100.0 * r['lockstep_separate']['steps_per_s'] / r['dds_round_trip']['lockstep_ceiling_steps_per_s']:.0f} % "
+        f"of {r['dds_round_trip']['lockstep_ceiling_steps_per_s']:.0f}",
+        r["lockstep_separate"]["steps_per_s"] >= 0.6 * r["dds_round_trip"]["lockstep_ceiling_steps_per_s"]),
     "lockstep composed >= 8000 steps/s": lambda r: (
         f"{r['lockstep_composed']['steps_per_s']:.0f}", r["lockstep_composed"]["steps_per_s"] >= 8000),
     "IRLC step <= 30 us (p50)": lambda r: (
@@ -33,6 +38,8 @@ TARGETS = {
     "30 s batch <= 1 s": lambda r: (
         f"{r['controllers']['batch_30s_wall_s']:.2f} s", r["controllers"]["batch_30s_wall_s"] <= 1.0),
     "recorder: no losses": lambda r: (f"{r['recorder_500']['lost']} lost", r["recorder_500"]["lost"] == 0),
+    "recorder at 500 Hz, every topic: <= 10 % of a core": lambda r: (
+        f"{r['recorder_500']['cpu_pct']['heli_recorder']:.1f} %", r["recorder_500"]["cpu_pct"]["heli_recorder"] <= 10.0),
     "hardware composed + recorder: fresh >= 99.5 %, latency p99 <= 1 ms": lambda r: (
         f"{r['hardware_composed_recorded']['fresh_pct']:.2f} %, {r['hardware_composed_recorded']['latency_ms_p99']:.3f} ms",
         r["hardware_composed_recorded"]["fresh_pct"] >= 99.5 and r["hardware_composed_recorded"]["latency_ms_p99"] <= 1.0),

@@ -130,7 +130,8 @@ class DriverNode(Node):
             raise StartupError(f"heli_driver: cannot start the Aero 2 board: {e}"
                                + (f" (and while closing: {failed})" if failed else "")) from None
         hooks = LoopHooks(publish=self._publish, may_publish=self._may_publish, log=self._log,
-                          disarmed=self._disarmed, take_limits=self.live.take)
+                          disarmed=self._disarmed, take_limits=self.live.take,
+                          written=bus.send_deferred if bus is not None else (lambda: None))
         self.loop = BoardLoop(board, self.live.snapshot, hooks, rate_hz=p["rate_hz"], command_wait=p["command_wait"],
                               duration=p["duration"], stall_timeout=p["hil_watchdog_timeout"],
                               velocity_source=p["velocity_source"], realtime_priority=p["realtime_priority"],
@@ -252,6 +253,8 @@ class DriverNode(Node):
 
     def on_shutdown(self) -> None:
         self.loop.stop()
+        if self._bus is not None:
+            self._bus.send_deferred()  # what the last step published for observers
         self._diagnostics()
 
 

@@ -51,6 +51,7 @@ class LoopHooks:
     log: Callable[[str, str], None]  # (level: info | warning | error, text)
     disarmed: Callable[[], None]  # the loop disarmed itself (a refusal or a trip): update ``armed``
     take_limits: Callable[[], safety.SafetyLimits | None]  # a new limits snapshot, once, or None
+    written: Callable[[], None] = lambda: None  # the step's output is on the board (the rest of its work may go)
 
 
 class BoardLoop:
@@ -222,6 +223,7 @@ class BoardLoop:
                 self._apply(out)
                 if measured:
                     self._written.add(time.monotonic() - sample_time)
+                hooks.written()
             except WatchdogExpired as e:  # the loop was late: the board has put the outputs off
                 board.recover_watchdog()
                 self.safety = safety.latch(self.safety, f"HIL watchdog expired ({e})")

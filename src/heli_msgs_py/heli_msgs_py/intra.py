@@ -15,7 +15,8 @@ volatile message reaches nobody) and each node counts what it publishes per topi
 Limits of the composed mode: the composed nodes do not hear messages published to their loop
 topics from other processes (rclpy cannot tell its own DDS echoes from them), and a message
 object must not be changed by its publisher before it is delivered (every node here fills
-its message once per callback, and the bus delivers before the next callback runs).
+its message once per callback, and the bus delivers before the next callback runs; threaded, the
+observers' DDS copies go out after the step's write, before the next step fills the messages again).
 """
 
 from __future__ import annotations
@@ -31,13 +32,16 @@ class IntraProcessBus:
     ``threaded``: the plant publishes from a thread of its own (the driver's board loop) and drains the
     bus itself, right after publishing, so the whole read -> control -> quantize -> write chain of a step
     runs on that thread (as ros2_control's loop does); the executor never drains it.  The nodes' other
-    callbacks (parameters, services, timers) stay on the executor's thread."""
+    callbacks (parameters, services, timers) stay on the executor's thread.  The copies for observers
+    outside the process (DDS writes, ~30 us each, five a step) wait until the step's command is on the
+    board: the loop calls :meth:`send_deferred` after its write."""
 
     def __init__(self, threaded: bool = False):
         self.threaded = threaded
         self._callbacks: dict[str, list] = {}
         self._publishers: Counter[str] = Counter()
         self._queue: deque = deque()
+        self._deferred: deque = deque()  # (DDS publisher, message) for observers, threaded only
 
     def subscribers(self, topic: str) -> int:
         return len(self._callbacks.get(topic, ()))
@@ -58,6 +62,16 @@ class IntraProcessBus:
         """Queue ``msg`` for every subscribing callback (run by :meth:`drain`)."""
         for callback in self._callbacks.get(topic, ()):
             self._queue.append((callback, msg))
+
+    def defer(self, dds_publisher, msg) -> None:
+        self._deferred.append((dds_publisher, msg))
+
+    def send_deferred(self) -> None:
+        """Publish the observers' copies held back during the step (loop thread, after its write)."""
+        d = self._deferred
+        while d:
+            pub, msg = d.popleft()
+            pub.publish(msg)
 
     def drain(self, limit: int = 1024) -> None:
         """Run the callbacks of queued messages (and of what they publish), at most ``limit``, so
@@ -98,7 +112,10 @@ class LoopPublisher:
 
     def publish(self, msg) -> None:
         if self._dds.get_subscription_count():
-            self._dds.publish(msg)
+            if self._bus is not None and self._bus.threaded:
+                self._bus.defer(self._dds, msg)  # after the step's write (IntraProcessBus)
+            else:
+                self._dds.publish(msg)
         if self._bus is not None:
             self._bus.deliver(self.topic, msg)
         self._counter[self.topic] += 1
