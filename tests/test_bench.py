@@ -39,6 +39,8 @@ RESULT = {
                                                  "published_ms_max": 0.4, "answered_ms_p50": 0.3,
                                                  "answered_ms_p99": 0.6, "answered_ms_max": 2.0,
                                                  "written_ms_p50": 0.35, "written_ms_p99": 0.7, "written_ms_max": 2.1}},
+    "hardware_composed_recorded_rt": {**_graph(500.0, 99.8), "latency_ms_p99": 0.5, "lost": 0,
+                                      "published_recorded": {}},
 }
 
 

@@ -43,6 +43,11 @@ TARGETS = {
     "hardware composed + recorder: fresh >= 99.5 %, latency p99 <= 1 ms": lambda r: (
         f"{r['hardware_composed_recorded']['fresh_pct']:.2f} %, {r['hardware_composed_recorded']['latency_ms_p99']:.3f} ms",
         r["hardware_composed_recorded"]["fresh_pct"] >= 99.5 and r["hardware_composed_recorded"]["latency_ms_p99"] <= 1.0),
+    "hardware composed + recorder, --rt: fresh >= 99.5 %, latency p99 <= 1 ms": lambda r: (
+        f"{r['hardware_composed_recorded_rt']['fresh_pct']:.2f} %, "
+        f"{r['hardware_composed_recorded_rt']['latency_ms_p99']:.3f} ms",
+        r["hardware_composed_recorded_rt"]["fresh_pct"] >= 99.5
+        and r["hardware_composed_recorded_rt"]["latency_ms_p99"] <= 1.0),
     "hardware separate + recorder: fresh >= 97 %": lambda r: (
         f"{r['hardware_separate_recorded']['fresh_pct']:.2f} %", r["hardware_separate_recorded"]["fresh_pct"] >= 97.0),
     "recorded composed lockstep: no losses": lambda r: (
@@ -63,7 +68,7 @@ def verdicts(res: dict) -> dict[str, tuple[str, bool]]:
 
 
 def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0, record: str | None = None,
-           sets: tuple[str, ...] = (), hardware: bool = False) -> dict:
+           sets: tuple[str, ...] = (), hardware: bool = False, rt: bool = False) -> dict:
     from .orchestrate import RunOptions, run_graph
 
     plant = "heli_driver" if hardware else "heli_sim"
@@ -71,7 +76,7 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
     result: dict = {}
     t0 = time.monotonic()
     code = run_graph(RunOptions(duration=duration, lockstep=lockstep, composed=composed, sets=sets, record=record,
-                                hardware=hardware, emulated=hardware, arm=hardware,
+                                hardware=hardware, emulated=hardware, arm=hardware, rt=rt,
                                 timeout=duration * 20 + 120), result)
     sim = result.get("status", {}).get(plant, {})
     f = lambda k: float(sim[k]) if k in sim else math.nan  # noqa: E731
@@ -122,12 +127,12 @@ def _controllers(duration: float) -> dict:
 
 
 def _recorder(duration: float, lockstep: bool = False, composed: bool = False, sets: tuple[str, ...] = (),
-              hardware: bool = False) -> dict:
+              hardware: bool = False, rt: bool = False) -> dict:
     from heli_msgs_py.counts import counts_of_bag
 
     with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp:
         bag = str(Path(tmp) / "bag")
-        g = _graph(duration, lockstep=lockstep, composed=composed, record=bag, sets=sets, hardware=hardware)
+        g = _graph(duration, lockstep=lockstep, composed=composed, record=bag, sets=sets, hardware=hardware, rt=rt)
         counts = counts_of_bag(bag)
     g["published_recorded"] = {t: list(v) for t, v in counts.items()}
     g["lost"] = sum(p - r for p, r in counts.values())
@@ -329,6 +334,8 @@ def run_bench(quick: bool = False) -> dict:
         shape = "composed" if composed else "separate"
         res[f"hardware_{shape}"] = _graph(d, lockstep=False, composed=composed, hardware=True)
         res[f"hardware_{shape}_recorded"] = _recorder(d, composed=composed, hardware=True)
+    # the default hardware graph as a lab would run it: --rt (SCHED_FIFO 50 for the board loop, memory locked)
+    res["hardware_composed_recorded_rt"] = _recorder(d, composed=True, hardware=True, rt=True)
     return res
 
 
@@ -341,16 +348,16 @@ def table(res: dict) -> str:
              f"{res['lockstep_separate']['plant_time_s']:g} / {res['lockstep_composed']['plant_time_s']:g} s "
              f"in lockstep separate / composed"
              f"{' (quick)' if res['quick'] else ''}", ""]
-    head = f"{'graph':26s} {'steps/s':>8s} {'fresh %':>8s} {'per p50':>8s} {'per p99':>8s} {'per max':>8s} " \
+    head = f"{'graph':34s} {'steps/s':>8s} {'fresh %':>8s} {'per p50':>8s} {'per p99':>8s} {'per max':>8s} " \
            f"{'lat p50':>8s} {'lat p99':>8s}  CPU % per node"
     lines += [head, "-" * len(head)]
     for key in ("realtime_500_separate", "realtime_500_composed", "realtime_1000_separate", "realtime_1000_composed",
                 "lockstep_separate", "lockstep_composed", "recorder_500", "recorded_lockstep_composed",
                 "recorded_lockstep_composed_unpaced", "hardware_separate", "hardware_separate_recorded",
-                "hardware_composed", "hardware_composed_recorded"):
+                "hardware_composed", "hardware_composed_recorded", "hardware_composed_recorded_rt"):
         g = res[key]
         cpu = ", ".join(f"{k.replace('heli_', '')} {v:.0f}" for k, v in g["cpu_pct"].items() if not math.isnan(v))
-        lines.append(f"{key:26s} {_fmt(g['steps_per_s'], '{:.0f}'):>8s} {_fmt(g['fresh_pct']):>8s} "
+        lines.append(f"{key:34s} {_fmt(g['steps_per_s'], '{:.0f}'):>8s} {_fmt(g['fresh_pct']):>8s} "
                      f"{_fmt(g['period_ms_p50'], '{:.3f}'):>8s} {_fmt(g['period_ms_p99'], '{:.3f}'):>8s} "
                      f"{_fmt(g['period_ms_max'], '{:.3f}'):>8s} {_fmt(g['latency_ms_p50'], '{:.3f}'):>8s} "
                      f"{_fmt(g['latency_ms_p99'], '{:.3f}'):>8s}  {cpu}"
@@ -374,7 +381,8 @@ def table(res: dict) -> str:
     r = res["recorder_500"]
     lines.append("recorder at 500 Hz, published/recorded: " + ", ".join(
         f"{t} {p}/{n}" for t, (p, n) in r["published_recorded"].items()) + f"; lost {r['lost']}")
-    for key in ("hardware_separate", "hardware_separate_recorded", "hardware_composed", "hardware_composed_recorded"):
+    for key in ("hardware_separate", "hardware_separate_recorded", "hardware_composed", "hardware_composed_recorded",
+                "hardware_composed_recorded_rt"):
         b = res[key].get("budget_ms", {})
         if b:
             lines.append(f"{key} budget from the sample (p50/p99/max ms): " + ", ".join(

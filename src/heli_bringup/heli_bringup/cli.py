@@ -134,7 +134,8 @@ def cmd_run(args) -> int:
         record = str(new_run_dir())
     hardware = args.target == "hardware"
     opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
-                     lockstep=not hardware and args.lockstep, composed=args.composed,
+                     lockstep=not hardware and args.lockstep,
+                     composed=args.composed or (hardware and not args.separate),  # hardware: composed by default
                      params=args.params, sets=args.sets, record=record, hardware=hardware,
                      emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated),
                      wait_for_reset=hardware and args.wait_for_reset, rt=hardware and args.rt,
@@ -457,16 +458,21 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--preflight", type=seconds, default=2.0, metavar="S",
                        help="look this long for another graph in the domain before starting; refuse if one is "
                             "there (0: do not look)")
-        p.set_defaults(func=cmd_run, lockstep=False, composed=False, emulated=False, arm=False, wait_for_reset=False,
-                       rt=False)
+        p.set_defaults(func=cmd_run, lockstep=False, composed=False, separate=False, emulated=False, arm=False,
+                       wait_for_reset=False, rt=False)
     sim.add_argument("--duration", type=duration, default=30.0, help="seconds of plant time")
     mode = sim.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="the plant waits for each command (deterministic)")
     mode.add_argument("--realtime", action="store_true", help="the plant's timer paces the graph (the default mode)")
     sim.add_argument("--composed", action="store_true", help="all nodes in one process")
-    hw.add_argument("--composed", action="store_true",
-                    help="driver, controller and quantizer in one process: each step read, controlled, quantized "
-                         "and written on the board loop's thread (the recorder stays a process of its own)")
+    shape = hw.add_mutually_exclusive_group()
+    shape.add_argument("--composed", action="store_true",
+                       help="(the default) driver, controller and quantizer in one process: each step read, "
+                            "controlled, quantized and written on the board loop's thread (the recorder stays a "
+                            "process of its own)")
+    shape.add_argument("--separate", action="store_true",
+                       help="driver, controller and quantizer each in its own process (misses more deadlines: "
+                            "README 'Performance')")
     hw.add_argument("--duration", type=armed_duration, default=0.0,
                     help="seconds of armed time, then stop (0: until Ctrl-C)")
     hw.add_argument("--emulated", action="store_true",

@@ -570,7 +570,8 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                   f"{opt.record}` makes it a whole bag", file=sys.stderr)
             code = EXIT_RECORDING
         elif failed is not None and opt.hardware and failed == (plant.name, EXIT_TRIPPED):
-            trip = monitor.status.get(plant.name, {}).get("trip", "see the driver's log")
+            # the driver node's report (composed, the process holds three nodes: its name is not the node's)
+            trip = monitor.status.get(graph_of(opt)[0].name, {}).get("trip", "see the driver's log")
             print(f"heli: the run ends: the driver tripped ({trip}); 0 V, amplifiers off "
                   f"(--wait-for-reset keeps a tripped run waiting for heli reset)", file=sys.stderr)
             code = EXIT_TRIPPED_RUN

@@ -9,7 +9,7 @@ ANNC and RLC baselines (docs/algorithm.md, "Baselines"):
 * an input limit with anti-windup (docs/algorithm.md, "Input limit and anti-windup").
 
 Every number the paper leaves open is a named field of :class:`IRLCParams`.  This module holds
-the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled).
+the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled; ``guarded_step`` makes it all or nothing).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 
 from heli_sim.model import VOLTAGE_LIMIT, PlantParams, nominal_terms_scalar
 
-from .irlc_kernel import EST_KAPPA, EST_ZETA, INTERNAL_LABELS, irlc_step, pack  # labels: the step's output layout
+from .irlc_kernel import EST_KAPPA, EST_ZETA, INTERNAL_LABELS, guarded_step, pack  # labels: the step's output layout
 from .rbf import grid_centres
 from .reference import Reference
 
@@ -170,7 +170,7 @@ class IRLCController:
         self._nu = np.zeros(n_c + n_a)
         self._internals = np.zeros(len(INTERNAL_LABELS))
         # the learned state before the step, restored if the step produced anything non-finite
-        self._saved = (self.Wc.copy(), self.Wa.copy(), self._est.copy(), self._nu_prev.copy())
+        self._saved = (self.Wc.copy(), self.Wa.copy(), self._nu_prev.copy(), self._est.copy())  # guarded_step scratch
         self.nonfinite = 0  # steps refused for a non-finite result (0 V returned, learning undone)
 
     @property
@@ -201,20 +201,16 @@ class IRLCController:
         comes from heli_sim.model, its one home.
         """
         y = np.asarray(y, dtype=float)
-        state = (self.Wc, self.Wa, self._est, self._nu_prev)
-        for saved, live in zip(self._saved, state):
-            saved[...] = live
         lb = nominal_terms_scalar(float(y[0]), float(y[2]), float(y[3]), self.plant)
-        u = irlc_step(y, ref.xd, ref.xd_dot, ref.xd_ddot, float(dt), lb, self._packed,
-                      self.critic_centres, self._inv_w2[0], self.actor_centres, self._inv_w2[1],
-                      self.Wc, self.Wa, self._nu_prev, self._est, self._nu, self._internals)
-        # one sum per array: finite unless something in it is NaN/inf (or it overflows: refused as well)
-        if not (math.isfinite(u[0] + u[1]) and math.isfinite(self.Wc.sum() + self.Wa.sum() + self._est.sum())):
-            for saved, live in zip(self._saved, state):
-                live[...] = saved
+        # all or nothing: a non-finite command or learned state (a sum per array: NaN/inf anywhere, or an
+        # overflow) puts the state back as it was
+        u0, u1, ok = guarded_step(y, ref.xd, ref.xd_dot, ref.xd_ddot, float(dt), lb, self._packed,
+                                  self.critic_centres, self._inv_w2[0], self.actor_centres, self._inv_w2[1],
+                                  self.Wc, self.Wa, self._nu_prev, self._est, self._nu, self._internals, *self._saved)
+        if not ok:
             self.nonfinite += 1
             return np.zeros(2)  # 0 V: the plant's safe input (the driver's too), the learned state kept
-        return np.array(u)
+        return np.array((u0, u1))
 
 
 #: Description of every IRLCParams field (the parameter spec's text) and the read-only set.

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import float64, njit, types
 
-__all__ = ["CFG_FIELDS", "pack", "irlc_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV", "INTERNAL_LABELS"]
+__all__ = ["CFG_FIELDS", "pack", "irlc_step", "guarded_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV", "INTERNAL_LABELS"]
 
 #: The numbers of IRLCParams the step reads, in the order of the packed vector ``c``.
 CFG_FIELDS = ("k1_p", "k1_y", "k2_p", "k2_y", "kc_p", "kc_y", "cost_threshold", "integration_interval",
@@ -179,3 +179,30 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
     out[O_SAT] = 1.0 if saturated else 0.0
     out[O_GUARD] = guard
     return u0, u1
+
+
+_GUARDED_SIGNATURE = types.Tuple((float64, float64, types.boolean))(
+    _V, _V, _V, _V, float64, types.UniTuple(float64, 6), _V, _M, float64, _M, float64, _M, _M, _V, _V, _V, _V,
+    _M, _M, _V, _V)
+
+
+@njit(_GUARDED_SIGNATURE, fastmath=False, cache=True)
+def guarded_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa, nu_prev, est,
+                 nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved):
+    """:func:`irlc_step` all or nothing: returns ``(u0, u1, ok)``; if the command or the learned state
+    (``Wc``, ``Wa``, ``est``) came out non-finite, the state is put back as it was before the step and
+    ``ok`` is False (the caller sends 0 V).  The ``*_saved`` arrays are scratch of the same shapes.
+    One compiled call: the copies and the check as numpy calls cost the step ~15 us."""
+    Wc_saved[:, :] = Wc
+    Wa_saved[:, :] = Wa
+    nu_prev_saved[:] = nu_prev
+    est_saved[:] = est
+    u0, u1 = irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa, nu_prev,
+                       est, nu, out)
+    ok = math.isfinite(u0 + u1) and math.isfinite(np.sum(Wc) + np.sum(Wa) + np.sum(est))
+    if not ok:
+        Wc[:, :] = Wc_saved
+        Wa[:, :] = Wa_saved
+        nu_prev[:] = nu_prev_saved
+        est[:] = est_saved
+    return u0, u1, ok
