@@ -253,16 +253,36 @@ def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
     assert n.proc.returncode == 0, n.output()[-2000:]
 
 
+class _Stalled(Exception):
+    """The driver process stalled (its HIL watchdog expired) before the event a test waits for."""
+
+
 def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
     """Expected publishers only: another node publishing on a loop topic (another graph, a stray
     ros2 topic pub) -> the driver refuses to arm naming it; appearing while armed -> latched trip,
-    0 V and amplifiers off; subscribers (an echo) never count."""
+    0 V and amplifiers off; subscribers (an echo) never count.
+
+    Two fresh-clone suite runs (of about ten) saw the whole driver process stall for 333 / 336 ms ~1.4 s
+    after arming here, so that its HIL watchdog expired (outputs off: safe) before the rogue was found;
+    the cause is not found yet (README "Tests").  Such an attempt is run once more with a new driver;
+    any other failure fails at once, and two stalls fail too."""
+    for attempt in (1, 2):
+        try:
+            return _foreign_publisher_attempt(tmp_path / f"attempt{attempt}")
+        except _Stalled as e:
+            if attempt == 2:
+                raise AssertionError(f"the driver process stalled in both attempts: {e}") from None
+            print(f"attempt 1: {e}; once more with a new driver")
+
+
+def _foreign_publisher_attempt(tmp_path):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import SetBool
 
     from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
 
+    tmp_path.mkdir()
     trace = tmp_path / "trace.jsonl"
     n = NodeProc(DRIVER, *HW, "-p", f"emulated_trace:={trace}", domain=BASE_DOMAIN)
     quantizer = RosProbe("heli_quantizer", domain=BASE_DOMAIN)  # the expected publisher, answering 0 V
@@ -296,6 +316,11 @@ def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
         assert _trace(trace)[-1]["analog"] == [0.0, 0.0]
         r = quantizer.call(arm, SetBool.Request(data=True))
         assert not r.success and "tripped (foreign publisher: student_sim on /heli/voltage_quantized)" in r.message
+    except (AssertionError, TimeoutError) as e:
+        expired = [x for x in _trace(trace) if x["event"] == "watchdog_expired"]
+        if expired:
+            raise _Stalled(f"HIL watchdog expired at sample {expired[0]['sample']} ({e})") from None
+        raise
     finally:
         if rogue is not None:
             rogue.close()
