@@ -123,3 +123,5 @@ def test_soak_figures_per_minute_from_the_bag(tmp_path):
     assert "met      every minute fresh >= 99.5 %: worst minute 99.90 %" in text
     assert "NOT MET  RSS growth <= 5 % (every process): composed +2.5 %, recorder +10.0 %" in text
     assert "recorder 60.0 -> 66.0" in text and "met      no losses: 0 lost" in text
+    res["rss_timeline_mb"] = {"heli_recorder": [[1.0, 60.0], [50.0, 61.0], [70.0, 62.0], [110.0, 63.5], [125.0, 64.0]]}
+    assert "RSS MiB of recorder, the last sample of each minute of its life: 61.0 63.5 64.0" in bench.soak_table(res)

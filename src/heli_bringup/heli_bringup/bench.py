@@ -87,6 +87,7 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
            "latency_ms_p50": f("latency_ms_p50"), "latency_ms_p99": f("latency_ms_p99"),
            "cpu_pct": {k: 100.0 * v for k, v in result.get("cpu", {}).items()},
            "rss_mb": {k: list(v) for k, v in result.get("rss_mb", {}).items()},
+           "rss_timeline_mb": {k: [list(x) for x in v] for k, v in result.get("rss_timeline", {}).items()},
            "wall_s": time.monotonic() - t0}
     if not math.isnan(out["period_ms_p50"]):
         out["jitter_ms_p99"] = out["period_ms_p99"] - 1e3 / rate
@@ -167,8 +168,8 @@ def _per_minute(bag: Path) -> tuple[list[dict], list[int]]:
             if st.name != NODE_NAMES["driver"]:
                 continue
             v = {kv.key: kv.value for kv in st.values}
-            if "sim_time" in v and float(v["sim_time"]) > 0:
-                ends[int(float(v["sim_time"]) // 60.0)] = (int(v["fresh"]), int(v["stale"]))
+            if "sim_time" in v and float(v["sim_time"]) > 0:  # minute m: armed time in (60 m, 60 (m + 1)] s
+                ends[max(math.ceil(float(v["sim_time"]) / 60.0) - 1, 0)] = (int(v["fresh"]), int(v["stale"]))
     minutes, before = [], (0, 0)
     for m in sorted(ends):
         fresh, stale = ends[m][0] - before[0], ends[m][1] - before[1]
@@ -201,6 +202,14 @@ def soak(minutes: float) -> dict:
     return res
 
 
+def _last_per_minute(timeline) -> list[float]:
+    """The last ``(wall s, MiB)`` sample of each minute of a process's life, in MiB."""
+    last: dict[int, float] = {}
+    for t, mb in timeline:
+        last[int(t // 60.0)] = mb
+    return [last[m] for m in sorted(last)]
+
+
 def soak_table(res: dict) -> str:
     lines = [f"soak: composed emulated hardware graph + recorder, {res['soak_minutes']:g} min of armed time "
              f"(exit {res['exit_code']}, {res['wall_s']:.0f} s wall)", "",
@@ -212,6 +221,9 @@ def soak_table(res: dict) -> str:
     lines.append("")
     lines.append("RSS MiB (graph up -> end): " + ", ".join(
         f"{k.replace('heli_', '')} {up:.1f} -> {end:.1f}" for k, (up, end) in res["rss_mb"].items()))
+    for k, timeline in res.get("rss_timeline_mb", {}).items():
+        lines.append(f"RSS MiB of {k.replace('heli_', '')}, the last sample of each minute of its life: "
+                     + " ".join(f"{mb:.1f}" for mb in _last_per_minute(timeline)))
     lines.append("CPU % per process: " + ", ".join(
         f"{k.replace('heli_', '')} {v:.1f}" for k, v in res["cpu_pct"].items() if not math.isnan(v)))
     lines.append(f"latency p50/p99 {_fmt(res['latency_ms_p50'], '{:.3f}')}/{_fmt(res['latency_ms_p99'], '{:.3f}')} ms,"

@@ -56,6 +56,7 @@ class Child:
     cpu_up: tuple[float, float] = (0.0, 0.0)  # (cpu_s, wall_s) when the graph was up
     rss_mb: float = float("nan")  # resident memory at the last sample, MiB
     rss_up_mb: float = float("nan")  # ... when the graph was up
+    rss_timeline: list[tuple[float, float]] = field(default_factory=list)  # (wall s since start, MiB), every 10 s
     grace: float = 5.0  # s between SIGTERM and SIGKILL
 
     def cpu_fraction(self) -> float:
@@ -74,6 +75,8 @@ class Child:
         self.cpu_s = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
         self.wall_s = time.monotonic() - self.started_at
         self.rss_mb = pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+        if not self.rss_timeline or self.wall_s - self.rss_timeline[-1][0] >= 10.0:
+            self.rss_timeline.append((self.wall_s, self.rss_mb))
 
     def start(self, env) -> None:
         self.started_at = time.monotonic()
@@ -594,6 +597,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 result["status"] = monitor.status
                 result["cpu"] = {c.name: c.cpu_fraction() for c in children}
                 result["rss_mb"] = {c.name: (c.rss_up_mb, c.rss_mb) for c in children}
+                result["rss_timeline"] = {c.name: c.rss_timeline for c in children}
             monitor.close()
         for s, h in old.items():
             signal.signal(s, h)

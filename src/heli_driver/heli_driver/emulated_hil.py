@@ -29,8 +29,8 @@ Every buffer must have exactly the C element type the real wrapper reinterprets 
 int32, analog and other float64): the real wrapper would silently read garbage, so the
 emulator refuses a wrong dtype loudly (TypeError).  ``trace`` (a path) gets one JSON line
 per output change, stamped with CLOCK_MONOTONIC ns, so another process can watch the outputs;
-a thread of its own writes the file (within 10 ms), never the caller holding the board: one
-write to a busy disk blocked here for 333 ms, and the board's watchdog expired behind it.
+a thread of its own writes the file (within 10 ms), never the caller holding the board's lock
+(a file write can block; the board's watchdog must not wait behind it).
 """
 
 from __future__ import annotations

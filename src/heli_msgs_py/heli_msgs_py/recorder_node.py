@@ -391,7 +391,6 @@ class RecorderNode(Node):
                                     + ", ".join(f"{t} {n}" for t, n in lost.items()))
         self.get_logger().info(f"closed {self.bag.bag_dir} ({self.received} messages)")
 
-
     def destroy_node(self) -> None:
         self._reader.destroy_node()
         super().destroy_node()
