@@ -54,9 +54,9 @@ def test_lockstep_recording_holds_every_published_message(lockstep_bag):
     counts, from_diagnostics = _diagnostics_counts(bag)
     assert counts.all_final(), counts.final  # every node's last report (on its way out) is in the bag
     recorded = {t["name"]: t["count"] for t in read_info(bag).topics}
-    for topic in LOOP:
-        assert own[topic] == (5001, 5001) == from_diagnostics[topic], topic
-        assert recorded[topic] == 5001, topic
+    for topic in LOOP:  # 5001 steps; a measurement the plant resent on a slow answer (and its answers) adds one
+        published, got = own[topic]
+        assert published == got == recorded[topic] >= 5001 and own[topic] == from_diagnostics[topic], topic
     assert own == from_diagnostics
 
 
@@ -114,7 +114,8 @@ def test_a_bag_with_messages_removed_is_refused_by_report_with_the_gap_named(loc
     p = _heli(["report", str(gapped), "--out", str(tmp_path / "r")])
     assert p.returncode == 1, p.stdout + p.stderr
     assert "/heli/joint_states: 6 of 5001 steps missing, at t = 2.000-2.010 s" in p.stderr, p.stderr
-    assert "/heli/joint_states: the bag holds 4995 of the 5001 messages published" in p.stderr
+    published = read_counts(bag)[TOPICS["joint_states"]][0]  # 5001, or more if the plant resent one
+    assert f"/heli/joint_states: the bag holds {published - 6} of the {published} messages published" in p.stderr
     assert not (tmp_path / "r" / "metrics.json").exists()
     p = _heli(["report", str(gapped), "--allow-gaps", "--out", str(tmp_path / "r")])
     assert p.returncode == 0, p.stderr
