@@ -14,6 +14,13 @@ BASE_DOMAIN = 20 + (os.getpid() % 60) * 3
 os.environ["ROS_DOMAIN_ID"] = str(BASE_DOMAIN)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
+for _k in ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+    os.environ.pop(_k, None)  # the graph's own transport choice (heli_msgs_py/dds.py), not the caller's
+#: The environment as a lab user's shell has it (rmw's LOCALHOST, with Fast DDS's shared memory).
+PLAIN_ENV = dict(os.environ)
+from heli_msgs_py import dds  # noqa: E402
+
+dds.apply()  # the probes of this process and every process a test starts: UDP, as the graph's own
 
 
 def assert_metrics_equal(m: dict, b: dict, rel: float, abs_: float) -> None:

@@ -60,8 +60,8 @@ class RosProbe:
 class Proc:
     """A subprocess with its output collected (stdout and stderr together)."""
 
-    def __init__(self, argv: list[str], domain: int | None = None):
-        env = dict(os.environ)
+    def __init__(self, argv: list[str], domain: int | None = None, env: dict | None = None):
+        env = dict(os.environ if env is None else env)
         if domain is not None:
             env["ROS_DOMAIN_ID"] = str(domain)
         self.domain = domain
@@ -109,5 +109,5 @@ class Graph(Proc):
 class NodeProc(Proc):
     """One node: ``python -m module --ros-args ...``."""
 
-    def __init__(self, module: str, *ros_args: str, domain: int | None = None):
-        super().__init__([sys.executable, "-m", module, "--ros-args", *ros_args], domain)
+    def __init__(self, module: str, *ros_args: str, domain: int | None = None, env: dict | None = None):
+        super().__init__([sys.executable, "-m", module, "--ros-args", *ros_args], domain, env)

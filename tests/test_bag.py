@@ -467,8 +467,11 @@ def test_recording_onto_a_full_disk_stops_the_graph_with_what_is_safe(tmp_path):
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
-    stamps = [read_joint_state(deserialize_message(d, JointState))[0] for d in messages_from_bag(bag)["joint_states"]]
-    assert n > 0 and np.all(np.diff(stamps) == 2_000_000)
+    stamps = np.array([read_joint_state(deserialize_message(d, JointState))[0]
+                       for d in messages_from_bag(bag)["joint_states"]])
+    # the plant resends its first measurement until the loop's first answer (sim_node): recorded each time
+    first = int(np.argmax(stamps > 0))
+    assert n > 0 and first > 0 and np.all(stamps[:first] == 0) and np.all(np.diff(stamps[first - 1:]) == 2_000_000)
     assert stamps[-1] * 1e-9 >= safe - 1e-9, (stamps[-1] * 1e-9, safe)  # nothing flushed is lost
 
 

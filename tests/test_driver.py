@@ -253,36 +253,21 @@ def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
     assert n.proc.returncode == 0, n.output()[-2000:]
 
 
-class _Stalled(Exception):
-    """The driver process stalled (its HIL watchdog expired) before the event a test waits for."""
-
-
 def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
     """Expected publishers only: another node publishing on a loop topic (another graph, a stray
     ros2 topic pub) -> the driver refuses to arm naming it; appearing while armed -> latched trip,
     0 V and amplifiers off; subscribers (an echo) never count.
 
-    Two fresh-clone suite runs (of about ten) saw the whole driver process stall for 333 / 336 ms ~1.4 s
-    after arming here, so that its HIL watchdog expired (outputs off: safe) before the rogue was found;
-    the cause is not found yet (README "Tests").  Such an attempt is run once more with a new driver;
-    any other failure fails at once, and two stalls fail too."""
-    for attempt in (1, 2):
-        try:
-            return _foreign_publisher_attempt(tmp_path / f"attempt{attempt}")
-        except _Stalled as e:
-            if attempt == 2:
-                raise AssertionError(f"the driver process stalled in both attempts: {e}") from None
-            print(f"attempt 1: {e}; once more with a new driver")
-
-
-def _foreign_publisher_attempt(tmp_path):
+    The rogue appearing while armed is also the moment Fast DDS's shared-memory port check froze the
+    driver process for 333 ms, so that its HIL watchdog expired first (10 freezes of 92-341 ms in 16 runs
+    of this file's separate-driver tests, 2 of them here); the graph's processes use UDP now
+    (heli_msgs_py/dds.py: none in 6 runs), and such a freeze fails this test."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import SetBool
 
     from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
 
-    tmp_path.mkdir()
     trace = tmp_path / "trace.jsonl"
     n = NodeProc(DRIVER, *HW, "-p", f"emulated_trace:={trace}", domain=BASE_DOMAIN)
     quantizer = RosProbe("heli_quantizer", domain=BASE_DOMAIN)  # the expected publisher, answering 0 V
@@ -318,8 +303,8 @@ def _foreign_publisher_attempt(tmp_path):
         assert not r.success and "tripped (foreign publisher: student_sim on /heli/voltage_quantized)" in r.message
     except (AssertionError, TimeoutError) as e:
         expired = [x for x in _trace(trace) if x["event"] == "watchdog_expired"]
-        if expired:
-            raise _Stalled(f"HIL watchdog expired at sample {expired[0]['sample']} ({e})") from None
+        if expired:  # say so: the driver process froze (see above)
+            raise AssertionError(f"HIL watchdog expired at sample {expired[0]['sample']}: {e}") from None
         raise
     finally:
         if rogue is not None:
@@ -441,3 +426,50 @@ def test_composed_hardware_a_stalled_process_meets_the_boards_watchdog(tmp_path)
     e = next(x for x in _trace(trace) if x["event"] == "watchdog_expired")
     assert abs((e["board_ns"] - e["reloaded_ns"]) * 1e-9 - 0.1) < 1e-6
     assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0]
+
+
+def test_the_board_loop_thread_never_writes_a_log_line_itself():
+    """rclpy's logger inspects its caller's source: 0.6 ms a line and 27-90 ms for the first one, which
+    was the loop's first armed step.  The loop's lines ("armed", a trip) are queued and written by the
+    executor, in order, the last ones on shutdown."""
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from heli_driver.driver_node import DriverNode
+
+    class Logger:
+        def __init__(self):
+            self.lines: list[tuple[str, str]] = []
+
+        def _add(self, text):
+            self.lines.append((threading.current_thread().name, text))
+
+        info = warning = error = _add
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=BASE_DOMAIN)
+    drv = DriverNode(context=ctx, parameter_overrides=[Parameter("board", value="emulated"),
+                                                       Parameter("armed", value=True)])
+    logger = Logger()
+    drv.get_logger = lambda: logger
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(drv)
+    try:
+        end = time.monotonic() + 20.0
+        while not any(text == "armed" for _t, text in logger.lines) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        drv.loop.request(lambda: drv.loop.trip("a test's trip"))
+        while not any("a test's trip" in text for _t, text in logger.lines) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        drv.on_shutdown()
+        ex.shutdown()
+        drv.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    texts = [text for _t, text in logger.lines]
+    assert "armed" in texts and "tripped: a test's trip" in texts, logger.lines
+    assert texts.index("armed") < texts.index("tripped: a test's trip")
+    assert {t for t, _text in logger.lines} == {threading.main_thread().name}, logger.lines

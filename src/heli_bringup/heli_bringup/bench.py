@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from heli_msgs_py import dds
+
 #: The project's performance targets (set for a 2-core lab PC): (what, measured value from the results, is it met).
 TARGETS = {
     "500 Hz separate: fresh >= 99.5 %, p99 jitter <= 0.5 ms": lambda r: (
@@ -257,7 +259,7 @@ def _echo(seconds: float) -> None:
 
     from heli_msgs_py.interface import CONTROL_QOS
 
-    rclpy.init()
+    dds.init()
     node = rclpy.create_node("heli_bench_echo")
     pub = node.create_publisher(Float64MultiArray, _PONG, CONTROL_QOS)
     node.create_subscription(Float64MultiArray, _PING, pub.publish, CONTROL_QOS)
@@ -281,7 +283,7 @@ def _round_trip(seconds: float) -> dict:
     from heli_msgs_py.interface import CONTROL_QOS
 
     child = subprocess.Popen([sys.executable, "-m", __name__, "echo", str(seconds + 30.0)])
-    rclpy.init()
+    dds.init()
     try:
         node = rclpy.create_node("heli_bench_ping")
         pub = node.create_publisher(Float64MultiArray, _PING, CONTROL_QOS)

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from heli_control.controllers import CONTROLLERS
+from heli_msgs_py import dds
 from heli_sim.model import PRESETS, VOLTAGE_LIMIT
 
 from .graphs import GRAPHS, RECORDER
@@ -249,7 +250,7 @@ def cmd_replay(args) -> int:
     read_info(bag)  # a bad bag is refused before anything is created
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    dds.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("heli_player")
     try:
         t0 = time.monotonic()

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from heli_driver.loop import EXIT_TRIPPED
+from heli_msgs_py import dds
 from heli_msgs_py.interface import parse_expected
 from heli_msgs_py.recorder_node import EXIT_IO
 
@@ -181,10 +182,9 @@ def ros_environment(opt: RunOptions, base: dict | None = None) -> dict:
 
 
 def network_line(env: dict) -> str:
-    """What the start-up line says about the network: domain and discovery range."""
-    rng = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE") or "SUBNET (the default)"
+    """What the start-up line says about the network: domain, discovery range and transport."""
     peers = f", static peers {env['ROS_STATIC_PEERS']}" if env.get("ROS_STATIC_PEERS") else ""
-    return f"ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}, discovery {rng}{peers}"
+    return f"ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}, discovery {dds.describe(env)}{peers}"
 
 
 def graph_of(opt: RunOptions):
@@ -348,7 +348,7 @@ class Monitor:
         saved = dict(os.environ)
         os.environ.update(env or {})  # rmw reads the domain and discovery range at init
         try:
-            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+            dds.init(signal_handler_options=SignalHandlerOptions.NO)
         finally:
             os.environ.clear()
             os.environ.update(saved)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from heli_msgs_py import dds
+
 __all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES"]
 
 #: ``heli <verb>`` -> (driver service, type, request data); the driver is heli_driver.driver_node.
@@ -42,7 +44,7 @@ class ServiceClient:
 
         self.timeout = timeout
         self._ctx = rclpy.Context()
-        rclpy.init(context=self._ctx, domain_id=domain)
+        dds.init(context=self._ctx, domain_id=domain)
         self.node = rclpy.create_node("heli_cli", context=self._ctx, start_parameter_services=False)
         self._ex = SingleThreadedExecutor(context=self._ctx)
         self._ex.add_node(self.node)

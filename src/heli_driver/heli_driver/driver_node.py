@@ -19,6 +19,7 @@ watchdog (``hil_watchdog_timeout``) puts the outputs to 0 V and the amplifiers o
 from __future__ import annotations
 
 import time
+from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -114,6 +115,7 @@ class DriverNode(Node):
         self.add_on_set_parameters_callback(self._on_set_armed)
         self.wait_for = p["wait_for_subscribers"]
         self._js = make_joint_state()
+        self._logs: deque[tuple[str, str]] = deque()  # the loop thread's log lines (see _log)
         self.loop = None
 
         make = EmulatedAero2Board if p["board"] == "emulated" else QuanserAero2Board
@@ -147,6 +149,7 @@ class DriverNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self.loop.supervise, clock=wall)
         self.create_timer(0.1, self._guard, clock=wall)
+        self.create_timer(0.02, self._write_logs, clock=wall)
         self.health.periodic(1.0, self._diagnostics, clock=wall, in_slack=False)  # the loop has its own thread
         # the loop starts with the executor, not here: the runner's start-up work (the other nodes, a full
         # garbage collection, the executor) holds the GIL for up to ~100 ms under load, and an armed loop
@@ -177,13 +180,20 @@ class DriverNode(Node):
         return self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1
 
     def _log(self, level: str, text: str) -> None:
+        """Queued, written by the executor: rclpy's logger looks up its caller's source (inspect): 0.6 ms a
+        line, 27-90 ms for the first one, which was the loop's first armed step ("armed")."""
+        self._logs.append((level, text))
+
+    def _write_logs(self) -> None:
         log = self.get_logger()  # one call site per severity: rclpy refuses to change it at one site
-        if level == "error":
-            log.error(text)
-        elif level == "warning":
-            log.warning(text)
-        else:
-            log.info(text)
+        while self._logs:
+            level, text = self._logs.popleft()
+            if level == "error":
+                log.error(text)
+            elif level == "warning":
+                log.warning(text)
+            else:
+                log.info(text)
 
     def _disarmed(self) -> None:
         if self.get_parameter("armed").value:
@@ -253,6 +263,7 @@ class DriverNode(Node):
 
     def on_shutdown(self) -> None:
         self.loop.stop()
+        self._write_logs()
         if self._bus is not None:
             self._bus.send_deferred()  # what the last step published for observers
         self._diagnostics()

@@ -25,6 +25,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from . import dds
 from .params import ParamError
 
 __all__ = ["run_nodes", "main_for", "StartupError"]
@@ -47,7 +48,7 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
     ``finished`` attribute reports it, then clean up.  Returns the exit code (a node may set
     ``exit_code``).  With an :class:`~heli_msgs_py.intra.IntraProcessBus` (composed nodes), the
     loop delivers the bus's messages after every executor callback."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    dds.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []
     old = {}
     if threading.current_thread() is threading.main_thread():

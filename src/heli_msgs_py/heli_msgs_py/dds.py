@@ -1,0 +1,85 @@
+"""The middleware settings every process of the graph starts with: DDS over UDP, never Fast DDS's
+shared memory (SHM).
+
+Why.  Fast DDS 2.14 (the Jazzy wheels' rmw_fastrtps) health-checks a peer's SHM port the first time it
+sends to it, that is whenever a participant appears (a node, ``ros2 topic echo``, a test probe).  The
+check fails while the peer's listener is idle between the SHM watchdog's pass and the listener's next
+wake-up, and then sleeps ``healthy_check_timeout_ms / 3`` = 333 ms before looking again
+(eProsima/Fast-DDS#6535) -- on the discovery thread, holding the writer's and the participant's send
+locks.  A publish in that window waits for the lock, and rclpy holds the GIL while it publishes, so
+every thread of the process stops: seen here as the driver process frozen for 333-341 ms (the HIL
+watchdog expired, outputs off) when a participant appeared 1.4 s after arming, and 200-333 ms freezes
+at start-up (a parameter request of the driver waiting behind the same lock; README "Tests").  UDP
+has no such check: a send to a new peer is a ``sendto``.
+
+How.  ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes rmw_fastrtps add an SHM transport whatever
+the environment says, so that range becomes ``SYSTEM_DEFAULT`` with the Fast DDS profile next to this
+file (UDPv4 on 127.0.0.1, unicast discovery to 127.0.0.1: the same reach); any other range (SUBNET,
+the default, with or without ROS_STATIC_PEERS) keeps rmw's discovery and gets
+``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``.  Processes with the default Fast DDS settings (a lab user's
+``ros2 topic echo``) still talk to the graph: over UDP, as they would with a process on another host.
+A user's own ``FASTDDS_BUILTIN_TRANSPORTS`` or Fast DDS profile file is kept as it is.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+__all__ = ["LOCALHOST_PROFILE", "transport_environment", "describe", "apply", "init"]
+
+#: The Fast DDS profile of a LOCALHOST graph without SHM.
+LOCALHOST_PROFILE = Path(__file__).with_name("fastdds_localhost_udp.xml")
+
+_RANGE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+_USER_CHOICES = ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def _localhost(env: Mapping[str, str]) -> bool:
+    """LOCALHOST discovery as rcl reads it (the deprecated ROS_LOCALHOST_ONLY=1 forces it)."""
+    return env.get(_RANGE) == "LOCALHOST" or (env.get("ROS_LOCALHOST_ONLY") == "1" and not env.get(_RANGE))
+
+
+def transport_environment(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` with the graph's transport settings added (a copy; see the module's text)."""
+    out = dict(env)
+    if any(out.get(k) for k in _USER_CHOICES):
+        return out  # the user chose the transports
+    if _localhost(out):
+        if out.get("ROS_STATIC_PEERS"):
+            return out  # LOCALHOST with extra peers: rmw's own setting is the only one that has them
+        out.pop("ROS_LOCALHOST_ONLY", None)
+        out[_RANGE] = "SYSTEM_DEFAULT"
+        out["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LOCALHOST_PROFILE)
+    elif out.get(_RANGE, "SUBNET") in ("", "SUBNET"):
+        out["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+    return out
+
+
+def describe(env: Mapping[str, str]) -> str:
+    """The discovery range and transport that ``env`` gives a process of the graph, in words."""
+    eff = transport_environment(env)
+    if eff.get("FASTRTPS_DEFAULT_PROFILES_FILE") == str(LOCALHOST_PROFILE):
+        return "LOCALHOST (UDP)"
+    rng = eff.get(_RANGE) or "SUBNET (the default)"
+    if eff.get("FASTDDS_BUILTIN_TRANSPORTS") == "UDPv4":
+        return f"{rng} (UDP)"
+    return f"{rng} (Fast DDS transports as configured)"
+
+
+def apply(environ=os.environ) -> None:
+    """Put the graph's transport settings into ``environ`` (this process's environment by default)."""
+    new = transport_environment(environ)
+    for k in set(environ) - set(new):
+        del environ[k]
+    environ.update(new)
+
+
+def init(**kwargs) -> None:
+    """``rclpy.init(**kwargs)`` with the graph's transport settings in this process's environment
+    (rmw reads them when the context's first node creates its participant)."""
+    import rclpy
+
+    apply()
+    rclpy.init(**kwargs)

@@ -1,0 +1,27 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST without Fast DDS's shared-memory transport (heli_msgs_py/dds.py
+     says why): UDPv4 on the loopback interface only, discovery by unicast to 127.0.0.1, the same range of
+     participants per host (32) as rmw_fastrtps's own LOCALHOST setting. -->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>heli_udp_loopback</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
+        <maxInitialPeersRange>32</maxInitialPeersRange>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="heli_localhost_udp" is_default_profile="true">
+      <rtps>
+        <userTransports><transport_id>heli_udp_loopback</transport_id></userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <builtin>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
