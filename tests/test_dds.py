@@ -87,3 +87,20 @@ def test_a_node_started_from_a_plain_localhost_shell_uses_no_shared_memory_and_i
     heard, shm = r.stdout.split()[1], int(r.stdout.split()[3])
     assert heard == "True", r.stdout + node.output()
     assert shm > 0, r.stdout  # the listener, with Fast DDS's defaults, does map shared memory
+
+
+def test_every_process_of_a_run_from_a_plain_shell_uses_no_shared_memory(tmp_path):
+    """``heli run`` from a lab user's shell: the orchestrator's own node (its environment is the run's only
+    until its participant exists) and every node process, recorder included."""
+    from rosutil import Proc
+
+    g = Proc([sys.executable, "-m", "heli_bringup", "run", "sim", "--realtime", "--duration", "60", "--record",
+              str(tmp_path / "bag")], domain=BASE_DOMAIN, env=PLAIN_ENV)
+    try:
+        g.wait_for("graph up", timeout=90)
+        pids = [g.proc.pid] + g.children()
+        assert len(pids) >= 5, g.output()  # the orchestrator, sim, controller, quantizer, recorder
+        mapped = {pid: _shm_mappings(pid) for pid in pids}
+        assert all(m == [] for m in mapped.values()), mapped
+    finally:
+        g.stop()

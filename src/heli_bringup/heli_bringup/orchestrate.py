@@ -346,14 +346,16 @@ class Monitor:
         from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
 
         saved = dict(os.environ)
-        os.environ.update(env or {})  # rmw reads the domain and discovery range at init
+        # rcl reads the domain and discovery range at init, Fast DDS its transport profile when the first
+        # node creates the participant: the run's environment holds until then
+        os.environ.update(env or {})
         try:
             dds.init(signal_handler_options=SignalHandlerOptions.NO)
+            self.node = rclpy.create_node("heli_orchestrator")
         finally:
             os.environ.clear()
             os.environ.update(saved)
         self.rclpy = rclpy
-        self.node = rclpy.create_node("heli_orchestrator")
         self.status: dict[str, dict[str, str]] = {}
         self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
         self._arm = None
