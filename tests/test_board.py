@@ -89,12 +89,22 @@ def test_encoders_count_in_quadrature_and_read_as_radians():
     b = _board()
     b.open()
     b.start()
-    b.card.x[:] = [0.1, -0.2, 0.5, -0.25]  # put the emulated helicopter somewhere
+    q = [2 * math.pi / 2880, 2 * math.pi / 4096]
+    # at rest in the middle of a count: the model (no voltage) drifts half a count in ~0.26 s (pitch stiffness),
+    # so a read that comes late on a loaded machine still sees these counts
+    b.card.x[:] = [45.5 * q[0], -130.5 * q[1], 0.0, 0.0]
     s = b.read()
     b.close()
-    assert s.counts.tolist() == [math.floor(0.1 * 2880 / (2 * math.pi)), math.floor(-0.2 * 4096 / (2 * math.pi))]
-    np.testing.assert_allclose(s.position, [0.1, -0.2], atol=2 * math.pi / 2880)
-    np.testing.assert_allclose(s.velocity, [0.5, -0.25], atol=0.02)  # tachometer counts/s -> rad/s
+    assert s.counts.tolist() == [45, -131]
+    np.testing.assert_allclose(s.position, [45 * q[0], -131 * q[1]])
+    b = _board()  # a fresh task: its first sample comes after the state below
+    b.open()
+    b.start()
+    b.card.x[:] = [0.1, -0.2, 0.5, -0.25]  # moving
+    s = b.read()
+    true = b.card.x[2:].copy()
+    b.close()
+    np.testing.assert_allclose(s.velocity, true, atol=0.02)  # tachometer counts/s -> rad/s
 
 
 def test_board_paces_the_loop():
