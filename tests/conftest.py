@@ -8,9 +8,11 @@ ROOT = Path(__file__).resolve().parent.parent
 #: The heli command, as the installed console entry point runs it (same interpreter as the tests).
 HELI = [sys.executable, "-m", "heli_bringup"]
 
-# Three domains per pytest process (Fast DDS allows 0..232; keep clear of 0, the default):
-# BASE for in-process graphs, BASE + 1 for the shared real-time graph, BASE + 2 for graphs a test kills.
-BASE_DOMAIN = 20 + (os.getpid() % 60) * 3
+# Three domains per pytest process: BASE for in-process graphs, BASE + 1 for the shared real-time graph,
+# BASE + 2 for graphs a test kills.  1..99: clear of 0 (the default) and below 102, where a domain's UDP ports
+# (7400 + 250 domain + ...) enter Linux's ephemeral range (32768-60999: any socket may hold one); ROS 2's
+# advice is 0..101, and since the graph's data goes over UDP (heli_msgs_py/dds.py) it matters for every message.
+BASE_DOMAIN = 1 + (os.getpid() % 33) * 3
 os.environ["ROS_DOMAIN_ID"] = str(BASE_DOMAIN)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
