@@ -96,11 +96,43 @@ def test_every_process_of_a_run_from_a_plain_shell_uses_no_shared_memory(tmp_pat
 
     g = Proc([sys.executable, "-m", "heli_bringup", "run", "sim", "--realtime", "--duration", "60", "--record",
               str(tmp_path / "bag")], domain=BASE_DOMAIN, env=PLAIN_ENV)
+    children: list[int] = []
     try:
         g.wait_for("graph up", timeout=90)
-        pids = [g.proc.pid] + g.children()
+        children = g.children()
+        pids = [g.proc.pid] + children
         assert len(pids) >= 5, g.output()  # the orchestrator, sim, controller, quantizer, recorder
         mapped = {pid: _shm_mappings(pid) for pid in pids}
         assert all(m == [] for m in mapped.values()), mapped
     finally:
         g.stop()
+        left = _reap(children)
+    assert not left, f"the run left processes behind: {left}\n{g.output()[-2000:]}"
+
+
+def _reap(pids: list[int], timeout: float = 20.0) -> list[int]:
+    """Wait for ``pids`` (the graph's processes) to end; SIGKILL and return those still there after ``timeout``:
+    a real-time graph left running would load every test after this one."""
+    import os
+    import signal
+    import time
+
+    end = time.monotonic() + timeout
+    alive = list(pids)
+    while alive and time.monotonic() < end:
+        alive = [p for p in alive if os.path.exists(f"/proc/{p}") and "zombie" not in _state(p)]
+        time.sleep(0.1)
+    for p in alive:
+        try:
+            os.kill(p, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    return alive
+
+
+def _state(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return next((line for line in f if line.startswith("State:")), "").lower()
+    except OSError:
+        return "zombie"
