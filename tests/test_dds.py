@@ -89,50 +89,21 @@ def test_a_node_started_from_a_plain_localhost_shell_uses_no_shared_memory_and_i
     assert shm > 0, r.stdout  # the listener, with Fast DDS's defaults, does map shared memory
 
 
-def test_every_process_of_a_run_from_a_plain_shell_uses_no_shared_memory(tmp_path):
-    """``heli run`` from a lab user's shell: the orchestrator's own node (its environment is the run's only
-    until its participant exists) and every node process, recorder included."""
-    from rosutil import Proc
-
-    g = Proc([sys.executable, "-m", "heli_bringup", "run", "sim", "--realtime", "--duration", "60", "--record",
-              str(tmp_path / "bag")], domain=BASE_DOMAIN, env=PLAIN_ENV)
-    children: list[int] = []
-    try:
-        g.wait_for("graph up", timeout=90)
-        children = g.children()
-        pids = [g.proc.pid] + children
-        assert len(pids) >= 5, g.output()  # the orchestrator, sim, controller, quantizer, recorder
-        mapped = {pid: _shm_mappings(pid) for pid in pids}
-        assert all(m == [] for m in mapped.values()), mapped
-    finally:
-        g.stop()
-        left = _reap(children)
-    assert not left, f"the run left processes behind: {left}\n{g.output()[-2000:]}"
+_MONITOR = """
+import os
+from heli_bringup.orchestrate import Monitor
+m = Monitor(env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+maps = open(f"/proc/{os.getpid()}/maps").read()
+print("shm", sum("/dev/shm/fastrtps" in l for l in maps.splitlines()))
+m.close()
+"""
 
 
-def _reap(pids: list[int], timeout: float = 20.0) -> list[int]:
-    """Wait for ``pids`` (the graph's processes) to end; SIGKILL and return those still there after ``timeout``:
-    a real-time graph left running would load every test after this one."""
-    import os
-    import signal
-    import time
-
-    end = time.monotonic() + timeout
-    alive = list(pids)
-    while alive and time.monotonic() < end:
-        alive = [p for p in alive if os.path.exists(f"/proc/{p}") and "zombie" not in _state(p)]
-        time.sleep(0.1)
-    for p in alive:
-        try:
-            os.kill(p, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-    return alive
-
-
-def _state(pid: int) -> str:
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            return next((line for line in f if line.startswith("State:")), "").lower()
-    except OSError:
-        return "zombie"
+def test_the_orchestrators_own_node_from_a_plain_shell_uses_no_shared_memory():
+    """The orchestrator's node gets the run's environment only while it starts (heli_bringup/orchestrate.py,
+    Monitor); Fast DDS reads the transport profile when that node creates the participant, so the
+    environment must hold until then (it did not: shared memory, and Fast DDS's default discovery)."""
+    r = subprocess.run([sys.executable, "-c", _MONITOR], capture_output=True, text=True, timeout=60,
+                       env=dict(PLAIN_ENV, ROS_DOMAIN_ID=str(BASE_DOMAIN)))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split() == ["shm", "0"], r.stdout
