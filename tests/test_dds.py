@@ -49,6 +49,9 @@ def test_the_localhost_profile_is_udp_on_loopback_only():
     assert [a.text for a in root.iterfind(".//f:initialPeersList//f:address", ns)] == ["127.0.0.1"]
 
 
+#: In a probe script: how many of Fast DDS's shared-memory files its own process maps.
+_SHM_COUNT = 'sum("/dev/shm/fastrtps" in line for line in open(f"/proc/{os.getpid()}/maps"))'
+
 _LISTENER = """
 import os, sys, time, rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -61,8 +64,7 @@ node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], lambda m: heard
 end = time.monotonic() + 40.0
 while time.monotonic() < end and not any("heli_quantizer" in h for h in heard):
     rclpy.spin_once(node, timeout_sec=0.1)
-maps = open(f"/proc/{os.getpid()}/maps").read()
-print("heard", any("heli_quantizer" in h for h in heard), "shm", sum("/dev/shm/fastrtps" in l for l in maps.splitlines()))
+print("heard", any("heli_quantizer" in h for h in heard), "shm", SHM_COUNT)
 """
 
 
@@ -77,7 +79,8 @@ def test_a_node_started_from_a_plain_localhost_shell_uses_no_shared_memory_and_i
     node = NodeProc("heli_control.quantizer_node", "--params-file", str(ROOT / "config" / "quantizer.yaml"),
                     domain=BASE_DOMAIN, env=PLAIN_ENV)
     try:
-        r = subprocess.run([sys.executable, "-c", _LISTENER], capture_output=True, text=True, timeout=90,
+        r = subprocess.run([sys.executable, "-c", _LISTENER.replace("SHM_COUNT", _SHM_COUNT)],
+                           capture_output=True, text=True, timeout=90,
                            env=dict(PLAIN_ENV, ROS_DOMAIN_ID=str(BASE_DOMAIN)))
         assert node.proc.poll() is None, node.output()
         assert _shm_mappings(node.proc.pid) == []
@@ -93,8 +96,7 @@ _MONITOR = """
 import os
 from heli_bringup.orchestrate import Monitor
 m = Monitor(env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
-maps = open(f"/proc/{os.getpid()}/maps").read()
-print("shm", sum("/dev/shm/fastrtps" in l for l in maps.splitlines()))
+print("shm", SHM_COUNT)
 m.close()
 """
 
@@ -103,7 +105,8 @@ def test_the_orchestrators_own_node_from_a_plain_shell_uses_no_shared_memory():
     """The orchestrator's node gets the run's environment only while it starts (heli_bringup/orchestrate.py,
     Monitor); Fast DDS reads the transport profile when that node creates the participant, so the
     environment must hold until then (it did not: shared memory, and Fast DDS's default discovery)."""
-    r = subprocess.run([sys.executable, "-c", _MONITOR], capture_output=True, text=True, timeout=60,
+    r = subprocess.run([sys.executable, "-c", _MONITOR.replace("SHM_COUNT", _SHM_COUNT)],
+                       capture_output=True, text=True, timeout=60,
                        env=dict(PLAIN_ENV, ROS_DOMAIN_ID=str(BASE_DOMAIN)))
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.split() == ["shm", "0"], r.stdout
