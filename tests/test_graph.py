@@ -80,6 +80,7 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
     from heli_control.controllers import internal_labels
 
     t = RosProbe("test_live_params", domain=realtime_graph.domain)
+    saved = {}  # (node, parameter): its value before this test
     try:
         state_layout = ArrayLayout(internal_labels("irlc"))
         js, ref, states, quant = {}, {}, [], []
@@ -96,6 +97,7 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
                 and time.monotonic() < end:
             time.sleep(0.05)
         n_before = len(states)
+        saved.update({key: _get(t, *key)[0] for key in (("heli_controller", "k1"), ("heli_quantizer", "delta"))})
         res = _set(t, "heli_controller", _double_array("k1", [20.0, 20.0]))
         assert res[0].successful, res[0].reason
         n_changed = len(states)
@@ -137,7 +139,14 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
         assert len(ordered) - (old[-1] + 1) > 100  # from one step on, every output is a level of delta = 0.2
         assert n_quant_before <= n_quant
     finally:
-        t.close()
+        # the graph is shared by this module's tests: put back what this test changed (left at k1 = 20 and
+        # delta = 0.2, a fresh-clone run's real-time graph later ran away to |pitch| = 2.8 rad, and the tests
+        # after this one failed on a plant out of range)
+        try:
+            for (node, name), value in saved.items():
+                assert _set(t, node, Parameter(name=name, value=value))[0].successful
+        finally:
+            t.close()
 
 
 def _store_by_stamp(store):

@@ -39,18 +39,42 @@ def test_armed_loop_publishes_applies_and_closes_the_board_at_the_end():
     while not loop.finished and time.monotonic() < end:
         time.sleep(0.01)
     assert loop.finished and loop.exit_code == 0
-    # duration 0.2 s of armed time at 500 Hz: exactly 100 measurements, each answered before the loop waited
-    # (fresh unless the loop thread itself woke later than command_wait after the sample: a loaded machine)
-    assert len(published) == 100 and published == [k * 2_000_000 for k in range(100)]
+    # duration 0.2 s of armed time at 500 Hz: exactly 100 samples, each answered before the loop waited
+    # (fresh unless the loop thread itself woke later than command_wait after the sample: a loaded machine;
+    # one more than a period late, it passes over the samples it missed for the newest)
+    assert len(published) + loop.skipped == 100 and published[0] == 0
+    assert set(published) <= {k * 2_000_000 for k in range(100)} and published == sorted(set(published))
     assert loop.fresh + loop.stale == 100
     d = loop.diagnostics()
-    assert d["armed"] is True and d["trip"] == "-" and d["board"] == "closed" and d["steps"] == 100
+    assert d["armed"] is True and d["trip"] == "-" and d["board"] == "closed" and d["steps"] == len(published)
     # the deadline budget, each from the sample; here the answer comes inside the publish call, so only
     # "written last" holds
     assert 0.0 < d["answered_ms_p50"] <= d["published_ms_p50"] <= d["written_ms_p50"]
     assert d["answered_ms_max"] >= d["answered_ms_p99"] >= d["answered_ms_p50"]
     assert ("info", "armed") in log and ("info", "finished 0.2 s of armed time") in log
     assert not board.is_open and board.card.analog_out.tolist() == [0.0, 0.0] and not board.amplifiers
+
+
+def test_a_late_loop_takes_the_newest_sample_instead_of_answering_the_backlog():
+    """A step that overruns by 60 ms (30 periods; the HIL watchdog's 100 ms not reached) costs those samples
+    once: the next step takes the newest sample in the board's buffer.  Answering every buffered one instead
+    (1 ms a step here), the loop stayed behind for ~60 steps, each stale."""
+    def answer(ns, q):
+        time.sleep(0.06 if ns == 100 * 2_000_000 else 0.001)  # the 101st step overruns; every step costs 1 ms
+        return np.array([1.0, 0.0])
+
+    loop, board, log, published = _loop(answer, duration=1.0)
+    loop.request(lambda: loop.arm(True))
+    loop.start()
+    end = time.monotonic() + 30
+    while not loop.finished and time.monotonic() < end:
+        time.sleep(0.01)
+    assert loop.finished and loop.exit_code == 0, log
+    gaps = np.diff(published) // 2_000_000
+    assert gaps.max() >= 25, gaps.max()  # the overrun's samples were passed over in one go
+    # ~31 samples missed by the overrun (the board's clock went on), a few more on a loaded machine; the
+    # backlog answered instead made it about 90
+    assert loop.stale < 60 and loop.skipped >= 25 and loop.fresh + loop.stale == 500, (loop.fresh, loop.stale)
 
 
 def test_disarmed_loop_publishes_nothing_and_stop_turns_everything_off():

@@ -191,8 +191,12 @@ class EmulatedHIL:
         if self.identifier is None:
             raise EmulatedHILError(QERR_NOT_OPEN, "the board is not open")
 
-    def _applied(self) -> np.ndarray:
-        return np.where(self.digital_out.astype(bool), np.clip(self.analog_out, -VOLTAGE_LIMIT, VOLTAGE_LIMIT), 0.0)
+    def _applied(self) -> tuple[float, float]:
+        """The voltages on the motors: the analog outputs, clipped, where the amplifier is enabled (floats:
+        the model's RK4 steps call this every step, and numpy's calls on 2-vectors cost more than the step)."""
+        a, d = self.analog_out, self.digital_out
+        return (min(max(float(a[0]), -VOLTAGE_LIMIT), VOLTAGE_LIMIT) if d[0] else 0.0,
+                min(max(float(a[1]), -VOLTAGE_LIMIT), VOLTAGE_LIMIT) if d[1] else 0.0)
 
     def _plant_time(self) -> float:
         """The model's own time: 0 when the amplifiers were first enabled (the run's start), so the
@@ -253,7 +257,7 @@ class EmulatedHIL:
         rates = np.array([0.0, 0.0, self.x[2], self.x[3]])
         tach = {ch: (0.0 if self._faulty("stuck_encoder") else rates[i] * ENCODER_COUNTS[i] / (2 * math.pi))
                 for ch, i in _TACHO.items()}
-        current = self._applied() / _OHMS_EFFECTIVE
+        current = np.array(self._applied()) / _OHMS_EFFECTIVE
         a = np.array([current[int(c)] for c in analog_ch], dtype=np.float64)
         e = np.array([counts[int(c)] for c in encoder_ch], dtype=np.int32)
         o = np.array([tach.get(int(c), 0.0) for c in other_ch], dtype=np.float64)

@@ -3,7 +3,9 @@
 :class:`BoardLoop` owns the board, the safety state and the loop's timing; it runs on its own
 thread, the only user of the board:
 
-    read the sample (blocks until the board's clock ticks)
+    read the sample (blocks until the board's clock ticks); behind the board (a newer sample is
+    already in its buffer), take the newest instead: an old sample's answer would be late anyway,
+    and answering every buffered one keeps the loop behind for as long as the backlog lasts
     publish the measurement (through the node's callback), wait up to ``command_wait`` after the
     sample for the command answering it
     safety.step(...)  ->  amplifiers, 0 V or the clamped command, LED
@@ -87,6 +89,7 @@ class BoardLoop:
         self._first_sample = None  # sample index of stamp 0
         self.samples = 0
         self.fresh = self.stale = self.overruns = 0
+        self.skipped = 0  # armed samples passed over for a newer one (counted as stale too)
         self.finished = False
         self.exit_code = 0
         self.board_status = "open"
@@ -196,12 +199,17 @@ class BoardLoop:
         while not self._stop.is_set():
             sample = board.read()
             now = time.monotonic()
+            sample_time, lag = clock.update(self.samples, now)
+            if lag > self.period:
+                self.overruns += 1  # behind the board: the next sample is due already
+            while lag > self.period and not self._stop.is_set():  # take it (it is in the buffer: no wait)
+                self._skip(sample)
+                sample = board.read()
+                now = time.monotonic()
+                sample_time, lag = clock.update(self.samples, now)
             if self._last_iteration is not None:
                 self._periods.add(now - self._last_iteration)
             self._last_iteration = now
-            sample_time, lag = clock.update(self.samples, now)
-            if lag > self.period:
-                self.overruns += 1  # behind the board: this iteration waits for nothing
             self.samples += 1
             self.last_sample = sample
             while self._requests:
@@ -242,6 +250,17 @@ class BoardLoop:
             if self.duration > 0.0 and self._armed_time >= self.duration - 1e-9:
                 hooks.log("info", f"finished {self.duration:g} s of armed time")
                 return
+
+    def _skip(self, sample) -> None:
+        """Pass over ``sample`` for a newer one: its time passes (armed: as a sample without a fresh command),
+        the difference velocity still sees its position; the newest sample is the one checked and answered."""
+        self.samples += 1
+        if self._velocity is not None:
+            self._velocity(sample.position, self.period)
+        if self.safety.armed and not self.safety.trip:
+            self.skipped += 1
+            self.stale += 1
+            self._armed_time += self.period
 
     def _measure(self, sample, velocity, sample_time: float) -> None:
         """Publish the measurement, then wait (never past the sample's deadline) for its command."""
@@ -328,14 +347,14 @@ class BoardLoop:
         """The loop's figures for /diagnostics."""
         rate = 1.0 / self._periods.mean() if len(self._periods) else 0.0
         values = {"board": self.board_status, "armed": self.safety.armed, "trip": self.safety.trip or "-",
-                  "samples": self.samples, "loop_rate_hz": rate, "overruns": self.overruns,
+                  "samples": self.samples, "loop_rate_hz": rate, "overruns": self.overruns, "skipped": self.skipped,
                   "board_overflows": self.board.overflows() if self.board.is_open else -1,
                   "fresh": self.fresh, "stale": self.stale,
                   "stale_fraction": self.stale / max(self.fresh + self.stale, 1),
                   "command_watchdog_expiries": self.safety.holding_events, "command_faults": self.safety.faults,
                   "hil_watchdog": "on" if self.board.hardware_watchdog else "software",
                   "applied_V_p": float(self._applied[0]), "applied_V_y": float(self._applied[1]),
-                  "sim_time": self._armed_time, "steps": self.fresh + self.stale}  # measurements published
+                  "sim_time": self._armed_time, "steps": self.fresh + self.stale - self.skipped}  # measurements published
         values.update(self._periods.summary_ms("period"))
         values.update(self._latency.summary_ms("latency"))
         # the deadline budget (from the sample): published, answered (every answer, late ones too), written
