@@ -17,12 +17,19 @@ from heli_msgs_py.runner import run_nodes
 
 def faulty(mode: str, after: int):
     class FaultyController(ControllerNode):
+        answered_ns = None
+
         def _on_joint_state(self, msg):
             if self.steps >= after:
                 if mode == "raise":
                     raise RuntimeError("injected controller bug")
-                return  # silent: it stops answering
+                if self.answered_ns is not None:  # silent: it stops answering (said once, with the last stamp)
+                    print(f"faulty controller: silent after the measurement stamped {self.answered_ns} ns",
+                          flush=True)
+                    self.answered_ns = None
+                return
             super()._on_joint_state(msg)
+            self.answered_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
     return FaultyController
 

@@ -4,6 +4,7 @@ which is how these tests see the outputs from outside the driver's process."""
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -63,7 +64,12 @@ def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
     r = report([bag], tmp_path / "report")
     m, steps = r.metrics[0], r.steps[0]
     assert not r.gaps, r.gaps  # every armed step has every loop message
-    assert 5900 <= steps <= 6000  # 12 s armed at 500 Hz; the last answers may be cut off when the graph stops
+    # 12 s armed at 500 Hz: every sample a step, or passed over by a loop that was behind (then the newest
+    # sample is the one answered; the report has those as steps never published); the last answers may be
+    # cut off when the graph stops
+    skipped = int(_last_status(bag, "heli_driver")["skipped"])
+    assert 5900 <= steps + skipped <= 6000, (steps, skipped)
+    assert skipped == 0 or any("never published" in line for line in r.incomplete.get(str(bag), [])), r.incomplete
     assert m["constraint_held"], m
     # after the 2 s ramp-in and the first learning transient; batch (aero2, 18 V) gives 0.00092 / 0.00080
     assert m["windows"][0][0] == 5.0 and m["windows"][0][1] > 11.9, m["windows"]
@@ -73,6 +79,22 @@ def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
     counts = counts_of_bag(bag)
     assert all(sent == got for sent, got in counts.values()), counts
     assert "/diagnostics heli_driver" in counts
+
+
+def _last_status(bag, node: str) -> dict[str, str]:
+    """The last /diagnostics status of ``node`` recorded in ``bag``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from heli_msgs_py.bag import iter_messages
+    from heli_msgs_py.interface import TOPICS
+
+    last = {}
+    for _t, _l, _p, data in iter_messages(bag, [TOPICS["diagnostics"]]):
+        for st in deserialize_message(data, DiagnosticArray).status:
+            if st.name == node:
+                last = {kv.key: kv.value for kv in st.values}
+    return last
 
 
 def _emulated_graph(trace) -> Graph:
@@ -400,9 +422,13 @@ def test_composed_hardware_a_silent_controller_meets_the_command_watchdog(tmp_pa
     last_volts = max(i for i, e in enumerate(writes) if e["analog"] != [0.0, 0.0])
     assert last_volts + 1 < len(writes) and all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:])
     armed = next(e["sample"] for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
-    answered = 1000  # measurements the controller answered: armed samples 0..999 carry commands
+    # the last measurement the controller answered (its 1000th; stamps count board samples from the first
+    # armed one, so samples a late loop passed over are in it): armed samples up to it carry commands
+    last = re.search(r"faulty controller: silent after the measurement stamped (\d+) ns", p.output())
+    assert last, p.output()[-3000:]
+    answered = int(last.group(1)) // 2_000_000 + 1
     zero_from = writes[last_volts + 1]["sample"] - armed
-    assert zero_from <= answered + 12, zero_from  # command_timeout (10 samples) + the write's own sample
+    assert zero_from <= answered + 12, (zero_from, answered)  # command_timeout (10 samples) + the write's own
 
 
 def test_composed_hardware_a_stalled_process_meets_the_boards_watchdog(tmp_path):
