@@ -4,6 +4,7 @@ heli_sim:
     rate_hz: 500.0
     case: 2
     preset: "paper"
+    sensor: ""                 # what is measured: ideal, aero2 (encoders, tachometer; heli_sim/sensor.py); empty: the preset's
     disturbance_amplitude: -1.0   # negative: the preset's default (paper: 2.0 rad/s^2)
     lockstep: false
     duration: 0.0

@@ -101,10 +101,11 @@ def test_encoders_count_in_quadrature_and_read_as_radians():
     b.open()
     b.start()
     b.card.x[:] = [0.1, -0.2, 0.5, -0.25]  # moving
-    s = b.read()
+    for _ in range(50):  # 0.1 s: the tachometers have timed the edges (heli_sim.sensor)
+        s = b.read()
     true = b.card.x[2:].copy()
     b.close()
-    np.testing.assert_allclose(s.velocity, true, atol=0.02)  # tachometer counts/s -> rad/s
+    np.testing.assert_allclose(s.velocity, true, atol=0.05)  # tachometer counts/s -> rad/s, an edge period late
 
 
 def test_board_paces_the_loop():

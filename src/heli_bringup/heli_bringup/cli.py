@@ -26,6 +26,7 @@ from pathlib import Path
 from heli_control.controllers import CONTROLLERS
 from heli_msgs_py import dds
 from heli_sim.model import PRESETS, VOLTAGE_LIMIT
+from heli_sim.sensor import SENSORS
 
 from .graphs import GRAPHS, RECORDER
 
@@ -117,10 +118,12 @@ def cmd_batch(args) -> int:
     from .tables import format_table
 
     names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
-    scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration, voltage_limit=args.voltage_limit)
+    scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration, voltage_limit=args.voltage_limit,
+                        sensor=args.sensor)
     out = Path(args.out) if args.out else new_run_dir(f"batch-case{args.case}-")
     rows, paths = run_batch(names, scenario, out, windows=args.windows)
-    print(f"case {args.case}, preset {args.preset}, {args.duration:g} s, voltage limit {limit_text(args.voltage_limit)}")
+    print(f"case {args.case}, preset {args.preset}, sensor {scenario.sensor_model().name}, {args.duration:g} s, "
+          f"voltage limit {limit_text(args.voltage_limit)}")
     print(format_table(rows))
     print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
     return 0 if all(r["finite"] for r in rows) else 1
@@ -433,6 +436,9 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--duration", type=duration, default=30.0, help="simulated seconds")
     b.add_argument("--voltage-limit", type=voltage, default=VOLTAGE_LIMIT, help="V before the quantizer; inf for none")
     b.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="plant parameters")
+    b.add_argument("--sensor", choices=tuple(SENSORS), default=None,
+                   help="what the controller measures: ideal (the exact state) or aero2 (the rig's encoders and "
+                        "software tachometer); default: the preset's (paper: ideal, aero2: aero2)")
     b.add_argument("--out", help="output directory (default: runs/batch-case<N>-<time>/ in the current directory)")
     b.add_argument("--window", type=window, action="append", dest="windows", metavar="A:B",
                    help="a metric window, s (A: to the end; repeat for several; default: 5: and 10:)")

@@ -126,7 +126,7 @@ def scenario_from_parameters(params: dict[str, dict]) -> tuple[str, Scenario, tu
         duration=float(plant.get("duration", 0.0)), period=1.0 / float(plant.get("rate_hz", 500.0)),
         voltage_limit=float(ctl["voltage_limit"]), delta=float(quant.get("delta", DELTA)),
         u_min=float(quant.get("u_min", U_MIN)), quantizer_mode=str(quant.get("mode", MODE)),
-        disturbance_amplitude=None if amp < 0 else amp,
+        disturbance_amplitude=None if amp < 0 else amp, sensor=str(plant.get("sensor", "")) or None,
         reference=SineReference(amplitude=tuple(ctl["reference_amplitude"]),
                                 frequency=float(ctl["reference_frequency"]), ramp=float(ctl["reference_ramp"])))
     return str(ctl["controller"]), scenario, tuple(ctl["kc"])

@@ -49,6 +49,7 @@ def scenario_record(scenario: Scenario) -> dict:
     ref = scenario.ref()
     scen["reference"] = {"amplitude": list(ref.amplitude), "frequency": ref.frequency, "ramp": ref.ramp}
     scen["disturbance_amplitude"] = scenario.plant().disturbance.amplitude
+    scen["sensor"] = scenario.sensor_model().name
     return scen
 
 

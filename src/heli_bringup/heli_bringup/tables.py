@@ -25,6 +25,10 @@ def metric_rows(windows) -> list[tuple[str, str, str]]:
              ("max_abs_h", "max |H(u)| V", "{:.2f}"),
              ("quantizer_changes_per_s_pitch", "H changes/s pitch", "{:.1f}"),
              ("quantizer_changes_per_s_yaw", "H changes/s yaw", "{:.1f}"),
+             ("du_median_pitch", "|du| median V pitch", "{:.3f}"), ("du_median_yaw", "|du| median V yaw", "{:.3f}"),
+             ("du_p95_pitch", "|du| p95 V pitch", "{:.3f}"), ("du_p95_yaw", "|du| p95 V yaw", "{:.3f}"),
+             ("du_per_count_pitch", "|du| per count V pitch", "{:.3f}"),
+             ("du_per_count_yaw", "|du| per count V yaw", "{:.3f}"),
              ("saturated_fraction", "steps at the limit", "{:.3f}"),
              ("controller_us_median", "controller us/step", "{:.1f}")]
     return rows

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from heli_sim.model import VOLTAGE_LIMIT, TruePlant, make_plant, rk4_step
+from heli_sim.sensor import ENCODER_COUNTS, Sensor, sensor_model
 
 from .controllers import internal_labels, make_controller
 from .irlc import IRLCParams
@@ -23,7 +24,7 @@ from .reference import SineReference
 #: Reference ramp-in (s) on the aero2 preset.
 AERO2_RAMP = 2.0
 
-__all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "metric_windows", "window_tag",
+__all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "chatter", "metric_windows", "window_tag",
            "WINDOW_STARTS", "MIN_WINDOW"]
 
 #: Tracking errors are reported over [a, T] for each start a (T: the run's end), the paper's
@@ -47,9 +48,14 @@ class Scenario:
     quantizer_mode: str = MODE
     disturbance_amplitude: float | None = None  # None: the preset's default
     reference: SineReference | None = None  # None: the preset's default (ref())
+    sensor: str | None = None  # a key of heli_sim.sensor.SENSORS; None: the preset's (sensor_model())
 
     def plant(self) -> TruePlant:
         return make_plant(self.preset, self.case, self.disturbance_amplitude)
+
+    def sensor_model(self):
+        """What the controller measures (heli_sim.sensor.sensor_model: by default the preset's)."""
+        return sensor_model(self.sensor, self.preset)
 
     def ref(self) -> SineReference:
         """The reference: Section IV's on the paper preset; on aero2 with a 2 s ramp-in,
@@ -62,7 +68,8 @@ class Scenario:
 
 @dataclass
 class Trajectory:
-    """Samples of one run; row ``k`` is time ``t[k] = k T`` before the step."""
+    """Samples of one run; row ``k`` is time ``t[k] = k T`` before the step (``x``: the true state in a
+    batch run, the measured one in a bag)."""
 
     controller: str
     scenario: Scenario
@@ -96,13 +103,14 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
     internals = np.zeros((n, len(ctrl.internals())))
     step_ns = np.zeros(n, dtype=np.int64)
     reference = scenario.ref()
+    sensor = Sensor(scenario.sensor_model())
     state = np.zeros(4)  # x(0) = 0 (Section IV)
     clock = time.perf_counter_ns
     for k in range(n):
         tk = t[k]
         ref = reference(tk)
         t0 = clock()
-        uk = ctrl.update(tk, T if k else 0.0, state, ref)
+        uk = ctrl.update(tk, T if k else 0.0, sensor.measure(tk, state), ref)
         step_ns[k] = clock() - t0
         hk = quant(uk)
         x[k], xd[k], u[k], h[k] = state, ref.xd, uk, hk
@@ -171,6 +179,24 @@ def metrics(tr: Trajectory, kc: tuple[float, float] | None = None, windows=None)
     out["quantizer_changes_per_s_pitch"] = tr.quantizer_changes[0] / duration
     out["quantizer_changes_per_s_yaw"] = tr.quantizer_changes[1] / duration
     out["saturated_fraction"] = float(np.mean(tr.internals[:, tr.labels.index("saturated")]))
+    out.update(chatter(tr.u, tr.x))
     out["controller_us_median"] = float(np.median(tr.step_ns[1:]) / 1000.0)
     out["finite"] = bool(np.all(np.isfinite(tr.x)) and math.isfinite(out["max_abs_u"]))
+    return out
+
+
+def chatter(u: np.ndarray, x: np.ndarray) -> dict:
+    """How much the command moves: median and p95 of ``|u[k] - u[k-1]|`` per axis (V per step), and the
+    median of ``|du| / counts`` over the steps where the angle crossed an Aero 2 encoder count (2880 /
+    4096 per revolution; V per count: how much one count of the encoder turns into volts)."""
+    out = {}
+    du = np.abs(np.diff(u, axis=0))
+    for i, axis in enumerate(("pitch", "yaw")):
+        d = du[:, i] if du.size else np.zeros(0)
+        out[f"du_median_{axis}"] = float(np.median(d)) if d.size else math.nan
+        out[f"du_p95_{axis}"] = float(np.percentile(d, 95)) if d.size else math.nan
+        counts = np.floor(x[:, i] * ENCODER_COUNTS[i] / (2 * math.pi) + 1e-6)  # a measured angle is a count
+        moved = np.abs(np.diff(counts))
+        step = moved > 0
+        out[f"du_per_count_{axis}"] = float(np.median(d[step] / moved[step])) if np.any(step) else math.nan
     return out

@@ -6,7 +6,8 @@ What it emulates (facts: Quanser Aero 2 user manual and HIL API documentation):
 - ``open("quanser_aero2_usb", "0")``; another board type or identifier raises
   QERR_BOARD_NOT_FOUND (-108), a second open of the same board -1073;
 - encoders 0-3 in counts (pitch 2880, yaw 4096 counts/rev, motors 2048), zeroed by
-  ``set_encoder_counts``; other channels 14000-14003 = tachometers in counts/s;
+  ``set_encoder_counts``; other channels 14000-14003 = tachometers in counts/s (both as
+  heli_sim.sensor models the rig's: counts of the true angle, the period-measuring tachometer);
   analog in 0/1 = a motor current estimate; LEDs 11000-11002;
 - analog out 0/1 = motor voltages, effective only while digital out 0/1 (the amplifier
   enables) are high, clipped to +/-24 V as the amplifier does; the plant integrates with
@@ -45,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from heli_sim.model import VOLTAGE_LIMIT, make_plant, rk4_step
+from heli_sim.sensor import SENSORS, Sensor, encoder_counts
 
 from .board import Aero2Board
 from .hil_facts import BOARD_TYPE, ENCODER_COUNTS, HARDWARE_CLOCK_0, LEDS, TACHOMETER_BASE
@@ -150,6 +152,7 @@ class EmulatedHIL:
         self.calls: list[tuple] = []  # with record_calls: (name, {argument: dtype or value}), for the tests
         self.identifier: str | None = None
         self.x = np.zeros(4)  # pitch, yaw, rates: the helicopter starts level and at rest
+        self._sensor = Sensor(SENSORS["aero2"])  # the encoders' counts and the software tachometers
         self.t_model = 0.0  # model time of self.x (s since open)
         self._t_run: float | None = None  # t_model when the amplifiers were first enabled
         self._armed_at: float | None = None  # ... on the board's clock (faults count from there)
@@ -234,9 +237,11 @@ class EmulatedHIL:
             self.led[:] = self.wd_other
         self._emit("watchdog_expired", board_s=at, reloaded_s=self.wd_reloaded)
 
-    def _counts(self) -> np.ndarray:
-        angles = np.array([0.0, 0.0, self.x[0], self.x[1]])
-        raw = np.array([math.floor(a * ENCODER_COUNTS[i] / (2 * math.pi)) for i, a in enumerate(angles)])
+    def _counts(self, pitch_yaw: list[int] | None = None) -> np.ndarray:
+        """Encoders 0-3 (the motors' shafts are not modelled: 0); ``pitch_yaw``: the sensor's raw counts."""
+        if pitch_yaw is None:
+            pitch_yaw = [encoder_counts(float(self.x[i]), ENCODER_COUNTS[2 + i]) for i in range(2)]
+        raw = np.array([0, 0, *pitch_yaw], dtype=np.int64)
         counts = (raw - self.offsets).astype(np.int32)
         if self._faulty("stuck_encoder"):
             if self._frozen is None:
@@ -249,10 +254,10 @@ class EmulatedHIL:
                 and self._clock() - self._armed_at >= self.fault_after)
 
     def _sample(self, analog_ch, encoder_ch, other_ch):
-        counts = self._counts()
-        rates = np.array([0.0, 0.0, self.x[2], self.x[3]])
-        tach = {ch: (0.0 if self._faulty("stuck_encoder") else rates[i] * ENCODER_COUNTS[i] / (2 * math.pi))
-                for ch, i in _TACHO.items()}
+        pitch_yaw, tach_pitch_yaw = self._sensor.read(self.t_model, self.x)
+        counts = self._counts(pitch_yaw)
+        rates = [0.0, 0.0, *tach_pitch_yaw]  # counts/s
+        tach = {ch: (0.0 if self._faulty("stuck_encoder") else rates[i]) for ch, i in _TACHO.items()}
         current = self._applied() / _OHMS_EFFECTIVE
         a = np.array([current[int(c)] for c in analog_ch], dtype=np.float64)
         e = np.array([counts[int(c)] for c in encoder_ch], dtype=np.int32)

@@ -3,9 +3,12 @@ counts, clock and enumeration values; Quanser Aero 2 user manual and HIL API doc
 
 import numpy as np
 
+from heli_sim.sensor import ENCODER_COUNTS as _PITCH_YAW
+
 BOARD_TYPE = "quanser_aero2_usb"
-#: Counts per revolution (quadrature 4X) of encoder channels 0-3: motor 0, motor 1, pitch, yaw (UM p.7).
-ENCODER_COUNTS = {0: 2048, 1: 2048, 2: 2880, 3: 4096}
+#: Counts per revolution (quadrature 4X) of encoder channels 0-3: motor 0, motor 1, pitch, yaw (UM p.7;
+#: pitch and yaw from the sensor model, their one home).
+ENCODER_COUNTS = {0: 2048, 1: 2048, 2: _PITCH_YAW[0], 3: _PITCH_YAW[1]}
 ENCODERS = np.array([2, 3], dtype=np.uint32)  # pitch, yaw
 TACHOMETER_BASE = 14000  # other channel 14000 + n: speed of encoder n, counts/s
 ALL_ENCODERS = np.array([0, 1, 2, 3], dtype=np.uint32)

@@ -44,6 +44,7 @@ from heli_msgs_py.params import ParamSpec, declare
 from heli_msgs_py.runner import main_for
 
 from .model import CASE_UNCERTAINTY, PRESETS, VOLTAGE_LIMIT, make_plant, rk4_step
+from .sensor import SENSORS, Sensor, sensor_model
 
 __all__ = ["SimNode", "sim_specs", "main"]
 
@@ -54,6 +55,9 @@ def sim_specs() -> list[ParamSpec]:
         ParamSpec("case", 2, "Section IV case: 1 (dL = -0.1 L) or 2 (dL = -0.6 L)",
                   choices=tuple(CASE_UNCERTAINTY), read_only=True),
         ParamSpec("preset", "paper", "plant parameter preset", choices=tuple(PRESETS), read_only=True),
+        ParamSpec("sensor", "", "what the measurement is: ideal (the exact state) or aero2 (the rig's encoders and "
+                  "software tachometer, heli_sim.sensor); empty: the preset's", choices=("", *SENSORS),
+                  read_only=True),
         ParamSpec("disturbance_amplitude", -1.0, "amplitude of (49), rad/s^2 (negative: the preset's default)",
                   lo=-1.0, hi=100.0, read_only=True),
         ParamSpec("lockstep", False, "advance only when the command for the current step has arrived",
@@ -96,6 +100,8 @@ class SimNode(Node):
 
         self.k = -1  # step index of the published measurement; -1: not started
         self.x = np.zeros(4)  # x(0) = 0 (Section IV)
+        self.sensor = Sensor(sensor_model(p["sensor"], p["preset"]))
+        self.y = self.sensor.measure(0.0, self.x)  # what is published of x: measured once per step
         self.h = np.zeros(2)  # quantized command held (ZOH)
         self.h_ns = -1  # stamp the held command answered
         self.fresh = 0
@@ -138,7 +144,7 @@ class SimNode(Node):
             stamp_from_ns(ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
         self._sent_at = time.monotonic()
-        self._pub_js.publish(fill_joint_state(self._js, ns, self.x[:2], self.x[2:]))
+        self._pub_js.publish(fill_joint_state(self._js, ns, self.y[:2], self.y[2:]))
 
     def _advance(self) -> None:
         """Integrate [t_k, t_k+1] with the held command, then publish x_{k+1} (or finish)."""
@@ -152,6 +158,7 @@ class SimNode(Node):
             self.get_logger().info(f"finished {self.duration:g} s of plant time ({self.k} steps)")
             self.finished = True
             self._finished_wall = time.monotonic()
+        self.y = self.sensor.measure(self.k * self.T, self.x)
         self._publish()
 
     def _start(self) -> bool:
