@@ -165,6 +165,46 @@ def test_real_time_takes_its_first_step_with_the_first_answer():
     assert len(later) == 500 and min(later) > answered_first[0]
 
 
+def test_the_plant_starts_once_every_known_reader_has_matched_it():
+    """A reader the graph announces but the plant's writer has not matched (here never: a transient-local
+    /clock reader against the volatile writer) holds the start for MATCH_WAIT, then is named; a recorder's
+    reader matched late this way lost a lockstep run's first 428 /clock messages."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, RECORD_QOS, TOPICS, read_joint_state
+    from heli_sim.sim_node import MATCH_WAIT
+    from rosutil import NodeProc
+
+    probe = RosProbe("late_reader_probe", domain=BASE_DOMAIN)
+    pub = probe.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
+    seen = []
+    out = QUANTIZED.make()
+
+    def on_js(msg):
+        ns = read_joint_state(msg)[0]
+        seen.append(time.monotonic())
+        pub.publish(QUANTIZED.fill(out, [0.0, 0.0], ns))  # lockstep: answer every measurement
+
+    probe.node.create_subscription(JointState, TOPICS["joint_states"], on_js, RECORD_QOS)
+    probe.node.create_subscription(Clock, TOPICS["clock"], lambda m: None, QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    sim = NodeProc("heli_sim.sim_node", "-p", "lockstep:=true", "-p", "duration:=0.02", domain=BASE_DOMAIN)
+    try:
+        sim.wait_for("not matched after", timeout=60)
+        warned = time.monotonic()
+        code = sim.proc.wait(30)
+    finally:
+        if sim.proc.poll() is None:
+            sim.stop()
+        probe.close()
+    assert code == 0, sim.output()[-2000:]
+    assert "readers on ['/clock'] not matched" in sim.output() and f"{MATCH_WAIT:g} s" in sim.output()
+    assert len(seen) >= 11 and min(seen) > warned - 1.0  # nothing published while it waited (then 10 steps)
+
+
 def test_lockstep_puts_only_the_recorder_on_sim_time(tmp_path):
     """Lockstep: the recorder runs on /clock; the controller and quantizer are driven by the measurements'
     stamps (README, "Timing modes") unless the user asks for sim time."""

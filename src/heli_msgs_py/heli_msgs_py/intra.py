@@ -110,6 +110,12 @@ class LoopPublisher:
         """Matched subscriptions: over DDS plus, composed, in this process."""
         return self._dds.get_subscription_count() + (self._bus.subscribers(self.topic) if self._bus else 0)
 
+    def unmatched(self, node) -> int:
+        """Readers on this topic that the graph knows of but this writer has not matched yet (discovery
+        announces a reader before every writer has matched it: what a writer publishes meanwhile is not
+        that reader's, however reliable)."""
+        return max(node.count_subscribers(self.topic) - self._dds.get_subscription_count(), 0)
+
     def publish(self, msg) -> None:
         if self._dds.get_subscription_count():
             if self._bus is not None and self._bus.threaded:

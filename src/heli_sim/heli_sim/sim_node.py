@@ -48,6 +48,9 @@ from .sensor import SENSORS, Sensor, sensor_model
 
 __all__ = ["SimNode", "sim_specs", "main"]
 
+#: s the start waits for readers the graph knows of to match the plant's writers (SimNode._ready).
+MATCH_WAIT = 5.0
+
 
 def sim_specs() -> list[ParamSpec]:
     return [
@@ -115,6 +118,7 @@ class SimNode(Node):
         self._last_tick = None
         self._sent_at = 0.0
         self._started_wall = None
+        self._match_wait_since = None  # when the start began waiting for known readers to match
         self._finished_wall = None  # steps_per_s counts from the start to the last step
 
         self._js = make_joint_state()
@@ -136,7 +140,23 @@ class SimNode(Node):
 
     # -- both modes ---------------------------------------------------------------------
     def _ready(self) -> bool:
-        return self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1
+        if self._pub_js.get_subscription_count() < self.wait_for or self._sub.get_publisher_count() < 1:
+            return False
+        # and every reader the graph knows on the plant's topics has matched them: next to a CPU hog a
+        # recorder's /clock reader matched ~1 s after its measurement reader, and the first 428 /clock
+        # messages of a lockstep recording were lost.  A reader that never matches (incompatible QoS) is
+        # waited for MATCH_WAIT, then named.
+        writers = [w for w in (self._pub_js, self._pub_clock) if w is not None]
+        unmatched = [w.topic for w in writers if w.unmatched(self)]
+        if not unmatched:
+            return True
+        now = time.monotonic()
+        self._match_wait_since = self._match_wait_since or now
+        if now - self._match_wait_since < MATCH_WAIT:
+            return False
+        self.get_logger().warning(f"starting with readers on {unmatched} not matched after {MATCH_WAIT:g} s "
+                                  f"(incompatible QoS?): they miss the first messages")
+        return True
 
     def _publish(self) -> None:
         ns = self.k * self.period_ns
