@@ -125,6 +125,26 @@ def test_a_bag_with_messages_removed_is_refused_by_report_with_the_gap_named(loc
     assert "steps in [5,10] s" in p.stdout
 
 
+def test_rerun_takes_every_step_the_controller_answered_even_one_the_quantizer_did_not(lockstep_bag, tmp_path):
+    """A loaded quantizer drops commands in real time; the controller learned from those steps, so the rerun
+    feeds them too (it took only the steps with every message, and a real-time recording next to a CPU hog
+    reran with 0.02 V of difference)."""
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_bringup.bag_tools import rerun
+    from heli_msgs_py.interface import QUANTIZED
+
+    _mode, bag = lockstep_bag
+
+    def drop(topic, data, decode):  # the quantizer's answers to six measurements, t = 2.000 s to 2.010 s
+        return topic == TOPICS["voltage_quantized"] and 2.0e9 <= QUANTIZED.read(decode(data, Float64MultiArray))[1] <= 2.01e9
+
+    unanswered = tmp_path / "unanswered"
+    assert _copy_without(bag, unanswered, drop) == {TOPICS["voltage_quantized"]: 6}
+    r = rerun(unanswered, [], None)
+    assert r.steps == 5001 and max(row["max_abs_diff"] for row in r.rows) < 1e-6, (r.steps, r.rows)
+
+
 def test_missing_steps_are_gaps_unless_the_counts_show_they_were_never_published():
     """A real-time controller that did not answer a measurement leaves a step incomplete, not a gap in the
     recording; the same hole with the publisher's count above the bag's (or with no count) is a gap."""

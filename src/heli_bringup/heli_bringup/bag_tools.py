@@ -223,7 +223,7 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
     from heli_control.controllers import controller_from_params
     from heli_sim.model import PRESETS
 
-    from .from_messages import trajectory_from_bag
+    from .from_messages import answered_steps, trajectory_from_bag
 
     fixed = parse_controller_sets(sets)  # the command line first, before the bag is read
     if controller:
@@ -237,8 +237,10 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
     cfg = build_config(values)
     start = cfg.params
     ctrl = controller_from_params(cfg.controller, cfg.params, PRESETS[cfg.preset])
-    stamps = np.round(tr.t * 1e9).astype(np.int64)
-    n = len(tr.t)
+    # the steps the controller answered (a step whose command the quantizer dropped is one it learned from)
+    stamps, ys, recorded_u, refs = answered_steps(bag)
+    t = stamps * 1e-9
+    n = len(t)
     u = np.zeros((n, 2))
     ref_err = 0.0
     applied, overridden, pending = [], [], list(timeline)
@@ -247,7 +249,7 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
         while pending and pending[0][0] <= stamps[k]:
             change.update(pending.pop(0)[1])
         if change:
-            overridden += [(tr.t[k], name) for name in change if name in fixed]
+            overridden += [(t[k], name) for name in change if name in fixed]
             change = {name: v for name, v in change.items() if name not in fixed}
         if change:
             values = rerun_values({**values, **change}, [], None)
@@ -257,19 +259,20 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
             else:
                 ctrl.set_params(new.params)
             cfg = new
-            applied.append((float(tr.t[k]), change))
-        ref = cfg.reference(tr.t[k])
-        ref_err = max(ref_err, float(np.max(np.abs(ref.xd - tr.xd[k]))))
-        u[k] = ctrl.update(tr.t[k], tr.t[k] - tr.t[k - 1] if k else 0.0, tr.x[k], ref)
-    diff = u - tr.u
+            applied.append((float(t[k]), change))
+        ref = cfg.reference(t[k])
+        if stamps[k] in refs:
+            ref_err = max(ref_err, float(np.max(np.abs(ref.xd - refs[stamps[k]]))))
+        u[k] = ctrl.update(t[k], t[k] - t[k - 1] if k else 0.0, ys[k], ref)
+    diff = u - recorded_u
     rows = []
     for i, axis in enumerate(("pitch", "yaw")):
-        rows.append({"axis": axis, "rms_recorded": float(np.sqrt(np.mean(tr.u[:, i] ** 2))),
+        rows.append({"axis": axis, "rms_recorded": float(np.sqrt(np.mean(recorded_u[:, i] ** 2))),
                      "rms_rerun": float(np.sqrt(np.mean(u[:, i] ** 2))),
                      "rms_diff": float(np.sqrt(np.mean(diff[:, i] ** 2))),
                      "max_abs_diff": float(np.max(np.abs(diff[:, i])))})
     start_values = rerun_values(recorded, sets, controller)
     plain = lambda v: list(v) if isinstance(v, tuple) else v  # noqa: E731
     changed = {k: plain(v) for k, v in start_values.items() if k not in recorded or recorded[k] != plain(v)}
-    return RerunResult(Path(bag), build_config(start_values).controller, n, changed, rows, ref_err, tr.t, tr.u, u,
-                       applied, overridden, tr, start)
+    return RerunResult(Path(bag), build_config(start_values).controller, n, changed, rows, ref_err, t, recorded_u,
+                       u, applied, overridden, tr, start)

@@ -24,7 +24,7 @@ from heli_control.irlc import IRLCParams
 from heli_control.quantizer import DELTA, MODE, U_MIN
 from heli_control.reference import SineReference
 
-__all__ = ["trajectory_from_messages", "messages_from_bag", "scenario_from_parameters", "trajectory_from_bag",
+__all__ = ["trajectory_from_messages", "messages_from_bag", "answered_steps", "scenario_from_parameters", "trajectory_from_bag",
            "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS"]
 
 #: The topics a trajectory is made of (keys of heli_msgs_py.interface.TOPICS).
@@ -66,7 +66,9 @@ def _read(collected, controller, scenario, kc) -> tuple[Trajectory, dict[str, se
         raise BagError(f"a recorded loop message is not one this graph writes: {e}") from None
 
 
-def _trajectory(collected, controller, scenario, kc) -> tuple[Trajectory, dict[str, set[int]]]:
+def _by_stamp(collected) -> tuple[dict, dict, dict, dict, dict, tuple[str, ...]]:
+    """The loop messages by stamp: measurements [q, q_dot], references x_d, commands u, quantized H, the
+    controller's internals, and their labels."""
     js = {}
     for m in _decode(collected["joint_states"], JointState):
         ns, pos, vel = read_joint_state(m)
@@ -84,6 +86,26 @@ def _trajectory(collected, controller, scenario, kc) -> tuple[Trajectory, dict[s
         v, ns = QUANTIZED.read(m)
         quant[ns] = v
     state, labels = _internals(_decode(collected.get("controller_state", []), Float64MultiArray))
+    return js, ref, cmd, quant, state, labels
+
+
+def answered_steps(bag) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+    """Every step the controller answered, in stamp order: ``(stamps ns, measurements, commands u,
+    references x_d by stamp)`` -- the measurements with a voltage_command, whether or not the quantizer
+    then answered (in real time a loaded quantizer drops commands; the controller learned from those
+    steps all the same, and a trajectory keeps only the steps with every message)."""
+    try:
+        js, ref, cmd, _quant, _state, _labels = _by_stamp(messages_from_bag(bag))
+    except InvalidMessage as e:
+        raise BagError(f"a recorded loop message is not one this graph writes: {e}") from None
+    stamps = sorted(set(js) & set(cmd))
+    n = len(stamps)
+    return (np.array(stamps, dtype=np.int64), np.array([js[s] for s in stamps]).reshape(n, 4),
+            np.array([cmd[s] for s in stamps]).reshape(n, 2), ref)
+
+
+def _trajectory(collected, controller, scenario, kc) -> tuple[Trajectory, dict[str, set[int]]]:
+    js, ref, cmd, quant, state, labels = _by_stamp(collected)
     stamps = sorted(set(js) & set(ref) & set(cmd) & set(quant))
     n = len(stamps)
     t = np.array(stamps, dtype=float) * 1e-9
