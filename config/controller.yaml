@@ -40,4 +40,6 @@ heli_controller:
     barrier_ratio_max: 0.995
     voltage_limit: 24.0
     anti_windup: true
+    angle_filter_bandwidth: 0.0  # rad/s: complementary filter on the encoder angle (0: off; docs/algorithm.md "Sensing")
+    velocity_filter_tau: 0.0     # s: low-pass on the measured rate (0: off)
     expected_publishers: "/heli/joint_states=heli_sim,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only

@@ -103,3 +103,45 @@ def test_the_aero2_sensor_makes_the_batch_command_chatter_and_the_paper_preset_k
     assert sc.sensor_model().name == "aero2" and Scenario().sensor_model().name == "ideal"
     assert rig["du_median_pitch"] > 5 * ideal["du_median_pitch"], (rig["du_median_pitch"], ideal["du_median_pitch"])
     assert rig["quantizer_changes_per_s_pitch"] > ideal["quantizer_changes_per_s_pitch"]
+
+
+def test_the_measurement_filter_is_off_at_zero_and_interpolates_the_counts():
+    """Off (both 0) it returns the measurement itself; on, an angle moving at 0.05 rad/s (a count every 44 ms
+    on pitch) measured through the encoder with the exact rate: the raw error is a staircase a whole count
+    high, the filtered one flat to a fifth of a count (the counter's half-count floor stays: it is in every
+    measurement); a restart (dt = 0) takes the measurement as it is."""
+    from heli_control.measurement_filter import MeasurementFilter
+
+    f = MeasurementFilter()
+    y = np.array([0.1, -0.2, 0.3, 0.4])
+    assert f(y, 0.002, 0.0, 0.0) is y
+    T, w, q = 0.002, 0.05, Q[0]
+    raw_err, filt_err = [], []
+    for k in range(2000):
+        truth = 0.01 + w * k * T
+        meas = np.array([math.floor(truth / q) * q, 0.0, w, 0.0])
+        out = f(meas, T if k else 0.0, 5.0, 0.0)
+        if k > 1000:  # settled (1/l = 0.2 s)
+            raw_err.append(meas[0] - truth)
+            filt_err.append(out[0] - truth)
+    assert np.ptp(raw_err) > 0.9 * q and np.ptp(filt_err) < 0.2 * q, (np.ptp(raw_err) / q, np.ptp(filt_err) / q)
+    assert abs(np.mean(filt_err) - np.mean(raw_err)) < 0.1 * q  # no lag of its own
+    assert f(y, 0.0, 5.0, 0.01) is y  # restart
+
+
+def test_the_chosen_mitigation_keeps_the_aero2_batch_from_chattering():
+    """The hardware config's filters (angle 5 rad/s, rate 0.01 s: docs/algorithm.md, "Sensing"): median |du|
+    under 1 V a step and fewer quantizer changes than without, the constraints held."""
+    import yaml
+
+    from heli_bringup.paths import config_dir
+
+    rig = yaml.safe_load((config_dir() / "hardware.yaml").read_text())["heli_controller"]["ros__parameters"]
+    chosen = {k: rig[k] for k in ("angle_filter_bandwidth", "velocity_filter_tau")}
+    assert chosen == {"angle_filter_bandwidth": 5.0, "velocity_filter_tau": 0.01}
+    sc = Scenario(preset="aero2", duration=8.0, voltage_limit=18.0)
+    plain, filtered = metrics(run("irlc", sc)), metrics(run("irlc", sc, **chosen))
+    for axis in ("pitch", "yaw"):
+        assert filtered[f"du_median_{axis}"] < 1.0 < plain[f"du_median_{axis}"]
+        assert filtered[f"quantizer_changes_per_s_{axis}"] < 0.7 * plain[f"quantizer_changes_per_s_{axis}"]
+    assert filtered["constraint_held"] and filtered["max_abs_u"] <= 18.0 + 1e-9

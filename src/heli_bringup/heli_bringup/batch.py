@@ -12,16 +12,40 @@ from .results import run_record, scenario_title, write_metrics
 __all__ = ["run_batch"]
 
 
-def run_batch(names: list[str], scenario: Scenario, out: Path, windows=None) -> tuple[list[dict], list[Path]]:
-    """Run each controller of ``names`` through ``scenario``; write ``metrics.json`` (heli_bringup.results)
-    and the figures (controllers overlaid) into ``out``.  Returns (metrics per controller, figure paths)."""
+def controller_overrides(sets: list[str]) -> dict:
+    """``heli_controller.PARAM=VALUE`` items (as ``run --set``) -> typed IRLC parameter overrides, checked by
+    the controller node's spec (so batch refuses what the node would)."""
+    import yaml
+    from dataclasses import fields
+
+    from heli_control.controller_node import controller_specs
+    from heli_control.irlc import IRLCParams
+
+    from .bag_tools import CONTROLLER_NODE, parse_controller_sets
+
+    specs = {s.name: s for s in controller_specs()}
+    names = {f.name for f in fields(IRLCParams)}
+    out = {}
+    for name, text in parse_controller_sets(sets).items():
+        if name not in names:
+            raise ValueError(f"--set: {name!r} is not a parameter of the IRLC controllers ({CONTROLLER_NODE})")
+        value = specs[name].check(yaml.safe_load(text))
+        out[name] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
+def run_batch(names: list[str], scenario: Scenario, out: Path, windows=None,
+              overrides: dict | None = None) -> tuple[list[dict], list[Path]]:
+    """Run each controller of ``names`` through ``scenario`` (the IRLC family with ``overrides``, see
+    :func:`controller_overrides`); write ``metrics.json`` (heli_bringup.results) and the figures
+    (controllers overlaid) into ``out``.  Returns (metrics per controller, figure paths)."""
     from heli_control.figures import write_figures
 
     out.mkdir(parents=True, exist_ok=True)
     runs, rows, records = [], [], []
     for name in names:
         t0 = time.perf_counter()
-        tr = run(name, scenario)
+        tr = run(name, scenario, **((overrides or {}) if name != "pd" else {}))  # PD has its own parameters
         m = metrics(tr, windows=windows)
         m["wall_s"] = time.perf_counter() - t0
         runs.append(tr)

@@ -112,7 +112,7 @@ def _bag(path: str) -> Path:
 def cmd_batch(args) -> int:
     from heli_control.experiment import Scenario
 
-    from .batch import run_batch
+    from .batch import controller_overrides, run_batch
     from .paths import new_run_dir
     from .results import limit_text
     from .tables import format_table
@@ -121,7 +121,12 @@ def cmd_batch(args) -> int:
     scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration, voltage_limit=args.voltage_limit,
                         sensor=args.sensor)
     out = Path(args.out) if args.out else new_run_dir(f"batch-case{args.case}-")
-    rows, paths = run_batch(names, scenario, out, windows=args.windows)
+    try:
+        overrides = controller_overrides(args.sets)
+    except ValueError as e:
+        print(f"heli batch: {e}", file=sys.stderr)
+        return 2
+    rows, paths = run_batch(names, scenario, out, windows=args.windows, overrides=overrides)
     print(f"case {args.case}, preset {args.preset}, sensor {scenario.sensor_model().name}, {args.duration:g} s, "
           f"voltage limit {limit_text(args.voltage_limit)}")
     print(format_table(rows))
@@ -439,6 +444,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--sensor", choices=tuple(SENSORS), default=None,
                    help="what the controller measures: ideal (the exact state) or aero2 (the rig's encoders and "
                         "software tachometer); default: the preset's (paper: ideal, aero2: aero2)")
+    b.add_argument("--set", nargs="+", default=[], metavar="heli_controller.PARAM=VALUE", dest="sets",
+                   help="IRLC/ANNC/RLC parameters, as for run --set, e.g. heli_controller.angle_filter_bandwidth=5.0")
     b.add_argument("--out", help="output directory (default: runs/batch-case<N>-<time>/ in the current directory)")
     b.add_argument("--window", type=window, action="append", dest="windows", metavar="A:B",
                    help="a metric window, s (A: to the end; repeat for several; default: 5: and 10:)")

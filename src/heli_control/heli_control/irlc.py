@@ -22,6 +22,7 @@ import numpy as np
 from heli_sim.model import VOLTAGE_LIMIT, PlantParams, nominal_terms_scalar
 
 from .irlc_kernel import EST_KAPPA, EST_ZETA, INTERNAL_LABELS, guarded_step, pack  # labels: the step's output layout
+from .measurement_filter import MeasurementFilter
 from .rbf import grid_centres
 from .reference import Reference
 
@@ -82,6 +83,9 @@ class IRLCParams:
     # Input limit applied to u before the quantizer (inf: the paper as printed).
     voltage_limit: float = VOLTAGE_LIMIT
     anti_windup: bool = True
+    # Not in the paper: the measurement's filters before the law (heli_control.measurement_filter; 0: off).
+    angle_filter_bandwidth: float = 0.0  # rad/s, the complementary filter on the encoder angle
+    velocity_filter_tau: float = 0.0  # s, the low-pass on the measured rate
 
     def validate(self) -> "IRLCParams":
         """Raise :class:`ControllerConfigError` naming the first bad field."""
@@ -119,6 +123,7 @@ _RANGES: dict[str, tuple[float, float, bool]] = {
     "delta_bar": (0.0, 1e3, True), "kappa_0": (0.0, 1e3, False), "zeta_0": (0.0, 1e3, False),
     "barrier_ratio_max": (0.0, 0.999999, True), "voltage_limit": (0.0, INF, True),
     "critic_half_ranges": (0.0, 1e3, False), "actor_half_ranges": (0.0, 1e3, False),
+    "angle_filter_bandwidth": (0.0, 1e4, False), "velocity_filter_tau": (0.0, 10.0, False),
 }
 
 #: ANNC baseline: the same structure without the critic (docs/algorithm.md, "Baselines").
@@ -143,6 +148,7 @@ class IRLCController:
         self.actor_centres = grid_centres(p.actor_counts, p.actor_half_ranges)  # n_a x 6, X_a = [x1, x2, a1_dot]
         self._inv_w2 = (1.0 / (p.width_c * p.width_c), 1.0 / (p.width_a * p.width_a))  # widths are read-only
         self._packed = pack(p)
+        self._filter = MeasurementFilter()
         self.reset()
 
     # -- parameters -----------------------------------------------------------------
@@ -169,6 +175,7 @@ class IRLCController:
         self._nu_prev = np.zeros(n_c)  # critic basis of the previous step, for (22)
         self._nu = np.zeros(n_c + n_a)
         self._internals = np.zeros(len(INTERNAL_LABELS))
+        self._filter.reset()
         # the learned state before the step, restored if the step produced anything non-finite
         self._saved = (self.Wc.copy(), self.Wa.copy(), self._nu_prev.copy(), self._est.copy())  # guarded_step scratch
         self.nonfinite = 0  # steps refused for a non-finite result (0 V returned, learning undone)
@@ -200,7 +207,8 @@ class IRLCController:
         The maths is :func:`heli_control.irlc_kernel.irlc_step` (compiled); the nominal model
         comes from heli_sim.model, its one home.
         """
-        y = np.asarray(y, dtype=float)
+        p = self.params
+        y = self._filter(np.asarray(y, dtype=float), float(dt), p.angle_filter_bandwidth, p.velocity_filter_tau)
         lb = nominal_terms_scalar(float(y[0]), float(y[2]), float(y[3]), self.plant)
         # all or nothing: a non-finite command or learned state (a sum per array: NaN/inf anywhere, or an
         # overflow) puts the state back as it was
@@ -246,6 +254,8 @@ PARAM_DOCS: dict[str, str] = {
     "barrier_ratio_max": "|x1i|/Kci is saturated here inside the barrier term",
     "voltage_limit": "input limit applied before the quantizer, V (inf: none)",
     "anti_windup": "freeze growth of adaptive estimates while saturated",
+    "angle_filter_bandwidth": "complementary filter on the measured angle (encoder counts), rad/s (0: off; not in the paper)",
+    "velocity_filter_tau": "low-pass time constant on the measured rate, s (0: off; not in the paper)",
 }
 #: Fields fixed after start (network sizes, centres, widths, structural switches).
 READ_ONLY = frozenset({"critic_counts", "critic_half_ranges", "actor_counts", "actor_half_ranges",
