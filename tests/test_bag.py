@@ -351,9 +351,10 @@ def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path
     # the flush period is 1 s of wall time; a loaded machine may delay a flush, so only "it flushes" is
     # asserted here (heli bench does not time this either)
     assert 0.0 <= lost < 10.0, f"lost the last {lost:.2f} s"
-    # every loop topic is there up to the end (the last answers may be in flight): an answer's stamp is a
-    # recorded measurement's.  How many measurements went unanswered is the machine's load (a measurement
-    # the controller answered too late is dropped), not the recovery's: 41 of 1347 next to a CPU hog.
+    # every loop topic is there up to the end, give or take the answers in flight: an answer's stamp is a
+    # recorded measurement's, and the last answers are within one flush period (1 s) of the last measurement
+    # (a loaded fresh-clone run had them 12 ms behind, 6 steps: how far is the machine's load, not the
+    # recovery's; so is how many measurements went unanswered: 41 of 1347 next to a CPU hog)
     from std_msgs.msg import Float64MultiArray
     msgs = messages_from_bag(bag)
     for key in LOOP_TOPICS:
@@ -361,7 +362,7 @@ def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path
         answered = {read_joint_state(m)[0] if cls is JointState else int(m.data[-2]) * 1_000_000_000 + int(m.data[-1])
                     for m in (deserialize_message(d, cls) for d in msgs[key])}
         assert answered <= set(stamps), key
-        assert max(answered) >= stamps[-1] - 2 * 2_000_000, key
+        assert max(answered) >= stamps[-1] - 1_000_000_000, key
 
 
 def test_realtime_500hz_records_every_message(tmp_path):
