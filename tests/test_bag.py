@@ -370,7 +370,9 @@ def test_realtime_500hz_records_every_message(tmp_path):
     p = _run(["run", "sim", "--realtime", "--duration", "5", "--record", str(bag)], BASE_DOMAIN + 2)
     assert p.returncode == 0, p.stdout + p.stderr
     counts = counts_of_bag(bag)
-    assert counts[TOPICS["joint_states"]][0] == 2501
+    # 2501 measurements, and x(0) once more for each resend (its first answer later than resend_timeout on a
+    # loaded machine)
+    assert counts[TOPICS["joint_states"]][0] >= 2501
     assert all(got == sent for sent, got in counts.values()), counts
     assert len(counts) == 8  # joint states, the four loop topics, /diagnostics of the three nodes
 

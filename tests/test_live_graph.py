@@ -247,9 +247,12 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
         n_quant = len(quant)
         # the probe may lag the graph (it takes every message of four 500 Hz topics): wait until it has ~1 s of
         # each stream from after the change, not a fixed time
+        # (the steps after the change whose measurement and reference the probe also has: on a loaded machine
+        # its keep-last readers can drop some)
         end = time.monotonic() + 30.0
-        while (len(states) < n_changed + 500 or len(quant) < n_quant + 500) and time.monotonic() < end:
-            time.sleep(0.05)
+        while (len([s for s in states[n_changed:] if s[1] in js and s[1] in ref]) < 500
+               or len(quant) < n_quant + 500) and time.monotonic() < end:
+            time.sleep(0.1)
 
         def z2_matches(k1, values, ns):
             (pos, vel), (xd, xd_dot) = js[ns], ref[ns]

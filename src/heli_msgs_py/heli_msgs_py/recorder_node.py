@@ -54,6 +54,10 @@ from .runner import StartupError, main_for
 
 __all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main", "EXIT_IO"]
 
+#: s between the recorder's readers seeing every loop publisher and its measurement subscription (which
+#: starts the plant): the time the other processes' writers get to match the readers (_gate_open).
+GATE_SETTLE = 1.5
+
 #: The recorder's exit code when it could not write the bag (disk full, directory removed, permission).
 EXIT_IO = 6
 
@@ -217,7 +221,11 @@ class RecorderNode(Node):
     def _gate_open(self) -> bool:
         """Subscribed to the loop topics, their publishers and the plant are there, parameters stored."""
         if self._gate_open_at is not None:
-            return time.monotonic() - self._gate_open_at >= 0.3  # the publishers match this reader a moment later
+            # the publishers match this reader a moment later: a writer sends only to readers it has matched,
+            # and only its own process can tell when it has (the plant checks its writers, heli_sim.sim_node
+            # _ready); the others get GATE_SETTLE s (0.3 s once lost a composed lockstep run's first 269
+            # answers on a loaded machine)
+            return time.monotonic() - self._gate_open_at >= GATE_SETTLE
         for topic in self._loop & set(self._pending):
             self._subscribe(topic, self._pending.pop(topic))
         plant = [TOPICS["joint_states"]] if self._last else []
