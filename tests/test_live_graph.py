@@ -102,8 +102,9 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
         while min(p.get_subscription_count() for p in (pub_js, pub_cmd, pub_q)) < 1:
             time.sleep(0.05)
         time.sleep(1.0)  # matched on our side; give the readers time to match us too
-        steps0, fresh0, answered0 = (int(diag["heli_sim"]["steps"]), int(diag["heli_sim"]["fresh"]),
-                                     int(diag["heli_controller"]["steps"]))
+        reached = lambda d: int(d["fresh"]) + int(d["unexpected_commands"])  # noqa: E731  answers in time or late
+        steps0, reached0, answered0 = (int(diag["heli_sim"]["steps"]), reached(diag["heli_sim"]),
+                                       int(diag["heli_controller"]["steps"]))
         bad_js = [JointState(name=["pitch", "roll"], position=[0.0, 0.0], velocity=[0.0, 0.0]),
                   JointState(name=["pitch", "yaw"], position=[math.nan, 0.0], velocity=[0.0, 0.0]),
                   JointState(name=["pitch", "yaw"], position=[0.0], velocity=[0.0, 0.0]),
@@ -128,10 +129,11 @@ def test_malformed_messages_rejected_counted_nodes_keep_answering(realtime_graph
         assert sim["foreign_publishers"] == "test_malformed on /heli/voltage_quantized", sim
         assert int(quant["rejected_total"]) == 3
         assert int(sim["rejected_total"]) == 3
-        # still stepping, and the loop still closes: the controller answers, and answers reach the plant in time
-        # (how many in time is the machine's load, not this test's point: 78 % stale next to a CPU hog)
+        # still stepping, and the loop still closes: the controller answers, and its answers reach the plant
+        # (in time or late: how many in time is the machine's load, not this test's point; 78 % stale next to
+        # a CPU hog)
         assert int(sim["steps"]) > steps0 + 500 and int(ctrl["steps"]) > answered0 + 500
-        assert int(sim["fresh"]) > fresh0
+        assert reached(sim) > reached0
         assert _get(t, "heli_controller", "controller")[0].string_value == "irlc"  # services answer
     finally:
         t.close()
