@@ -175,7 +175,7 @@ def test_the_plant_starts_once_every_known_reader_has_matched_it():
     from std_msgs.msg import Float64MultiArray
 
     from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, RECORD_QOS, TOPICS, read_joint_state
-    from heli_sim.sim_node import MATCH_WAIT
+    from heli_msgs_py.intra import MATCH_WAIT
     from rosutil import NodeProc
 
     probe = RosProbe("late_reader_probe", domain=BASE_DOMAIN)

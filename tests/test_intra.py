@@ -103,3 +103,54 @@ def test_threaded_bus_sends_the_observers_copies_after_the_step(node):
         ex.spin_once(timeout_sec=0.05)
     assert outside == [0.0, 1.0, 2.0]
     ex.shutdown()
+
+
+def test_the_first_answers_wait_until_every_known_reader_matched_the_writers():
+    """A reader the graph announces but a writer has not matched yet misses what that writer publishes:
+    next to a CPU hog a composed lockstep recording lost its first 269 commands.  The controller and the
+    quantizer hold their first answer until their writers have matched every reader the graph knows
+    (MatchHold); the plant's resend of x(0) asks again.  Here the readers never match (transient-local
+    against volatile writers), so each node holds for its wait, then answers."""
+    import time
+
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from heli_control.controller_node import ControllerNode
+    from heli_control.quantizer_node import QuantizerNode
+    from heli_msgs_py.interface import QUANTIZED, TOPICS, fill_joint_state, make_joint_state
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=BASE_DOMAIN)
+    bus = IntraProcessBus()
+    ctrl = ControllerNode(bus=bus, context=ctx)
+    quant = QuantizerNode(bus=bus, context=ctx)
+    probe = rclpy.create_node("late_readers", context=ctx)
+    late = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    topics = (TOPICS["voltage_command"], TOPICS["voltage_quantized"])
+    for topic in topics:
+        probe.create_subscription(Float64MultiArray, topic, lambda m: None, late)
+    answered = []
+    bus.subscribe(TOPICS["voltage_quantized"], lambda m: answered.append(QUANTIZED.read(m)[1]))
+    msg = make_joint_state()
+
+    def measurement_zero():  # what the plant sends, and resends, until answered
+        ctrl._on_joint_state(fill_joint_state(msg, 0, (0.01, 0.0), (0.0, 0.0)))
+        bus.drain()
+
+    try:
+        deadline = time.monotonic() + 10.0
+        while not all(ctrl.count_subscribers(t) for t in topics) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        ctrl._match._wait = quant._match._wait = 0.5
+        measurement_zero()
+        assert answered == [] and ctrl.steps == 0 and ctrl._match.held == 1
+        time.sleep(0.6)
+        measurement_zero()  # the controller's wait is over: it answers, the quantizer holds
+        assert answered == [] and ctrl.steps == 1 and quant._match.held == 1
+        time.sleep(0.6)
+        measurement_zero()  # a repeat: the same command again, which the quantizer now answers
+        assert answered == [0] and ctrl.duplicates == 1 and ctrl.steps == 1
+    finally:
+        for n in (probe, ctrl, quant):
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)

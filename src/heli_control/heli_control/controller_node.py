@@ -19,7 +19,7 @@ from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
-from heli_msgs_py.intra import LoopPublisher, loop_subscription
+from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
 from heli_msgs_py.interface import (APPLIED, COMMAND, CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, TOPICS, ArrayLayout,
                                     InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
@@ -115,6 +115,7 @@ class ControllerNode(Node):
         self._pub_state = LoopPublisher(self, Float64MultiArray, TOPICS["controller_state"], qos, sent, bus)
         self._applied = APPLIED.make()
         self._pub_applied = self.create_publisher(Float64MultiArray, TOPICS["parameters_applied"], LOOP_WRITER_QOS)
+        self._match = MatchHold(self, (self._pub_cmd, self._pub_ref, self._pub_state))
         loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, CONTROL_QOS, bus)
         # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
         # housekeeping then runs on this node's timer, not in the loop
@@ -144,6 +145,8 @@ class ControllerNode(Node):
         return ns, pos, vel, verdict
 
     def _on_joint_state(self, msg: JointState) -> None:
+        if not self._match.ready():  # the first answer waits for every reader of it (MatchHold)
+            return
         parsed = self.health.parse(TOPICS["joint_states"], self._read, msg)
         if parsed is None:
             return
@@ -191,7 +194,8 @@ class ControllerNode(Node):
         self.guard.check()
         nonfinite = self.nonfinite + getattr(self.ctrl, "nonfinite", 0)  # the node's and the core's
         self.health.publish({**self.guard.diagnostics(), "controller": self.cfg.controller, "steps": self.steps,
-                             "duplicates": self.duplicates, "restarts": self.restarts, "nonfinite_steps": nonfinite,
+                             "duplicates": self.duplicates,
+                             "held_for_readers": self._match.held, "restarts": self.restarts, "nonfinite_steps": nonfinite,
                              "abs_z1_pitch": self._z1_abs[0],
                              "abs_z1_yaw": self._z1_abs[1]})
 

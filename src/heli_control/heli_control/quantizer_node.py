@@ -9,7 +9,7 @@ from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
-from heli_msgs_py.intra import LoopPublisher, loop_subscription
+from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
 from heli_msgs_py.interface import COMMAND, CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
@@ -49,12 +49,15 @@ class QuantizerNode(Node):
         self._out = QUANTIZED.make()
         self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], LOOP_WRITER_QOS,
                                   self.health.published, bus)
+        self._match = MatchHold(self, (self._pub,))
         loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS, bus)
         # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
         # housekeeping then runs on this node's timer, not in the loop
         self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))
 
     def _on_command(self, msg: Float64MultiArray) -> None:
+        if not self._match.ready():  # the first answer waits for every reader of it (MatchHold)
+            return
         parsed = self.health.parse(TOPICS["voltage_command"], self._read_command, msg)
         if parsed is None:
             return
@@ -73,7 +76,8 @@ class QuantizerNode(Node):
     def _diagnostics(self) -> None:
         q = self.quantizer
         self.guard.check()
-        self.health.publish({**self.guard.diagnostics(), "steps": self.steps, "delta": q.delta, "u_min": q.u_min,
+        self.health.publish({**self.guard.diagnostics(), "steps": self.steps, "held_for_readers": self._match.held,
+                             "delta": q.delta, "u_min": q.u_min,
                              "output_changes_pitch": q.changes[0], "output_changes_yaw": q.changes[1]})
 
     def on_shutdown(self) -> None:

@@ -21,9 +21,13 @@ observers' DDS copies go out after the step's write, before the next step fills 
 
 from __future__ import annotations
 
+import time
 from collections import Counter, deque
 
-__all__ = ["IntraProcessBus", "LoopPublisher", "loop_subscription"]
+__all__ = ["IntraProcessBus", "LoopPublisher", "MatchHold", "loop_subscription", "MATCH_WAIT"]
+
+#: s a node's first loop message waits for the readers the graph knows of to match its writers (MatchHold).
+MATCH_WAIT = 5.0
 
 
 class IntraProcessBus:
@@ -125,6 +129,39 @@ class LoopPublisher:
         if self._bus is not None:
             self._bus.deliver(self.topic, msg)
         self._counter[self.topic] += 1
+
+
+class MatchHold:
+    """Holds a node's first loop message until every reader the graph knows on its writers has matched
+    them, so that the first message reaches every reader (a recorder's included).
+
+    Discovery announces a reader before every writer has matched it, and a writer skips (or loses) what it
+    publishes to a reader it has not matched: next to a CPU hog a composed lockstep recording lost its first
+    269 commands that way.  The plant waits before its first measurement; the controller and the quantizer
+    do not answer until ready, and the plant's resend of x(0) (or the driver's next sample) asks again.  A
+    reader that never matches (incompatible QoS) is waited for ``wait`` s, then named in a warning.  Once
+    ready, always ready: the hold is for the start only."""
+
+    def __init__(self, node, writers, wait: float = MATCH_WAIT):
+        self._node, self._writers, self._wait = node, [w for w in writers if w is not None], wait
+        self._since: float | None = None
+        self.passed = False
+        self.held = 0  # messages held back (diagnostics)
+
+    def ready(self) -> bool:
+        if self.passed:
+            return True
+        unmatched = [w.topic for w in self._writers if w.unmatched(self._node)]
+        now = time.monotonic()
+        self._since = self._since or now
+        if unmatched and now - self._since < self._wait:
+            self.held += 1
+            return False
+        if unmatched:
+            self._node.get_logger().warning(f"starting with readers on {unmatched} not matched after "
+                                            f"{self._wait:g} s (incompatible QoS?): they miss the first messages")
+        self.passed = True
+        return True
 
 
 def loop_subscription(node, msg_type, topic: str, callback, qos, bus: IntraProcessBus | None = None):

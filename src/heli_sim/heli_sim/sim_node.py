@@ -37,7 +37,7 @@ from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health, Window
-from heli_msgs_py.intra import LoopPublisher, loop_subscription
+from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
 from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, PROGRESS, QUANTIZED, TOPICS,
                                     fill_joint_state, make_joint_state, stamp_from_ns)
 from heli_msgs_py.params import ParamSpec, declare
@@ -47,10 +47,6 @@ from .model import CASE_UNCERTAINTY, PRESETS, VOLTAGE_LIMIT, make_plant, rk4_ste
 from .sensor import SENSORS, Sensor, sensor_model
 
 __all__ = ["SimNode", "sim_specs", "main"]
-
-#: s the start waits for readers the graph knows of to match the plant's writers (SimNode._ready).
-MATCH_WAIT = 5.0
-
 
 def sim_specs() -> list[ParamSpec]:
     return [
@@ -118,7 +114,6 @@ class SimNode(Node):
         self._last_tick = None
         self._sent_at = 0.0
         self._started_wall = None
-        self._match_wait_since = None  # when the start began waiting for known readers to match
         self._finished_wall = None  # steps_per_s counts from the start to the last step
 
         self._js = make_joint_state()
@@ -129,6 +124,7 @@ class SimNode(Node):
                            else None)
         self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
                                       CONTROL_QOS, bus)
+        self._match = MatchHold(self, (self._pub_js, self._pub_clock))
         if self._window_ns is not None:
             self.create_subscription(Float64MultiArray, TOPICS["recorder_progress"], self._on_progress, CONTROL_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # the plant is the time source: never sim time
@@ -142,21 +138,10 @@ class SimNode(Node):
     def _ready(self) -> bool:
         if self._pub_js.get_subscription_count() < self.wait_for or self._sub.get_publisher_count() < 1:
             return False
-        # and every reader the graph knows on the plant's topics has matched them: next to a CPU hog a
-        # recorder's /clock reader matched ~1 s after its measurement reader, and the first 428 /clock
-        # messages of a lockstep recording were lost.  A reader that never matches (incompatible QoS) is
-        # waited for MATCH_WAIT, then named.
-        writers = [w for w in (self._pub_js, self._pub_clock) if w is not None]
-        unmatched = [w.topic for w in writers if w.unmatched(self)]
-        if not unmatched:
-            return True
-        now = time.monotonic()
-        self._match_wait_since = self._match_wait_since or now
-        if now - self._match_wait_since < MATCH_WAIT:
-            return False
-        self.get_logger().warning(f"starting with readers on {unmatched} not matched after {MATCH_WAIT:g} s "
-                                  f"(incompatible QoS?): they miss the first messages")
-        return True
+        # and every reader the graph knows on the plant's topics has matched them (MatchHold): next to a
+        # CPU hog a recorder's /clock reader matched ~1 s after its measurement reader, and the first 428
+        # /clock messages of a lockstep recording were lost.
+        return self._match.ready()
 
     def _publish(self) -> None:
         ns = self.k * self.period_ns
