@@ -69,6 +69,74 @@ def test_writer_round_trip_with_mcap_ros2_decoder(tmp_path):
     assert qos_yaml([]) == "[]"
 
 
+def test_the_writer_s_indexes_point_at_its_records(tmp_path):
+    """Every index of the file the recorder writes (heli_msgs_py.mcap_writer) checked against the records
+    themselves, read with the mcap library's stream reader (CRCs validated): each MessageIndex entry is a
+    Message of that channel and log time at that offset of its decompressed chunk, each ChunkIndex the chunk
+    at that offset with its times and sizes, the statistics the counts written, the summary offsets the
+    groups; and the indexed reader gives a time window of one topic."""
+    import io
+
+    import zstandard
+    from mcap.records import Chunk, ChunkIndex, Message, MessageIndex, Statistics, SummaryOffset
+    from mcap.data_stream import ReadDataStream
+    from mcap.stream_reader import StreamReader
+
+    w = BagWriter(tmp_path / "b", chunk_size=4096)
+    topics = [w.add_topic(f"/t{i}", "std_msgs/msg/Float64MultiArray", []) for i in range(3)]
+    sent = []
+    for k in range(2000):
+        data = bytes([k % 256]) * (8 + k % 40)
+        w.write(topics[k % 3], 10_000 + 7 * k, 3 * k, data)
+        sent.append((k % 3 + 1, 10_000 + 7 * k, data))
+        if k == 999:
+            w.flush()
+    w.close()
+    raw = (tmp_path / "b" / "b_0.mcap").read_bytes()
+    with open(tmp_path / "b" / "b_0.mcap", "rb") as f:
+        records = list(StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=True).records)
+    chunks = [r for r in records if isinstance(r, Chunk)]
+    indexes = [r for r in records if isinstance(r, MessageIndex)]
+    chunk_index = [r for r in records if isinstance(r, ChunkIndex)]
+    assert len(chunks) == len(chunk_index) > 10 and sum(len(i.records) for i in indexes) == 2000
+    messages = []
+    for ci, chunk in zip(chunk_index, chunks):
+        assert raw[ci.chunk_start_offset] == 0x06 and ci.chunk_length == 9 + int.from_bytes(
+            raw[ci.chunk_start_offset + 1:ci.chunk_start_offset + 9], "little")
+        body = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        assert len(body) == chunk.uncompressed_size == ci.uncompressed_size and ci.compressed_size == len(chunk.data)
+        times = []
+        for channel, at in ci.message_index_offsets.items():  # a MessageIndex record of that channel there
+            assert raw[at] == 0x07 and int.from_bytes(raw[at + 9:at + 11], "little") == channel
+        in_chunk, offset = {}, 0
+        while offset < len(body):  # the chunk's records, one by one: opcode, length, fields
+            opcode, length = body[offset], int.from_bytes(body[offset + 1:offset + 9], "little")
+            assert opcode == 0x05  # messages only: schemas and channels are outside the chunks
+            rec = Message.read(ReadDataStream(io.BytesIO(body[offset + 9:offset + 9 + length])), length)
+            in_chunk[offset] = rec
+            offset += 9 + length
+            times.append(rec.log_time)
+            messages.append((rec.channel_id, rec.log_time, rec.data))
+        assert (ci.message_start_time, ci.message_end_time) == (min(times), max(times)) == (
+            chunk.message_start_time, chunk.message_end_time)
+        for channel, at in ci.message_index_offsets.items():
+            n = int.from_bytes(raw[at + 11:at + 15], "little") // 16
+            for j in range(n):
+                t = int.from_bytes(raw[at + 15 + 16 * j:at + 23 + 16 * j], "little")
+                o = int.from_bytes(raw[at + 23 + 16 * j:at + 31 + 16 * j], "little")
+                assert in_chunk[o].channel_id == channel and in_chunk[o].log_time == t
+    assert messages == sent  # every message, in order, none twice
+    stats = next(r for r in records if isinstance(r, Statistics))
+    assert stats.message_count == 2000 and stats.chunk_count == len(chunks) and stats.channel_message_counts == {
+        1: 667, 2: 667, 3: 666} and (stats.message_start_time, stats.message_end_time) == (10_000, 10_000 + 7 * 1999)
+    for so in (r for r in records if isinstance(r, SummaryOffset)):
+        assert raw[so.group_start] == so.group_opcode
+    with open(tmp_path / "b" / "b_0.mcap", "rb") as f:
+        window = [m.log_time for _s, _c, m in make_reader(f).iter_messages(
+            topics=["/t1"], starting_at=10_000 + 7 * 600, ending_before=10_000 + 7 * 630)]
+    assert window == [10_000 + 7 * k for k in range(600, 630) if k % 3 == 1]
+
+
 def test_recover_keeps_every_flushed_message(tmp_path):
     """A writer that never closed: what was flushed comes back, what was not does not."""
     w = BagWriter(tmp_path / "k")

@@ -273,3 +273,49 @@ def test_a_limit_change_waits_for_a_peer_of_its_graph_not_yet_discovered():
     finally:
         probe.close()
         ctl.stop()
+
+
+_FINAL_REPORT_READER = """
+import sys, rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+rclpy.init()
+node = rclpy.create_node("final_report_reader")
+def on(msg):
+    for s in msg.status:
+        final = any(kv.key == "final" and kv.value == "true" for kv in s.values)
+        print("final report of" if final else "a report of", s.name, flush=True)
+node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], on, DIAGNOSTICS_QOS)
+print("reading", flush=True)
+rclpy.spin(node)
+"""
+
+
+def test_a_node_on_its_way_out_waits_until_its_readers_have_its_final_report():
+    """The final /diagnostics is reliable, and a message still in flight when the participant goes can be
+    lost (a fresh-clone suite run's composed lockstep recording lacked heli_sim's final report: the process
+    waited 0.1 s, not for the acknowledgement).  A reader that cannot acknowledge (stopped) holds the node's
+    exit, up to ACK_WAIT, and gets the report when it runs again."""
+    import sys
+
+    from heli_msgs_py.health import FINAL_KEY
+    from heli_msgs_py.runner import ACK_WAIT
+    from rosutil import NodeProc, Proc
+
+    assert FINAL_KEY == "final"
+    reader = Proc([sys.executable, "-c", _FINAL_REPORT_READER], domain=BASE_DOMAIN)
+    node = NodeProc("heli_control.quantizer_node", domain=BASE_DOMAIN)
+    try:
+        reader.wait_for("a report of heli_quantizer", timeout=60)  # matched: the periodic reports arrive
+        reader.proc.send_signal(signal.SIGSTOP)
+        node.proc.send_signal(signal.SIGINT)
+        time.sleep(1.0)
+        alive_while_stopped = node.proc.poll() is None
+        reader.proc.send_signal(signal.SIGCONT)
+        code = node.proc.wait(30)
+        reader.wait_for("final report of heli_quantizer", timeout=30)
+    finally:
+        reader.proc.send_signal(signal.SIGCONT)
+        node.stop()
+        reader.stop()
+    assert ACK_WAIT > 1.0 and alive_while_stopped and code == 0, node.output()

@@ -31,7 +31,8 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
+
+from .mcap_writer import COMPRESSIONS, ChunkedWriter
 
 __all__ = ["BagWriter", "BagError", "message_definition", "type_hash", "qos_yaml", "BagInfo", "read_info",
            "iter_messages", "chunk_sizes", "read_parameters", "read_counts", "recover", "check_metadata", "bytes_needed", "mcap_path",
@@ -167,16 +168,15 @@ class BagWriter:
 
     def __post_init__(self):
         self.bag_dir = Path(self.bag_dir)
-        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-        if self.compression not in kinds:
-            raise BagError(f"compression must be one of {', '.join(kinds)}, got {self.compression!r}")
+        if self.compression not in COMPRESSIONS:
+            raise BagError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {self.compression!r}")
         if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
             raise BagError(f"{self.bag_dir} exists and is not empty: give a new directory")
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         self.path = mcap_path(self.bag_dir)
         self._file = open(self.path, "wb")
-        self._mcap = Writer(self._file, chunk_size=self.chunk_size, compression=kinds[self.compression])
-        self._mcap.start(profile="ros2", library="heli_msgs_py (mcap-python)")
+        self._mcap = ChunkedWriter(self._file, chunk_size=self.chunk_size, compression=self.compression)
+        self._mcap.start(profile="ros2", library="heli_msgs_py")
         self._schemas: dict[str, int] = {}
         self._closed = False
 
@@ -459,13 +459,13 @@ def recover(bag: Path) -> tuple[Path, int]:
     tmp = path.with_suffix(".tmp")
     counts: dict[int, int] = {}
     with open(tmp, "wb") as out:
-        w = Writer(out, compression=CompressionType.ZSTD)
-        w.start(profile="ros2", library="heli_msgs_py recover (mcap-python)")
+        w = ChunkedWriter(out)
+        w.start(profile="ros2", library="heli_msgs_py recover")
         sid = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in schemas.values()}
         cid = {c.id: w.register_channel(c.topic, c.message_encoding, sid.get(c.schema_id, 0), dict(c.metadata))
                for c in channels.values()}
         for m in sorted(messages, key=lambda m: m.log_time):
-            w.add_message(cid[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+            w.add_message(cid[m.channel_id], m.log_time, m.data, m.publish_time)
             counts[m.channel_id] = counts.get(m.channel_id, 0) + 1
         for md in metadata:
             if md.name != "rosbag2":

@@ -9,7 +9,11 @@ SIGINT and SIGTERM end the loop with the context still valid, so every node
 can still act on the way out: ``on_shutdown()`` publishes a final report (the
 driver writes 0 V there, every node's last /diagnostics is marked final); a node
 with ``drained()`` (the recorder) keeps receiving until it has everything, for at
-most its ``drain_seconds``.
+most its ``drain_seconds``.  Before the nodes are destroyed, every reliable publisher
+waits (at most :data:`ACK_WAIT` s in all) until its readers have acknowledged what it
+sent: a message still in flight when the participant goes is lost — a loaded
+recorder learned that the participant had left before it read the final report,
+and dropped the report as from an unknown writer.
 """
 
 from __future__ import annotations
@@ -29,6 +33,23 @@ from . import dds
 from .params import ParamError
 
 __all__ = ["run_nodes", "main_for", "StartupError"]
+
+
+#: s the way out waits, in all, for the readers to acknowledge the nodes' last messages (_wait_acked).
+ACK_WAIT = 2.0
+
+
+def _wait_acked(nodes, budget: float = ACK_WAIT) -> None:
+    """Every reliable publisher of ``nodes`` until its readers acknowledged everything, within ``budget`` s."""
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + budget
+    for n in nodes:
+        for pub in list(n.publishers):
+            left = end - time.monotonic()
+            if left <= 0.0:
+                return
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
 
 class StartupError(RuntimeError):
@@ -97,7 +118,7 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
             if on_shutdown is not None:
                 on_shutdown()
         if nodes and rclpy.ok():
-            time.sleep(0.1)  # the final reports are reliable: give DDS a moment to deliver them
+            _wait_acked(nodes)  # the final reports (and the last loop messages) reach their readers
         for n in reversed(nodes):
             if ex is not None:
                 ex.remove_node(n)
