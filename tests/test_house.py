@@ -29,6 +29,7 @@ THIRD_PARTY = {
     "mcap": ("mcap", "python3-mcap-pip"),
     "mcap_ros2": ("mcap-ros2-support", "python3-mcap-ros2-support-pip"),
     "scipy": ("scipy", "python3-scipy"),
+    "foxglove": ("foxglove-sdk", "python3-foxglove-sdk-pip"),
     "quanser": (None, None),  # Quanser's SDK: not installable by this project (imported lazily, README)
 }
 ROS = {"rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs",

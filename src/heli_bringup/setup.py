@@ -12,7 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         # the project's config/ (top level of the checkout), installed for runs without the checkout
-        ("share/" + package_name + "/config", sorted(glob("../../config/*.yaml"))),
+        ("share/" + package_name + "/config", sorted(glob("../../config/*.yaml") + glob("../../config/*.json"))),
         # colcon: a hook (listed in colcon.pkg) that puts lib/heli_bringup, where heli lands, on PATH
         ("share/" + package_name + "/hook", ["hook/heli_path.dsv", "hook/heli_path.sh"]),
     ],

@@ -19,6 +19,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap is not in rosdep: the pip key; pip install mcap (requirements.txt) -->
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- foxglove-sdk (the live view's WebSocket server, heli_foxglove): the pip key -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "mcap", "PyYAML"],
+    install_requires=["setuptools", "numpy", "mcap", "PyYAML", "foxglove-sdk"],
     package_data={package_name: ["*.xml"]},
     zip_safe=False,
     maintainer="heli_irlc maintainers",
@@ -20,6 +20,7 @@ setup(
     entry_points={
         "console_scripts": [
             "heli_recorder = heli_msgs_py.recorder_node:main",
+            "heli_foxglove = heli_msgs_py.live_node:main",
         ],
     },
 )

@@ -18,6 +18,7 @@ import datetime
 import json
 import os
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -28,7 +29,7 @@ from heli_msgs_py import dds
 from heli_sim.model import PRESETS, VOLTAGE_LIMIT
 from heli_sim.sensor import SENSORS
 
-from .graphs import GRAPHS, RECORDER
+from .graphs import GRAPHS, LIVE, RECORDER
 
 #: Exit code of a refused command line, a bad file or a missing service.
 EXIT_USAGE = 2
@@ -80,6 +81,33 @@ def domain(text: str) -> int:
     if not 0 <= v <= 232:
         raise argparse.ArgumentTypeError(f"domain must be in [0, 232] (Fast DDS's range), got {text}")
     return v
+
+
+def port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"port must be an integer, got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be in [0, 65535], got {text}")
+    return v
+
+
+#: The live view's default port (Foxglove's).
+LIVE_PORT = 8765
+
+
+def _live_options(p) -> None:
+    p.add_argument("--live", nargs="?", type=port, const=LIVE_PORT, metavar="PORT",
+                   help=f"serve the graph to Foxglove (heli_foxglove) on PORT (default {LIVE_PORT}); README 'Live view'")
+    p.add_argument("--live-host", default="127.0.0.1", metavar="ADDR",
+                   help="the live view's bind address (default 127.0.0.1: this machine only; 0.0.0.0: the lab network)")
+
+
+def _live_line(host: str, live_port: int) -> str:
+    reach = "this machine only" if host in ("127.0.0.1", "localhost", "::1") else f"the network ({host})"
+    return (f"heli: live view on ws://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{live_port} ({reach}): "
+            f"in Foxglove, Open connection -> Foxglove WebSocket; layout config/foxglove_layout.json")
 
 
 def seconds(text: str) -> float:
@@ -148,7 +176,7 @@ def cmd_run(args) -> int:
                      params=args.params, sets=args.sets, record=record, hardware=hardware,
                      emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated),
                      wait_for_reset=hardware and args.wait_for_reset, rt=hardware and args.rt,
-                     domain=args.domain, preflight=args.preflight)
+                     domain=args.domain, preflight=args.preflight, live=args.live, live_host=args.live_host)
     mode = "lockstep" if opt.lockstep else "real time"
     what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
             f"{', armed once the graph is up' if opt.arm else ', disarmed: arm with heli arm'})" if hardware
@@ -156,6 +184,8 @@ def cmd_run(args) -> int:
     print(f"heli: {what}, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
           f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
     print(f"heli: {network_line(ros_environment(opt))}; config from {config_dir()}", flush=True)
+    if opt.live is not None:
+        print(_live_line(opt.live_host, opt.live), flush=True)
     try:
         code = run_graph(opt)
     except Refused as e:
@@ -178,7 +208,8 @@ def cmd_run(args) -> int:
 def cmd_demo(_args) -> int:
     return cmd_run(argparse.Namespace(target="sim", case=2, controller="irlc", duration=30.0, lockstep=True,
                                       composed=False, params=[], sets=[], out=None, report=True, record=None,
-                                      domain=None, preflight=2.0, allow_gaps=False, windows=None))
+                                      domain=None, preflight=2.0, allow_gaps=False, windows=None, live=None,
+                                      live_host="127.0.0.1"))
 
 
 def cmd_report(args) -> int:
@@ -256,6 +287,11 @@ def cmd_replay(args) -> int:
         os.environ["ROS_DOMAIN_ID"] = str(args.domain)  # this process is the player: read at rclpy.init
     bag = _bag(args.bag)
     read_info(bag)  # a bad bag is refused before anything is created
+    live = None
+    if args.live is not None:  # the live view beside the player: Foxglove shows the replayed topics
+        print(_live_line(args.live_host, args.live), flush=True)
+        live = subprocess.Popen([sys.executable, "-m", LIVE.module, "--ros-args", "-p",
+                                 f"port:={args.live}", "-p", f"host:={args.live_host}"])
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     dds.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -272,6 +308,13 @@ def cmd_replay(args) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+        if live is not None:
+            live.send_signal(signal.SIGINT)
+            try:
+                live.wait(10)
+            except subprocess.TimeoutExpired:
+                live.kill()
+                live.wait()
         for s, h in old.items():
             signal.signal(s, h)
     return 0
@@ -469,6 +512,7 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--out", help="with --report: directory for metrics and figures (default: BAG/report)")
         _report_options(p)
         p.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of every process (default: the environment's)")
+        _live_options(p)
         p.add_argument("--preflight", type=seconds, default=2.0, metavar="S",
                        help="look this long for another graph in the domain before starting; refuse if one is "
                             "there (0: do not look)")
@@ -525,6 +569,7 @@ def parser() -> argparse.ArgumentParser:
     pl.add_argument("--wait-for-subscribers", type=seconds, default=0.0, metavar="S",
                     help="wait up to S seconds for a subscriber on every topic before starting")
     pl.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID to replay into (default: the environment's)")
+    _live_options(pl)
     pl.set_defaults(func=cmd_replay)
 
     bg = _sub(sub, "bag", help="bag tools: info, recover")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from heli_msgs_py.interface import NODE_NAMES, expected_text
 
-__all__ = ["NodeDef", "SIM_GRAPH", "HARDWARE_GRAPH", "GRAPHS", "COMPOSED_MODULES", "RECORDER", "ARM_SETTLE",
+__all__ = ["NodeDef", "SIM_GRAPH", "HARDWARE_GRAPH", "GRAPHS", "COMPOSED_MODULES", "RECORDER", "LIVE", "ARM_SETTLE",
            "node_names", "expected_publishers"]
 
 
@@ -49,6 +49,8 @@ COMPOSED_MODULES = {"sim": "heli_control.composed", "hardware": "heli_driver.com
 #: The recorder: started first (so it hears every node from its first message), stopped last.
 RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_msgs_py.recorder_node", (), (),
                    "heli_msgs_py.recorder_node:recorder_specs")
+#: The live view (run --live): Foxglove's WebSocket protocol, its own process like the recorder.
+LIVE = NodeDef(NODE_NAMES["live"], "heli_msgs_py.live_node", (), (), "heli_msgs_py.live_node:live_specs")
 #: Seconds between "graph up" and arming the driver (run hardware --arm / --emulated).
 ARM_SETTLE = 1.0
 

@@ -30,7 +30,7 @@ from heli_msgs_py import dds
 from heli_msgs_py.interface import parse_expected
 from heli_msgs_py.recorder_node import EXIT_IO
 
-from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, RECORDER, expected_publishers, node_names
+from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, LIVE, RECORDER, expected_publishers, node_names
 from .paths import config_dir
 
 
@@ -136,6 +136,8 @@ class RunOptions:
     timeout: float | None = None  # wall seconds before the run is aborted as failed
     domain: int | None = None  # ROS_DOMAIN_ID for every process (None: the environment's)
     preflight: float = 2.0  # s to look for another graph in the domain before starting anything (0: none)
+    live: int | None = None  # port of the live view (heli_foxglove), None: none
+    live_host: str = "127.0.0.1"  # its bind address
 
 
 #: Exit codes of run_graph beyond 0 / 1 (a node failed) / 130 / 143 (signals); 2 is the CLI's (usage).
@@ -194,7 +196,7 @@ def graph_of(opt: RunOptions):
 def parse_sets(sets: list[str], graph=GRAPHS["sim"]) -> dict[str, list[tuple[str, str]]]:
     """``node.param=value`` -> ``{node: [(param, value text), ...]}``."""
     out: dict[str, list[tuple[str, str]]] = {}
-    known = [*node_names(graph), RECORDER.name]
+    known = [*node_names(graph), RECORDER.name, LIVE.name]
     for s in sets:
         key, sep, value = s.partition("=")
         node, dot, param = key.partition(".")
@@ -227,7 +229,7 @@ def checked_sets(opt: RunOptions, graph, sets: dict) -> dict[str, list[str]]:
     for f in opt.params:
         if not Path(f).is_file():
             raise ValueError(f"--params: no such file {f}")
-    values = resolve([*graph, RECORDER], config_dir(), opt.params, sets)
+    values = resolve([*graph, RECORDER, LIVE], config_dir(), opt.params, sets)
     check_limits(values)
     return {node: [f"{name}:={ros_value(values[node][name])}" for name, _ in items] for node, items in sets.items()}
 
@@ -260,7 +262,7 @@ def build_children(opt: RunOptions) -> list[Child]:
     per_node = {n.name: base[n.name] + [expected] + sets.get(n.name, []) for n in graph}
     config = config_dir()
     py = sys.executable
-    recorder = []
+    observers = []  # the recorder and the live view: they only subscribe
     if opt.record:
         bag = Path(opt.record).resolve()
         if bag.exists() and any(bag.iterdir()):
@@ -269,14 +271,19 @@ def build_children(opt: RunOptions) -> list[Child]:
         argv = [py, "-m", RECORDER.module, "--ros-args", "-p", f"output:={bag}"]
         for item in (["use_sim_time:=true"] if opt.lockstep else []) + sets.get(RECORDER.name, []):
             argv += ["-p", item]
-        recorder = [Child(RECORDER.name, argv, nodes=(RECORDER.name,), grace=RECORDER_GRACE)]
+        observers = [Child(RECORDER.name, argv, nodes=(RECORDER.name,), grace=RECORDER_GRACE)]
+    if opt.live is not None:  # stopped before the recorder, which records its final report
+        argv = [py, "-m", LIVE.module, "--ros-args", "-p", f"port:={opt.live}", "-p", f"host:={opt.live_host}"]
+        for item in sets.get(LIVE.name, []):
+            argv += ["-p", item]
+        observers = [Child(LIVE.name, argv, nodes=(LIVE.name,))] + observers
     if opt.composed:  # one process: node-scoped overrides go through a generated params file
         argv = [py, "-m", COMPOSED_MODULES["hardware" if opt.hardware else "sim"], "--ros-args"]
         for cfg in _config_order(graph):
             argv += ["--params-file", str(config / cfg)]
         overrides = _override_file(per_node)
         argv += extra_files + ["--params-file", str(overrides)]
-        return [Child("heli_composed", argv, nodes=node_names(graph), temp_files=[overrides])] + recorder
+        return [Child("heli_composed", argv, nodes=node_names(graph), temp_files=[overrides])] + observers
     children = []
     for n in graph:
         argv = [py, "-m", n.module, "--ros-args"]
@@ -286,7 +293,7 @@ def build_children(opt: RunOptions) -> list[Child]:
         for item in per_node[n.name]:
             argv += ["-p", item]
         children.append(Child(n.name, argv, nodes=(n.name,)))
-    return children + recorder
+    return children + observers
 
 
 def _config_order(graph) -> list[str]:
@@ -486,7 +493,8 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
         graph = graph_of(opt)
         mine = parse_expected(expected_publishers(graph))
         if opt.preflight > 0:
-            found = monitor.preflight([*node_names(graph), RECORDER.name, monitor.node.get_name()], opt.preflight)
+            found = monitor.preflight([*node_names(graph), RECORDER.name, LIVE.name, monitor.node.get_name()],
+                                      opt.preflight)
             if found:
                 raise Refused(f"{network_line(env).split(',')[0]} is in use: {', '.join(found)}. Another graph "
                               f"runs in this domain: pick a free one with --domain N (or ROS_DOMAIN_ID), see README "

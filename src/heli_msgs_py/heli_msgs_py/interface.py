@@ -63,7 +63,7 @@ LOOP_TOPICS = ("reference", "voltage_command", "voltage_quantized", "controller_
 
 #: Node names of the graph.
 NODE_NAMES = {"sim": "heli_sim", "controller": "heli_controller", "quantizer": "heli_quantizer",
-              "driver": "heli_driver", "recorder": "heli_recorder"}
+              "driver": "heli_driver", "recorder": "heli_recorder", "live": "heli_foxglove"}
 
 #: Who publishes each topic the loop nodes subscribe to (keys of TOPICS -> keys of NODE_NAMES), in
 #: the sim graph; the hardware graph's plant is the driver (heli_bringup.graphs says it per graph and

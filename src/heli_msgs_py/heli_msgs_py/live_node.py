@@ -1,0 +1,317 @@
+"""heli_foxglove: the running graph on Foxglove's WebSocket protocol (``foxglove-sdk``), for a live view.
+
+Its own process, like the recorder; it only subscribes and calls the nodes' standard parameter services,
+so it never publishes on a loop topic (heli_msgs_py.guard sees nothing foreign).
+
+- **Channels**: every graph topic (``interface.TOPICS``) that has a publisher is advertised as a channel
+  with ``cdr`` message encoding and a ``ros2msg`` schema -- the definition text the recorder writes
+  (``bag.message_definition``: one home).  A topic is subscribed (raw: the CDR bytes are forwarded
+  untouched) only while a client subscribes to its channel, and, as in the recorder, the subscriptions
+  belong to a node no executor spins: a timer takes what they hold every ``take_period`` s.
+- **Parameters**: the nodes of ``parameter_nodes`` answer ListParameters / GetParameters every
+  ``parameter_refresh`` s; their values are offered as ``<node>.<name>`` (e.g. ``heli_controller.k1``).
+  A node that does not answer within ``parameter_timeout`` is left out until it answers again (one
+  stalled node never blocks the others' panel).  ``setParameters`` goes to the node's SetParameters
+  service; a refused value keeps the old one, and the node's reason goes to the clients as a status
+  message.  Values changed since the last refresh are published to subscribed clients.
+- **Time**: in lockstep (``/clock`` published) the plant time is broadcast and is the log time of every
+  forwarded message; in real time the log time is the receive time.
+- **Connection graph**: which node publishes and subscribes each graph topic, refreshed with the
+  parameters.
+
+Binds 127.0.0.1 unless ``host`` says otherwise (``heli run --live-host``).  A slow client is the SDK's:
+each client has a bounded queue (``backlog`` messages), beyond which its messages are dropped.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import foxglove
+from foxglove.websocket import Capability, ConnectionGraph, StatusLevel
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+
+from .bag import message_definition
+from .health import Health
+from .interface import NODE_NAMES, RECORD_QOS, TOPICS, message_class
+from .params import ParamSpec, declare
+from .recorder_node import _leading_stamp
+from .runner import main_for
+
+__all__ = ["LiveNode", "live_specs", "main", "to_ros_value"]
+
+_GRAPH_NODES = ",".join(NODE_NAMES[k] for k in ("sim", "driver", "controller", "quantizer"))
+
+
+def live_specs() -> list[ParamSpec]:
+    return [
+        ParamSpec("host", "127.0.0.1", "address to serve on (0.0.0.0: every interface, the lab network)",
+                  read_only=True),
+        ParamSpec("port", 8765, "WebSocket port (0: any free one)", lo=0, hi=65535, read_only=True),
+        ParamSpec("parameter_nodes", _GRAPH_NODES, "comma-separated nodes whose parameters are offered",
+                  read_only=True),
+        ParamSpec("parameter_refresh", 2.0, "ask the nodes for their parameters every this many s", lo=0.1,
+                  hi=60.0, read_only=True),
+        ParamSpec("parameter_timeout", 1.0, "a node that does not answer within this many s is left out", lo=0.05,
+                  hi=30.0, read_only=True),
+        ParamSpec("take_period", 0.02, "forward what the subscriptions hold every this many s", lo=0.001, hi=0.5,
+                  read_only=True),
+        ParamSpec("backlog", 1024, "messages queued per client before its oldest are dropped", lo=16, hi=1 << 20,
+                  read_only=True),
+    ]
+
+
+def to_ros_value(value, ros_type: Parameter.Type):
+    """A Foxglove parameter value (JSON: ints for whole numbers) as the ROS type the node declared."""
+    if ros_type == Parameter.Type.DOUBLE and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if ros_type == Parameter.Type.DOUBLE_ARRAY and isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return [float(v) for v in value]
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _foxglove_parameter(name: str, value) -> foxglove.Parameter:
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, float) for v in value):
+        return foxglove.Parameter(name, value=[float(v) for v in value], type=foxglove.ParameterType.Float64Array)
+    return foxglove.Parameter(name, value=list(value) if isinstance(value, tuple) else value)
+
+
+class _Listener(foxglove.ServerListener):
+    """The SDK's callbacks (on its own thread): parameters from the node's cache, sets through ROS."""
+
+    def __init__(self, live: "LiveNode"):
+        self._live = live
+
+    def on_get_parameters(self, client, param_names, request_id=None):
+        return self._live.parameters(param_names)
+
+    def on_set_parameters(self, client, parameters, request_id=None):
+        return self._live.set_parameters(parameters)
+
+
+class LiveNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAMES["live"], **kwargs)
+        p = declare(self, live_specs())
+        self.health = Health(self)
+        self._nodes = [n.strip() for n in p["parameter_nodes"].split(",") if n.strip()]
+        self._timeout = p["parameter_timeout"]
+        # parameters: node -> {name: (value, ros type)}, replaced whole by each answer (SDK thread reads it)
+        self._params: dict[str, dict[str, tuple[object, Parameter.Type]]] = {}
+        self._asking: dict[str, float] = {}  # node -> when its refresh was asked
+        self._param_services = {n: (self.create_client(ListParameters, f"/{n}/list_parameters"),
+                             self.create_client(GetParameters, f"/{n}/get_parameters"),
+                             self.create_client(SetParameters, f"/{n}/set_parameters")) for n in self._nodes}
+        self._lock = threading.Lock()
+        self.left_out: set[str] = set()  # nodes that did not answer in time
+        self.forwarded = 0
+        self.sets = self.refused = 0
+        # channels and their subscriptions (on a node no executor spins: _take reads them)
+        self._reader = Node(f"{NODE_NAMES['live']}_reader", context=self.context, use_global_arguments=False,
+                            start_parameter_services=False, enable_rosout=False)
+        self._channels: dict[str, foxglove.Channel] = {}
+        self._types: dict[str, str] = {}
+        self._subs: dict[str, object] = {}
+        self._clock_sub = None
+        self._sim_ns: int | None = None
+        self.server = foxglove.start_server(
+            name="heli", host=p["host"], port=p["port"], server_listener=_Listener(self),
+            capabilities=[Capability.Parameters, Capability.Time, Capability.ConnectionGraph],
+            supported_encodings=["cdr"], message_backlog_size=p["backlog"])
+        self.host, self.port = p["host"], self.server.port
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p["take_period"], self._take, clock=wall)
+        self.create_timer(p["parameter_refresh"], self._refresh, clock=wall)
+        self.create_timer(0.5, self._discover, clock=wall)
+        self.health.periodic(1.0, self._diagnostics, clock=wall)
+        self.get_logger().info(f"serving ws://{self.host}:{self.port} (Foxglove: Open connection -> "
+                               f"Foxglove WebSocket)")
+
+    # -- channels ---------------------------------------------------------------------------------
+    def _discover(self) -> None:
+        """A channel for each graph topic that has a publisher; subscribed while a client watches it."""
+        graph = dict(self.get_topic_names_and_types())
+        for topic in TOPICS.values():
+            if topic in self._channels or topic not in graph or not self.count_publishers(topic):
+                continue
+            type_name = graph[topic][0]
+            schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
+            self._channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+            self._types[topic] = type_name
+        if self._clock_sub is None and TOPICS["clock"] in self._channels:  # lockstep: the plant's time
+            self._clock_sub = self._reader.create_subscription(message_class("rosgraph_msgs/msg/Clock"),
+                                                               TOPICS["clock"], _untaken, RECORD_QOS, raw=True)
+        for topic, ch in self._channels.items():
+            watched = ch.has_sinks()
+            if watched and topic not in self._subs and topic != TOPICS["clock"]:
+                self._subs[topic] = self._reader.create_subscription(message_class(self._types[topic]), topic,
+                                                                     _untaken, RECORD_QOS, raw=True)
+            elif not watched and topic in self._subs:
+                self._reader.destroy_subscription(self._subs.pop(topic))
+        self._publish_graph(graph)
+
+    def _take(self) -> None:
+        if self._clock_sub is not None:
+            for data, _info in _drain(self._clock_sub):
+                ns = _leading_stamp(data)
+                if ns is not None:
+                    self._sim_ns = ns
+                    ch = self._channels[TOPICS["clock"]]
+                    if ch.has_sinks():
+                        ch.log(data, log_time=ns)
+                        self.forwarded += 1
+            if self._sim_ns is not None:
+                self.server.broadcast_time(self._sim_ns)
+        for topic, sub in list(self._subs.items()):
+            ch = self._channels[topic]
+            for data, info in _drain(sub):
+                ch.log(data, log_time=self._sim_ns if self._sim_ns is not None else
+                       (info["received_timestamp"] or time.time_ns()))
+                self.forwarded += 1
+
+    def _publish_graph(self, graph: dict) -> None:
+        g = ConnectionGraph()
+        for topic in TOPICS.values():
+            if topic not in graph:
+                continue
+            pubs = sorted({i.node_name for i in self.get_publishers_info_by_topic(topic)})
+            subs = sorted({i.node_name for i in self.get_subscriptions_info_by_topic(topic)} - {f"{NODE_NAMES['live']}_reader"})
+            g.set_published_topic(topic, pubs)
+            g.set_subscribed_topic(topic, subs)
+        self.server.publish_connection_graph(g)
+
+    # -- parameters (refresh on the executor's thread; get and set on the SDK's) ------------------
+    def _refresh(self) -> None:
+        now = time.monotonic()
+        for node, (lister, getter, _setter) in self._param_services.items():
+            asked = self._asking.get(node)
+            if not lister.service_is_ready():  # not (or no longer) in the graph: nothing to offer, quietly
+                self._asking.pop(node, None)
+                with self._lock:
+                    self._params.pop(node, None)
+                continue
+            if asked is not None and now - asked > max(5.0 * self._timeout, 10.0):
+                asked = None  # the request itself may be lost (a restarted node): ask again
+            if asked is not None:
+                if now - asked > self._timeout and node not in self.left_out:
+                    self.left_out.add(node)  # stalled: leave its parameters out until it answers
+                    with self._lock:
+                        self._params.pop(node, None)
+                    self.get_logger().warning(f"{node} did not answer for its parameters within "
+                                              f"{self._timeout:g} s: left out until it does")
+                continue
+            self._asking[node] = now
+            lister.call_async(ListParameters.Request()).add_done_callback(
+                lambda fut, node=node, getter=getter: self._on_list(node, getter, fut))
+
+    def _on_list(self, node, getter, fut) -> None:
+        names = sorted(fut.result().result.names)
+        getter.call_async(GetParameters.Request(names=names)).add_done_callback(
+            lambda f: self._on_values(node, names, f))
+
+    def _on_values(self, node, names, fut) -> None:
+        table = {n: (parameter_value_to_python(v), Parameter.Type(v.type)) for n, v in zip(names, fut.result().values)}
+        with self._lock:
+            old = self._params.get(node, {})
+            self._params[node] = table
+        self._asking.pop(node, None)
+        if node in self.left_out:
+            self.left_out.discard(node)
+            self.get_logger().info(f"{node} answers again: its parameters are back")
+        changed = [_foxglove_parameter(f"{node}.{n}", v) for n, (v, _t) in table.items()
+                   if n in old and old[n][0] != v]
+        if changed:
+            self.server.publish_parameter_values(changed)
+
+    def parameters(self, names: list[str]) -> list[foxglove.Parameter]:
+        """The cached values of ``names`` (all when empty), as ``<node>.<name>``."""
+        with self._lock:
+            rows = [(f"{node}.{n}", v) for node, table in self._params.items() for n, (v, _t) in table.items()]
+        wanted = set(names)
+        return [_foxglove_parameter(k, v) for k, v in sorted(rows) if not wanted or k in wanted]
+
+    def set_parameters(self, parameters: list[foxglove.Parameter]) -> list[foxglove.Parameter]:
+        """Set each through its node's SetParameters (waiting at most ``parameter_timeout``); returns what
+        the parameters are afterwards.  A refusal or an unknown name keeps the old value and is reported."""
+        out = []
+        for fp in parameters:
+            node, _, name = fp.name.partition(".")
+            with self._lock:
+                current = self._params.get(node, {}).get(name)
+            if current is None or node not in self._param_services:
+                self._status(f"{fp.name}: no such parameter (known: <node>.<name> of {', '.join(self._nodes)})")
+                continue
+            value, ros_type = current
+            reason = self._set(node, name, to_ros_value(fp.get_value(), ros_type), ros_type)
+            self.sets += 1
+            if reason is None:
+                with self._lock:
+                    value = self._params.get(node, {}).get(name, (value, ros_type))[0]
+            else:
+                self.refused += 1
+                self._status(f"{fp.name} refused: {reason}")
+            out.append(_foxglove_parameter(fp.name, value))
+        return out
+
+    def _set(self, node: str, name: str, value, ros_type: Parameter.Type) -> str | None:
+        """None when the node accepted ``value`` (the cache then holds it), else the reason."""
+        try:
+            msg = Parameter(name, ros_type, value).to_parameter_msg()
+        except (TypeError, ValueError) as e:
+            return f"{value!r} is not a {ros_type.name.lower()}: {e}"
+        setter = self._param_services[node][2]
+        done = threading.Event()
+        fut = setter.call_async(SetParameters.Request(parameters=[msg]))
+        fut.add_done_callback(lambda _f: done.set())
+        if not done.wait(self._timeout):
+            fut.cancel()
+            return f"{node} did not answer within {self._timeout:g} s"
+        result = fut.result().results[0]
+        if not result.successful:
+            return result.reason or "refused"
+        with self._lock:
+            self._params.setdefault(node, {})[name] = (parameter_value_to_python(msg.value), ros_type)
+        return None
+
+    def _status(self, text: str) -> None:
+        self.get_logger().warning(text)
+        self.server.publish_status(text, StatusLevel.Error)
+
+    # -- housekeeping ------------------------------------------------------------------------------
+    def _diagnostics(self) -> None:
+        self.health.publish({"address": f"ws://{self.host}:{self.port}", "channels": len(self._channels),
+                             "subscribed": len(self._subs), "forwarded": self.forwarded,
+                             "parameter_sets": self.sets, "parameter_refusals": self.refused,
+                             "left_out": ",".join(sorted(self.left_out)) or "-"})
+
+    def on_shutdown(self) -> None:
+        self._diagnostics()
+        self.server.stop()
+
+    def destroy_node(self) -> None:
+        self._reader.destroy_node()
+        super().destroy_node()
+
+
+def _drain(sub) -> list:
+    """Everything ``sub`` holds: (CDR bytes, message info) pairs."""
+    got = []
+    with sub.handle:
+        while (m := sub.handle.take_message(sub.msg_type, True)) is not None:
+            got.append(m)
+    return got
+
+
+def _untaken(_msg) -> None:
+    """The reader's subscriptions have no executor: LiveNode._take reads them."""
+
+
+main = main_for(LiveNode)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,304 @@
+"""The live view (heli_foxglove, heli_msgs_py/live_node.py) through a real WebSocket client speaking
+Foxglove's protocol (subprotocol foxglove.sdk.v1: JSON text frames with an ``op``, binary message frames
+``0x01 | subscription id u32 | log time u64 | payload``), against real nodes in their own processes."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import struct
+import time
+
+import pytest
+from mcap_ros2.decoder import DecoderFactory
+from websockets.sync.client import connect
+
+from conftest import BASE_DOMAIN
+from heli_msgs_py.bag import message_definition
+from rosutil import Graph, NodeProc, RosProbe
+
+DOMAIN = BASE_DOMAIN + 2
+
+
+def _port(proc, timeout=60.0) -> int:
+    """The port the live node says it serves on (it is started with port 0: any free one)."""
+    proc.wait_for("serving ws://", timeout=timeout)
+    return int(re.search(r"serving ws://[\d.]+:(\d+)", proc.output()).group(1))
+
+
+class Client:
+    """A Foxglove WebSocket client: what it received, by kind."""
+
+    def __init__(self, port: int):
+        self._connection = connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=20,
+                                   max_size=None)
+        self.ws = self._connection.__enter__()
+        self.info = json.loads(self.ws.recv(timeout=20))
+        self.channels: dict[str, dict] = {}
+        self.ops: list[dict] = []
+        self.data: list[tuple[int, int, bytes]] = []  # (subscription id, log time, payload)
+
+    def send(self, op: str, **fields) -> None:
+        self.ws.send(json.dumps({"op": op, **fields}))
+
+    def pump(self, until, timeout: float = 20.0) -> None:
+        """Receive until ``until()`` holds (AssertionError after ``timeout`` s)."""
+        end = time.monotonic() + timeout
+        while not until():
+            left = end - time.monotonic()
+            assert left > 0, f"timed out; ops seen: {[o['op'] for o in self.ops][-20:]}"
+            try:
+                m = self.ws.recv(timeout=min(left, 1.0))
+            except TimeoutError:
+                continue
+            if isinstance(m, bytes):
+                if m[0] == 0x01:
+                    sub, ts = struct.unpack_from("<IQ", m, 1)
+                    self.data.append((sub, ts, m[13:]))
+                continue
+            d = json.loads(m)
+            self.ops.append(d)
+            if d["op"] == "advertise":
+                self.channels.update({c["topic"]: c for c in d["channels"]})
+
+    def reply(self, op: str, request_id: str | None = None) -> dict | None:
+        return next((o for o in self.ops if o["op"] == op and (request_id is None or o.get("id") == request_id)),
+                    None)
+
+    def close(self) -> None:
+        self._connection.__exit__(None, None, None)
+
+
+@pytest.fixture(scope="module")
+def live_graph():
+    """A lockstep sim graph with the live view, long enough for every test of this module."""
+    from sensor_msgs.msg import JointState
+
+    from heli_msgs_py.interface import RECORD_QOS, TOPICS, read_joint_state
+
+    probe = RosProbe("live_probe", domain=DOMAIN)
+    seen = {}
+
+    def on_js(msg):
+        ns, pos, vel = read_joint_state(msg)
+        seen[ns] = (tuple(pos), tuple(vel))
+
+    probe.node.create_subscription(JointState, TOPICS["joint_states"], on_js, RECORD_QOS)
+    g = Graph("--realtime", "--duration", "300", "--live", "0", domain=DOMAIN)
+    try:
+        port = _port(g)
+        g.wait_for("graph up", timeout=60)
+        yield g, port, probe, seen
+    finally:
+        g.stop()
+        probe.close()
+
+
+def test_a_client_gets_the_graph_s_measurements_as_the_sim_published_them(live_graph):
+    g, port, _probe, seen = live_graph
+    c = Client(port)
+    try:
+        assert c.info["op"] == "serverInfo" and "parameters" in c.info["capabilities"]
+        c.pump(lambda: "/heli/joint_states" in c.channels)
+        js = c.channels["/heli/joint_states"]
+        assert (js["encoding"], js["schemaName"], js["schemaEncoding"]) == ("cdr", "sensor_msgs/msg/JointState",
+                                                                            "ros2msg")
+        assert js["schema"] == message_definition("sensor_msgs/msg/JointState")  # the recorder's text
+        c.send("subscribe", subscriptions=[{"id": 5, "channelId": js["id"]}])
+        c.pump(lambda: len(c.data) >= 50)
+    finally:
+        c.close()
+    from mcap.records import Schema
+
+    decode = DecoderFactory().decoder_for("cdr", Schema(id=1, name=js["schemaName"], encoding="ros2msg",
+                                                        data=js["schema"].encode()))
+    matched = 0
+    for sub, _ts, payload in c.data:
+        assert sub == 5
+        m = decode(payload)
+        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        if ns in seen:  # the same measurement the probe got over ROS
+            assert (tuple(m.position), tuple(m.velocity)) == seen[ns]
+            matched += 1
+    assert matched >= 40, (matched, len(c.data))
+
+
+def _controller_k1(probe) -> list[float]:
+    from rcl_interfaces.srv import GetParameters
+
+    client = probe.node.create_client(GetParameters, "/heli_controller/get_parameters")
+    res = probe.call(client, GetParameters.Request(names=["k1"]))
+    return list(res.values[0].double_array_value)
+
+
+def test_parameters_are_listed_and_set_through_the_protocol_and_a_refusal_gives_the_node_s_reason(live_graph):
+    _g, port, probe, _seen = live_graph
+    before = _controller_k1(probe)
+    c = Client(port)
+    try:
+        c.send("getParameters", parameterNames=[], id="all")
+        c.pump(lambda: c.reply("parameterValues", "all") is not None)
+        names = {p["name"] for p in c.reply("parameterValues", "all")["parameters"]}
+        assert {"heli_controller.k1", "heli_quantizer.delta", "heli_sim.case"} <= names
+        c.send("setParameters", parameters=[{"name": "heli_controller.k1", "value": [12, before[1]]}], id="ok")
+        c.pump(lambda: c.reply("parameterValues", "ok") is not None)
+        assert c.reply("parameterValues", "ok")["parameters"][0]["value"] == [12.0, before[1]]
+        assert _controller_k1(probe) == [12.0, before[1]]  # over ROS: the node has it
+        c.send("setParameters", parameters=[{"name": "heli_controller.k1", "value": [-1.0, before[1]]}], id="no")
+        c.pump(lambda: c.reply("parameterValues", "no") is not None and c.reply("status") is not None)
+        assert c.reply("parameterValues", "no")["parameters"][0]["value"] == [12.0, before[1]]  # the old value
+        status = c.reply("status")["message"]
+        assert "heli_controller.k1 refused" in status and "k1 must be in" in status, status
+        assert _controller_k1(probe) == [12.0, before[1]]
+        c.send("setParameters", parameters=[{"name": "heli_controller.k1", "value": before}], id="back")
+        c.pump(lambda: c.reply("parameterValues", "back") is not None)
+    finally:
+        c.close()
+    assert _controller_k1(probe) == before
+
+
+def test_bad_clients_do_not_stop_the_server_serving_the_others(live_graph):
+    """Malformed JSON, unknown channel ids, subscribe/unsubscribe storms and 50 connect/disconnect cycles
+    next to a client that keeps receiving."""
+    g, port, _probe, _seen = live_graph
+    watcher = Client(port)
+    try:
+        watcher.pump(lambda: "/heli/joint_states" in watcher.channels)
+        watcher.send("subscribe", subscriptions=[{"id": 1, "channelId": watcher.channels["/heli/joint_states"]["id"]}])
+        watcher.pump(lambda: len(watcher.data) >= 10)
+        bad = Client(port)
+        bad.ws.send("{not json")
+        bad.ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 9, "channelId": 987654}]}))
+        bad.ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [424242]}))
+        bad.ws.send(json.dumps({"op": "nonsense"}))
+        bad.ws.send(b"\x07\x00\x01")
+        bad.close()
+        storm = Client(port)
+        storm.pump(lambda: "/heli/joint_states" in storm.channels)
+        cid = storm.channels["/heli/joint_states"]["id"]
+        for i in range(200):
+            storm.send("subscribe", subscriptions=[{"id": 100 + i, "channelId": cid}])
+            storm.send("unsubscribe", subscriptionIds=[100 + i])
+        storm.close()
+        for _ in range(50):
+            Client(port).close()
+        n = len(watcher.data)
+        watcher.pump(lambda: len(watcher.data) >= n + 50)  # still served
+    finally:
+        watcher.close()
+    assert g.proc.poll() is None
+
+
+def test_the_live_view_binds_this_machine_only_by_default(live_graph):
+    _g, port, _probe, _seen = live_graph
+    listening = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            rows = open(table).read().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            local, state = row.split()[1], row.split()[3]
+            addr, p = local.split(":")
+            if state == "0A" and int(p, 16) == port:  # LISTEN
+                listening.append(addr)
+    assert listening == ["0100007F"], listening  # 127.0.0.1 only
+
+
+def test_a_node_that_stops_answering_is_left_out_of_the_parameters_until_it_answers_again():
+    """foxglove_bridge's most reported parameter problem: one stalled node must not break the panel."""
+    domain = BASE_DOMAIN + 1
+    quant = NodeProc("heli_control.quantizer_node", domain=domain)
+    ctrl = NodeProc("heli_control.controller_node", domain=domain)
+    live = NodeProc("heli_msgs_py.live_node", "-p", "port:=0", "-p", "parameter_timeout:=0.5", "-p",
+                    "parameter_refresh:=0.5", domain=domain)
+    c = None
+
+    def names(tag):
+        c.send("getParameters", parameterNames=[], id=tag)
+        c.pump(lambda: c.reply("parameterValues", tag) is not None)
+        return {p["name"].split(".")[0] for p in c.reply("parameterValues", tag)["parameters"]}
+
+    try:
+        c = Client(_port(live))
+        end = time.monotonic() + 60
+        while names(f"a{time.monotonic()}") != {"heli_quantizer", "heli_controller"}:
+            assert time.monotonic() < end
+            time.sleep(0.2)
+        quant.proc.send_signal(signal.SIGSTOP)
+        live.wait_for("heli_quantizer did not answer", timeout=30)
+        assert names("stopped") == {"heli_controller"}
+        c.send("setParameters", parameters=[{"name": "heli_controller.k2", "value": [5.0, 5.0]}], id="set")
+        c.pump(lambda: c.reply("parameterValues", "set") is not None)  # the others still answer
+        assert c.reply("parameterValues", "set")["parameters"][0]["value"] == [5.0, 5.0]
+        quant.proc.send_signal(signal.SIGCONT)
+        live.wait_for("heli_quantizer answers again", timeout=30)
+        assert names("back") == {"heli_quantizer", "heli_controller"}
+    finally:
+        quant.proc.send_signal(signal.SIGCONT)
+        if c is not None:
+            c.close()
+        for p in (live, ctrl, quant):
+            p.stop()
+
+
+def test_a_client_that_never_reads_costs_bounded_memory_and_the_others_keep_receiving(live_graph):
+    """A client subscribed to every channel that never reads: the SDK's per-client queue (``backlog``
+    messages) drops its oldest, so the bridge's memory stays flat while the others keep receiving."""
+    import socket
+
+    g, port, _probe, _seen = live_graph
+    pid = next(p for p in g.children() if b"heli_msgs_py.live_node" in open(f"/proc/{p}/cmdline", "rb").read())
+    watcher = Client(port)
+    silent = Client(port)
+    silent.ws.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    silent.pump(lambda: "/heli/joint_states" in silent.channels)
+    silent.send("subscribe", subscriptions=[{"id": i + 1, "channelId": c["id"]}
+                                            for i, c in enumerate(silent.channels.values())])
+    try:
+        watcher.pump(lambda: "/heli/joint_states" in watcher.channels)
+        watcher.send("subscribe", subscriptions=[{"id": 1, "channelId": watcher.channels["/heli/joint_states"]["id"]}])
+        watcher.pump(lambda: len(watcher.data) >= 10)
+        rss = []
+        for _ in range(5):
+            time.sleep(2.0)
+            rss.append(_rss_mib(pid))
+            n = len(watcher.data)
+            watcher.pump(lambda: len(watcher.data) >= n + 20)  # the others keep receiving
+    finally:
+        watcher.close()
+        silent.close()
+    # 10 s of 2500 messages/s never read would be ~2.5 MB of payload and far more queued: the queue is bounded
+    assert max(rss[1:]) - rss[1] < 8.0, rss
+
+
+def _rss_mib(pid: int) -> float:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    raise AssertionError(f"no VmRSS for {pid}")
+
+
+def test_the_shipped_layout_is_the_one_built_from_the_graph_s_facts():
+    """config/foxglove_layout.json is heli_bringup.foxglove_layout's (rebuild: python -m
+    heli_bringup.foxglove_layout); each plotted path names a graph topic and a field its messages have."""
+    from heli_bringup.foxglove_layout import LAYOUT_FILE, layout, text
+    from heli_control.controllers import internal_labels
+    from heli_msgs_py.interface import TOPICS
+    from rosutil import ROOT
+
+    assert (ROOT / "config" / LAYOUT_FILE).read_text(encoding="utf-8") == text()
+    n_state = len(internal_labels("irlc"))
+    fields = {TOPICS["joint_states"]: ("position", 2), TOPICS["reference"]: ("position", 2),
+              TOPICS["voltage_command"]: ("data", 2), TOPICS["voltage_quantized"]: ("data", 2),
+              TOPICS["controller_state"]: ("data", n_state)}
+    panels = layout()["configById"]
+    paths = [p["value"] for cfg in panels.values() for p in cfg.get("paths", [])]
+    assert len(paths) == 14  # x, x_d, u, H(u) per axis; z1 per axis; two estimates; two norms
+    for path in paths:
+        m = re.fullmatch(r"(/[\w/]+)\.(\w+)\[(\d+)\]", path)
+        assert m and m.group(1) in fields, path
+        name, n = fields[m.group(1)]
+        assert m.group(2) == name and int(m.group(3)) < n, path
+    assert {k.split("!")[0] for k in panels} == {"Plot", "DiagnosticSummary", "Parameters"}
