@@ -206,6 +206,35 @@ def test_the_live_view_binds_this_machine_only_by_default(live_graph):
     assert listening == ["0100007F"], listening  # 127.0.0.1 only
 
 
+def test_in_lockstep_the_plant_time_is_the_clients_time_and_every_log_time():
+    """Time capability: the binary time frames (0x02 | u64 ns) carry /clock; a measurement's log time is
+    the plant time of its own stamp."""
+    g = Graph("--lockstep", "--duration", "60", "--live", "0", domain=BASE_DOMAIN + 1)
+    try:
+        c = Client(_port(g))
+        times = []
+        try:
+            c.pump(lambda: "/heli/joint_states" in c.channels)
+            c.send("subscribe", subscriptions=[{"id": 3, "channelId": c.channels["/heli/joint_states"]["id"]}])
+            end = time.monotonic() + 30
+            while len(times) < 5 or len(c.data) < 20:
+                assert time.monotonic() < end, (times, len(c.data))
+                m = c.ws.recv(timeout=10)
+                if isinstance(m, bytes) and m[0] == 0x02:
+                    times.append(struct.unpack_from("<Q", m, 1)[0])
+                elif isinstance(m, bytes) and m[0] == 0x01:
+                    sub, ts = struct.unpack_from("<IQ", m, 1)
+                    c.data.append((sub, ts, m[13:]))
+        finally:
+            c.close()
+    finally:
+        g.stop()
+    assert times == sorted(times) and 0 < times[-1] < 60e9  # plant time, not the wall clock's 1.8e18
+    for _sub, ts, payload in c.data:
+        sec, nsec = struct.unpack_from("<iI", payload, 4)  # JointState starts with its header stamp
+        assert ts == sec * 1_000_000_000 + nsec
+
+
 def test_a_node_that_stops_answering_is_left_out_of_the_parameters_until_it_answers_again():
     """foxglove_bridge's most reported parameter problem: one stalled node must not break the panel."""
     domain = BASE_DOMAIN + 1
@@ -266,6 +295,7 @@ def test_a_client_that_never_reads_costs_bounded_memory_and_the_others_keep_rece
             rss.append(_rss_mib(pid))
             n = len(watcher.data)
             watcher.pump(lambda: len(watcher.data) >= n + 20)  # the others keep receiving
+        g.wait_for("outbox for client", timeout=30)  # the SDK's report, in the node's log (and /diagnostics)
     finally:
         watcher.close()
         silent.close()

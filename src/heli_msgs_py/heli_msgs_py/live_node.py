@@ -20,11 +20,15 @@ so it never publishes on a loop topic (heli_msgs_py.guard sees nothing foreign).
   parameters.
 
 Binds 127.0.0.1 unless ``host`` says otherwise (``heli run --live-host``).  A slow client is the SDK's:
-each client has a bounded queue (``backlog`` messages), beyond which its messages are dropped.
+each client has a bounded queue (``backlog`` messages), beyond which its messages are dropped.  The SDK
+says so in its log ("outbox for client ... full", once per episode) but does not count the messages it
+drops: /diagnostics has ``slow_client_events``, the number of those reports.  The SDK's log goes to this
+node's ROS log.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 
@@ -94,6 +98,36 @@ class _Listener(foxglove.ServerListener):
         return self._live.set_parameters(parameters)
 
 
+class _SdkLog(logging.Handler):
+    """The SDK's Python log records into the node's ROS log; counts its slow-client reports."""
+
+    SLOW = "foxglove.websocket.connected_client.send_lossy"
+
+    def __init__(self, node):
+        super().__init__()
+        self._node = node
+        self.slow_client_events = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = f"{record.name}: {record.getMessage()}"
+        if record.name == self.SLOW:
+            self.slow_client_events += 1
+            self._node.get_logger().warning(f"{text} (a client that does not read: its messages are dropped)")
+        elif record.levelno >= logging.WARNING:
+            self._node.get_logger().warning(text)
+        else:
+            self._node.get_logger().info(text)
+
+
+def _route_sdk_log(node) -> _SdkLog:
+    handler = _SdkLog(node)
+    sdk = logging.getLogger("foxglove")
+    sdk.addHandler(handler)
+    sdk.propagate = False
+    foxglove.set_log_level("INFO")  # first call only (one server per process)
+    return handler
+
+
 class LiveNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAMES["live"], **kwargs)
@@ -119,6 +153,7 @@ class LiveNode(Node):
         self._subs: dict[str, object] = {}
         self._clock_sub = None
         self._sim_ns: int | None = None
+        self._sdk_log = _route_sdk_log(self)
         self.server = foxglove.start_server(
             name="heli", host=p["host"], port=p["port"], server_listener=_Listener(self),
             capabilities=[Capability.Parameters, Capability.Time, Capability.ConnectionGraph],
@@ -156,23 +191,24 @@ class LiveNode(Node):
         self._publish_graph(graph)
 
     def _take(self) -> None:
-        if self._clock_sub is not None:
-            for data, _info in _drain(self._clock_sub):
+        """Forward what the subscriptions hold in receive order; in lockstep a message's log time is the
+        plant time of the last /clock received before it (as the recorder stamps it)."""
+        batch = []
+        subs = list(self._subs.items()) + ([(TOPICS["clock"], self._clock_sub)] if self._clock_sub else [])
+        for topic, sub in subs:
+            batch += [(info["received_timestamp"] or time.time_ns(), topic, data) for data, info in _drain(sub)]
+        batch.sort(key=lambda m: m[0])  # stable: each topic stays in its order
+        clock = TOPICS["clock"]
+        for received_ns, topic, data in batch:
+            if topic == clock:
                 ns = _leading_stamp(data)
-                if ns is not None:
-                    self._sim_ns = ns
-                    ch = self._channels[TOPICS["clock"]]
-                    if ch.has_sinks():
-                        ch.log(data, log_time=ns)
-                        self.forwarded += 1
-            if self._sim_ns is not None:
-                self.server.broadcast_time(self._sim_ns)
-        for topic, sub in list(self._subs.items()):
-            ch = self._channels[topic]
-            for data, info in _drain(sub):
-                ch.log(data, log_time=self._sim_ns if self._sim_ns is not None else
-                       (info["received_timestamp"] or time.time_ns()))
-                self.forwarded += 1
+                self._sim_ns = self._sim_ns if ns is None else ns
+                if not self._channels[clock].has_sinks():
+                    continue
+            self._channels[topic].log(data, log_time=self._sim_ns if self._sim_ns is not None else received_ns)
+            self.forwarded += 1
+        if self._clock_sub is not None and self._sim_ns is not None:
+            self.server.broadcast_time(self._sim_ns)
 
     def _publish_graph(self, graph: dict) -> None:
         g = ConnectionGraph()
@@ -287,6 +323,7 @@ class LiveNode(Node):
         self.health.publish({"address": f"ws://{self.host}:{self.port}", "channels": len(self._channels),
                              "subscribed": len(self._subs), "forwarded": self.forwarded,
                              "parameter_sets": self.sets, "parameter_refusals": self.refused,
+                             "slow_client_events": self._sdk_log.slow_client_events,
                              "left_out": ",".join(sorted(self.left_out)) or "-"})
 
     def on_shutdown(self) -> None:
