@@ -30,6 +30,8 @@ THIRD_PARTY = {
     "mcap_ros2": ("mcap-ros2-support", "python3-mcap-ros2-support-pip"),
     "scipy": ("scipy", "python3-scipy"),
     "foxglove": ("foxglove-sdk", "python3-foxglove-sdk-pip"),
+    "zstandard": ("zstandard", "python3-zstandard"),
+    "lz4": ("lz4", "python3-lz4"),
     "quanser": (None, None),  # Quanser's SDK: not installable by this project (imported lazily, README)
 }
 ROS = {"rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs",

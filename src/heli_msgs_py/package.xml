@@ -19,6 +19,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap is not in rosdep: the pip key; pip install mcap (requirements.txt) -->
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- the bag's chunk compressions (heli_msgs_py/mcap_writer.py) -->
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
   <!-- foxglove-sdk (the live view's WebSocket server, heli_foxglove): the pip key -->
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 

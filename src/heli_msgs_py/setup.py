@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "mcap", "PyYAML", "foxglove-sdk"],
+    install_requires=["setuptools", "numpy", "mcap", "PyYAML", "foxglove-sdk", "zstandard", "lz4"],
     package_data={package_name: ["*.xml"]},
     zip_safe=False,
     maintainer="heli_irlc maintainers",

@@ -35,8 +35,10 @@ from .params import ParamError
 __all__ = ["run_nodes", "main_for", "StartupError"]
 
 
-#: s the way out waits, in all, for the readers to acknowledge the nodes' last messages (_wait_acked).
-ACK_WAIT = 2.0
+#: s the way out waits, in all, for the readers to acknowledge the nodes' last messages (_wait_acked):
+#: a recorder starved by a loaded machine may be seconds behind a lockstep plant; within the 5 s the
+#: orchestrator gives a node between SIGTERM and SIGKILL (heli_bringup.orchestrate.Child.grace).
+ACK_WAIT = 4.0
 
 
 def _wait_acked(nodes, budget: float = ACK_WAIT) -> None:
