@@ -32,6 +32,7 @@ THIRD_PARTY = {
     "foxglove": ("foxglove-sdk", "python3-foxglove-sdk-pip"),
     "zstandard": ("zstandard", "python3-zstandard"),
     "lz4": ("lz4", "python3-lz4"),
+    "websockets": ("websockets", "python3-websockets"),
     "quanser": (None, None),  # Quanser's SDK: not installable by this project (imported lazily, README)
 }
 ROS = {"rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs",

@@ -8,6 +8,7 @@ import json
 import re
 import signal
 import struct
+import sys
 import time
 
 import pytest
@@ -332,3 +333,35 @@ def test_the_shipped_layout_is_the_one_built_from_the_graph_s_facts():
         name, n = fields[m.group(1)]
         assert m.group(2) == name and int(m.group(3)) < n, path
     assert {k.split("!")[0] for k in panels} == {"Plot", "DiagnosticSummary", "Parameters"}
+
+
+def test_replay_with_live_serves_the_bag_s_topics(tmp_path):
+    """``heli replay BAG --live``: the replayed measurements reach a Foxglove client, bytes as recorded."""
+    from rclpy.serialization import serialize_message
+
+    from heli_msgs_py.bag import BagWriter
+    from heli_msgs_py.interface import TOPICS, fill_joint_state, make_joint_state
+    from rosutil import Proc
+
+    w = BagWriter(tmp_path / "bag")
+    topic = w.add_topic(TOPICS["joint_states"], "sensor_msgs/msg/JointState", [])
+    sent = {}
+    for k in range(200):
+        data = serialize_message(fill_joint_state(make_joint_state(), k * 2_000_000, (0.001 * k, 0.0), (0.0, 0.0)))
+        w.write(topic, 10**9 + k * 2_000_000, 10**9 + k * 2_000_000, data)
+        sent[data] = k
+    w.close()
+    replay = Proc([sys.executable, "-m", "heli_bringup", "replay", str(tmp_path / "bag"), "--loop", "--live", "0",
+                   "--wait-for-subscribers", "5"], domain=BASE_DOMAIN + 1)
+    try:
+        c = Client(_port(replay))
+        try:
+            c.pump(lambda: TOPICS["joint_states"] in c.channels)
+            c.send("subscribe", subscriptions=[{"id": 2, "channelId": c.channels[TOPICS["joint_states"]]["id"]}])
+            c.pump(lambda: len(c.data) >= 20)
+        finally:
+            c.close()
+    finally:
+        replay.stop()
+    assert all(payload in sent for _sub, _ts, payload in c.data)  # the recorded bytes, untouched
+    assert "live view on ws://127.0.0.1:<any free port" in replay.output()

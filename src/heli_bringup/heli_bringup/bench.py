@@ -52,6 +52,9 @@ TARGETS = {
         and r["hardware_composed_recorded_rt"]["latency_ms_p99"] <= 1.0),
     "hardware separate + recorder: fresh >= 97 %": lambda r: (
         f"{r['hardware_separate_recorded']['fresh_pct']:.2f} %", r["hardware_separate_recorded"]["fresh_pct"] >= 97.0),
+    "live view: fresh within 0.5 points of the run without it (500 Hz separate, one client on every channel)":
+        lambda r: (f"{r['live_500_separate']['fresh_pct']:.2f} % against {r['realtime_500_separate']['fresh_pct']:.2f} %",
+                   r["live_500_separate"]["fresh_pct"] >= r["realtime_500_separate"]["fresh_pct"] - 0.5),
     "recorded composed lockstep: no losses": lambda r: (
         f"{r['recorded_lockstep_composed']['lost']} lost at "
         f"{r['recorded_lockstep_composed']['steps_per_s']:.0f} steps/s", r["recorded_lockstep_composed"]["lost"] == 0),
@@ -70,7 +73,7 @@ def verdicts(res: dict) -> dict[str, tuple[str, bool]]:
 
 
 def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0, record: str | None = None,
-           sets: tuple[str, ...] = (), hardware: bool = False, rt: bool = False) -> dict:
+           sets: tuple[str, ...] = (), hardware: bool = False, rt: bool = False, live: int | None = None) -> dict:
     from .orchestrate import RunOptions, run_graph
 
     plant = "heli_driver" if hardware else "heli_sim"
@@ -78,7 +81,7 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
     result: dict = {}
     t0 = time.monotonic()
     code = run_graph(RunOptions(duration=duration, lockstep=lockstep, composed=composed, sets=sets, record=record,
-                                hardware=hardware, emulated=hardware, arm=hardware, rt=rt,
+                                hardware=hardware, emulated=hardware, arm=hardware, rt=rt, live=live,
                                 timeout=duration * 20 + 120), result)
     sim = result.get("status", {}).get(plant, {})
     f = lambda k: float(sim[k]) if k in sim else math.nan  # noqa: E731
@@ -101,12 +104,82 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
 #: The real-time graphs with a target run this often: one 20 s run's fresh fraction varies by a few
 #: tenths of a percent with the host (stalls of 10-50 ms), so the row is the median run.
 REPEATS = 3
-REPEATED = ("realtime_500_separate", "realtime_1000_composed")
+REPEATED = ("realtime_500_separate", "realtime_1000_composed", "live_500_separate")
 
 
 def _median_run(n: int, duration: float, composed: bool, rate: float) -> dict:
     """``n`` real-time runs; the one with the median fresh fraction, with every run's fraction."""
     runs = [_graph(duration, lockstep=False, composed=composed, rate=rate) for _ in range(n)]
+    fresh = [r["fresh_pct"] for r in runs]
+    order = sorted(range(n), key=lambda i: (math.isnan(fresh[i]), fresh[i]))
+    out = dict(runs[order[n // 2]])
+    out["fresh_pct_runs"] = fresh
+    return out
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _live_client(port: int, done, counts: dict) -> None:
+    """A Foxglove client that subscribes to every channel advertised and counts what it receives."""
+    import json
+
+    from websockets.sync.client import connect
+
+    while not done.is_set():
+        try:
+            with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=2) as ws:
+                counts["connected_at"] = time.monotonic()
+                next_id = 1
+                while not done.is_set():
+                    try:
+                        m = ws.recv(timeout=0.5)
+                    except TimeoutError:
+                        continue
+                    if isinstance(m, bytes):
+                        if m[0] == 0x01:
+                            counts["messages"] += 1
+                            counts["bytes"] += len(m)
+                        continue
+                    d = json.loads(m)
+                    if d.get("op") == "advertise":
+                        subs = [{"id": next_id + i, "channelId": c["id"]} for i, c in enumerate(d["channels"])]
+                        next_id += len(subs)
+                        ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                        counts["channels"] += len(subs)
+                counts["ended_at"] = time.monotonic()
+                return
+        except Exception:  # noqa: BLE001 -- not up yet (refused, handshake) or gone: try again
+            time.sleep(0.2)
+
+
+def _live(duration: float) -> dict:
+    """The sim at 500 Hz, separate, with heli_foxglove and one client subscribed to every channel."""
+    import threading
+
+    port = _free_port()
+    done = threading.Event()
+    counts = {"messages": 0, "bytes": 0, "channels": 0}
+    t = threading.Thread(target=_live_client, args=(port, done, counts), daemon=True)
+    t.start()
+    try:
+        g = _graph(duration, lockstep=False, composed=False, live=port)
+    finally:
+        done.set()
+        t.join(5.0)
+    span = counts.get("ended_at", time.monotonic()) - counts.get("connected_at", time.monotonic())
+    g["client"] = {"channels": counts["channels"], "messages": counts["messages"],
+                   "bytes_per_s": counts["bytes"] / span if span > 0 else math.nan}
+    return g
+
+
+def _median_live(n: int, duration: float) -> dict:
+    runs = [_live(duration) for _ in range(n)]
     fresh = [r["fresh_pct"] for r in runs]
     order = sorted(range(n), key=lambda i: (math.isnan(fresh[i]), fresh[i]))
     out = dict(runs[order[n // 2]])
@@ -337,6 +410,7 @@ def run_bench(quick: bool = False) -> dict:
         res[key]["plant_time_s"] = plant_time
         res[key]["ratio_to_real_time"] = res[key]["steps_per_s"] / 500.0
     res["recorder_500"] = _recorder(d)
+    res["live_500_separate"] = _median_live(REPEATS, d)  # against realtime_500_separate (also a median of 3)
     # lockstep while recording: the plant waits for the recorder (heli_sim wait_for_recorder); unpaced, the
     # loop runs ahead and the keep-all queues hold what the recorder has not written yet
     for key, sets in (("recorded_lockstep_composed", ()),
@@ -366,7 +440,7 @@ def table(res: dict) -> str:
            f"{'lat p50':>8s} {'lat p99':>8s}  CPU % per node"
     lines += [head, "-" * len(head)]
     for key in ("realtime_500_separate", "realtime_500_composed", "realtime_1000_separate", "realtime_1000_composed",
-                "lockstep_separate", "lockstep_composed", "recorder_500", "recorded_lockstep_composed",
+                "lockstep_separate", "lockstep_composed", "recorder_500", "live_500_separate", "recorded_lockstep_composed",
                 "recorded_lockstep_composed_unpaced", "hardware_separate", "hardware_separate_recorded",
                 "hardware_composed", "hardware_composed_recorded", "hardware_composed_recorded_rt"):
         g = res[key]
@@ -395,6 +469,10 @@ def table(res: dict) -> str:
     r = res["recorder_500"]
     lines.append("recorder at 500 Hz, published/recorded: " + ", ".join(
         f"{t} {p}/{n}" for t, (p, n) in r["published_recorded"].items()) + f"; lost {r['lost']}")
+    lv = res["live_500_separate"]
+    lines.append(f"live view (heli_foxglove) at 500 Hz with one client on every channel: {lv['client']['channels']} "
+                 f"channels, {lv['client']['messages']} messages, {_fmt(lv['client']['bytes_per_s'] / 1e3, '{:.0f}')} "
+                 f"kB/s served, bridge {_fmt(lv['cpu_pct'].get('heli_foxglove'), '{:.1f}')} % of a core")
     for key in ("hardware_separate", "hardware_separate_recorded", "hardware_composed", "hardware_composed_recorded",
                 "hardware_composed_recorded_rt"):
         b = res[key].get("budget_ms", {})

@@ -106,7 +106,8 @@ def _live_options(p) -> None:
 
 def _live_line(host: str, live_port: int) -> str:
     reach = "this machine only" if host in ("127.0.0.1", "localhost", "::1") else f"the network ({host})"
-    return (f"heli: live view on ws://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{live_port} ({reach}): "
+    where = live_port if live_port else "<any free port: heli_foxglove's log line names it>"
+    return (f"heli: live view on ws://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{where} ({reach}): "
             f"in Foxglove, Open connection -> Foxglove WebSocket; layout config/foxglove_layout.json")
 
 
