@@ -33,6 +33,7 @@ THIRD_PARTY = {
     "zstandard": ("zstandard", "python3-zstandard"),
     "lz4": ("lz4", "python3-lz4"),
     "websockets": ("websockets", "python3-websockets"),
+    "distributed": ("distributed", "python3-distributed"),
     "quanser": (None, None),  # Quanser's SDK: not installable by this project (imported lazily, README)
 }
 ROS = {"rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs",

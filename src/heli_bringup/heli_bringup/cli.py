@@ -206,6 +206,43 @@ def cmd_run(args) -> int:
                                          windows=args.windows, csv=False, mat=False))
 
 
+def cmd_sweep(args) -> int:
+    from . import sweep as sw
+    from .paths import runs_dir
+
+    try:
+        if args.study:
+            spec = sw.STUDIES[args.study]
+        else:
+            spec = sw.sweep_from(args.grid, args.file, args.controllers, args.samples, args.seed)
+        jobs = sw.jobs_of(spec)
+    except (ValueError, OSError) as e:
+        print(f"heli: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    out = Path(args.out) if args.out else runs_dir() / f"sweep-{args.study or sw.sweep_key(jobs)}"
+    done = len(sw._read_journal(out / sw.JOURNAL))
+    print(f"heli: sweep of {len(jobs)} jobs ({', '.join(spec.controllers)}) into {out}"
+          + (f"; {done} done before: resuming" if done else "")
+          + (f"; on {args.scheduler}" if args.scheduler else f"; {args.workers or os.cpu_count()} processes"),
+          flush=True)
+    t0 = time.monotonic()
+    try:
+        rows = sw.run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler)
+    except KeyboardInterrupt:
+        left = len(jobs) - len(sw._read_journal(out / sw.JOURNAL))
+        print(f"heli: sweep interrupted, {left} jobs left: the same command resumes it", file=sys.stderr)
+        return 130
+    wall = time.monotonic() - t0
+    paths = sw.write_outputs(rows, spec, out, args.axes, title=args.study or "")
+    print(sw.format_summary(rows))
+    if args.study == "robustness":
+        print(sw.bound_text(spec))
+    failed = sum("error" in r for r in rows)
+    print(f"heli: {len(rows)} jobs ({failed} failed) in {wall:.1f} s this time; wrote "
+          + ", ".join(p.name for p in paths) + f" in {out}")
+    return 0 if failed == 0 else 1
+
+
 def cmd_demo(_args) -> int:
     return cmd_run(argparse.Namespace(target="sim", case=2, controller="irlc", duration=30.0, lockstep=True,
                                       composed=False, params=[], sets=[], out=None, report=True, record=None,
@@ -494,6 +531,23 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--window", type=window, action="append", dest="windows", metavar="A:B",
                    help="a metric window, s (A: to the end; repeat for several; default: 5: and 10:)")
     b.set_defaults(func=cmd_batch)
+
+    sw = _sub(sub, "sweep", help="controllers x scenarios through the batch loop, in parallel, resumable (no ROS)")
+    src = sw.add_mutually_exclusive_group(required=True)
+    src.add_argument("--grid", nargs="+", metavar="NAME=VALUES",
+                     help="axes: NAME=a:b:n (n points), NAME=a:b (a range, with --samples), NAME=v1,v2,... or "
+                          "NAME=[...] (e.g. x0=[[0,0],[0.25,-0.2]]); a scenario value or an IRLC parameter")
+    src.add_argument("--file", help="a YAML sweep file: axes: {NAME: VALUES, ...}, controllers, samples, seed, fixed")
+    src.add_argument("--study", choices=("robustness",), help="a named study (README 'Sweeps')")
+    sw.add_argument("--controllers", default="irlc,annc,rlc,pd", help="comma-separated controllers")
+    sw.add_argument("--samples", type=int, default=0, help="random draws of the range axes (a:b)")
+    sw.add_argument("--seed", type=int, default=0, help="the draws' seed")
+    sw.add_argument("--axes", nargs=2, metavar=("X", "Y"), help="the heat maps' axes (default: the first two)")
+    sw.add_argument("--workers", type=int, help="local processes (default: every core)")
+    sw.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed cluster instead")
+    sw.add_argument("--out", help="output directory (default: runs/sweep-<study or the sweep's key>: the same "
+                                  "command resumes there)")
+    sw.set_defaults(func=cmd_sweep)
 
     r = _sub(sub, "run", help="run the ROS 2 graph")
     rs = r.add_subparsers(dest="target", required=True, metavar="GRAPH")

@@ -49,9 +49,15 @@ class Scenario:
     disturbance_amplitude: float | None = None  # None: the preset's default
     reference: SineReference | None = None  # None: the preset's default (ref())
     sensor: str | None = None  # a key of heli_sim.sensor.SENSORS; None: the preset's (sensor_model())
+    # beyond Section IV (heli sweep): c of dL = c L (None: the case's), the disturbance's window, x(0)
+    uncertainty: float | None = None
+    disturbance_onset: float = 10.0
+    disturbance_end: float = math.inf
+    x0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     def plant(self) -> TruePlant:
-        return make_plant(self.preset, self.case, self.disturbance_amplitude)
+        return make_plant(self.preset, self.case, self.disturbance_amplitude, self.disturbance_onset,
+                          self.uncertainty, self.disturbance_end)
 
     def sensor_model(self):
         """What the controller measures (heli_sim.sensor.sensor_model: by default the preset's)."""
@@ -104,7 +110,7 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
     step_ns = np.zeros(n, dtype=np.int64)
     reference = scenario.ref()
     sensor = Sensor(scenario.sensor_model())
-    state = np.zeros(4)  # x(0) = 0 (Section IV)
+    state = np.array(scenario.x0, dtype=float)  # x(0) = 0 in Section IV
     clock = time.perf_counter_ns
     for k in range(n):
         tk = t[k]

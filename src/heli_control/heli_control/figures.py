@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .experiment import Trajectory
 
-__all__ = ["write_figures", "write_rerun_figure"]
+__all__ = ["write_figures", "write_rerun_figure", "write_sweep_figures"]
 
 AXES = ("pitch", "yaw")
 
@@ -116,6 +116,73 @@ def write_rerun_figure(t, u_recorded, u_rerun, path: Path, title: str = "", chan
     head = f"Offline rerun (open loop){' — ' + title if title else ''}"
     fig.suptitle(head + (f"\n{changes}" if changes else ""), fontsize=10)
     return _save(fig, Path(path), plt)
+
+
+def _axis_text(v) -> str:
+    return "[" + ", ".join(f"{x:g}" for x in v) + "]" if isinstance(v, (list, tuple)) else f"{v:g}" \
+        if isinstance(v, float) else str(v)
+
+
+def write_sweep_figures(rows: list[dict], x: str, y: str, out_dir: Path, title: str = "") -> list[Path]:
+    """A sweep's figures (heli_bringup.sweep): per controller, heat maps over axes ``x`` and ``y`` of the
+    RMS |z1| (after the transient) and of the smallest constraint margin -- each cell the worst case over
+    the other axes, a broken constraint marked with x -- and a box plot of RMS |z1| per controller."""
+    import numpy as np
+
+    plt = _pyplot()
+    out_dir = Path(out_dir)
+    ok = [r for r in rows if "error" not in r]
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    xs = sorted({_axis_text(r[x]) for r in ok if x in r}, key=lambda v: _sort_key(v))
+    ys = sorted({_axis_text(r[y]) for r in ok if y in r}, key=lambda v: _sort_key(v))
+    paths = []
+    if xs and ys:
+        fig, axs = plt.subplots(2, len(controllers), figsize=(3.2 * len(controllers) + 1.5, 6.5), squeeze=False,
+                                layout="constrained")
+        for j, c in enumerate(controllers):
+            rms = np.full((len(ys), len(xs)), np.nan)
+            margin = np.full((len(ys), len(xs)), np.nan)
+            for r in ok:
+                if r["controller"] != c or x not in r or y not in r:
+                    continue
+                iy, ix = ys.index(_axis_text(r[y])), xs.index(_axis_text(r[x]))
+                rms[iy, ix] = np.nanmax([rms[iy, ix], r["rms_z1"]])
+                margin[iy, ix] = np.nanmin([margin[iy, ix], r["min_margin"]])
+            for i, (data, label, cmap) in enumerate(((rms, "RMS |z1| (rad)", "viridis"),
+                                                     (margin, "smallest margin Kc - |x1| (rad)", "RdYlGn"))):
+                ax = axs[i, j]
+                shown = np.where(np.isfinite(data), data, np.nan)
+                im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cmap)
+                for iy in range(len(ys)):
+                    for ix in range(len(xs)):
+                        if margin[iy, ix] <= 0.0 or not np.isfinite(margin[iy, ix]):
+                            ax.text(ix, iy, "x", ha="center", va="center", color="black", fontsize=9)
+                ax.set_xticks(range(len(xs)), xs, rotation=90, fontsize=6)
+                ax.set_yticks(range(len(ys)), ys, fontsize=6)
+                ax.set_title(f"{c}: {label}", fontsize=8)
+                if j == 0:
+                    ax.set_ylabel(y)
+                ax.set_xlabel(x)
+                fig.colorbar(im, ax=ax, shrink=0.8)
+        fig.suptitle(f"Sweep{' — ' + title if title else ''}: worst case over the other axes; x = constraint "
+                     f"broken", fontsize=10)
+        paths.append(_save(fig, out_dir / "sweep_heatmaps.png", plt))
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    data = [[r["rms_z1"] for r in ok if r["controller"] == c and math.isfinite(r["rms_z1"])] for c in controllers]
+    ax.boxplot(data, tick_labels=controllers)
+    ax.set_yscale("log")
+    ax.set_ylabel("RMS |z1| (rad), log")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"RMS |z1| per controller over the sweep{' — ' + title if title else ''}", fontsize=10)
+    paths.append(_save(fig, out_dir / "sweep_boxplot.png", plt))
+    return paths
+
+
+def _sort_key(text: str):
+    try:
+        return (0, float(text), text)
+    except ValueError:
+        return (1, 0.0, text)
 
 
 def _save(fig, path: Path, plt) -> Path:

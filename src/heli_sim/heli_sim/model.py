@@ -87,7 +87,8 @@ CASE_UNCERTAINTY: dict[int, float] = {1: -0.1, 2: -0.6}
 
 @dataclass(frozen=True)
 class Disturbance:
-    """Disturbance (49): 0 for ``t <= onset``, ``amplitude * [sin t, cos t]`` after.
+    """Disturbance (49): 0 for ``t <= onset``, ``amplitude * [sin t, cos t]`` after (until ``end``: not in
+    the paper, for the sweep's question whether the state comes back when the disturbance ends).
 
     Units are those of ``x2_dot`` (rad/s^2), as in (4).
     """
@@ -95,9 +96,10 @@ class Disturbance:
     amplitude: float = 2.0
     onset: float = 10.0
     frequency: float = 1.0  # rad/s
+    end: float = math.inf
 
     def __call__(self, t: float) -> tuple[float, float]:
-        if t <= self.onset or self.amplitude == 0.0:
+        if t <= self.onset or t > self.end or self.amplitude == 0.0:
             return (0.0, 0.0)
         w = self.frequency * t
         return (self.amplitude * math.sin(w), self.amplitude * math.cos(w))
@@ -177,8 +179,10 @@ def rk4_step(t: float, x, u, h: float, plant: TruePlant) -> np.ndarray:
 
 
 def make_plant(preset: str = "paper", case: int = 2, disturbance_amplitude: float | None = None,
-               disturbance_onset: float = 10.0) -> TruePlant:
-    """The Section IV plant for ``case`` (1 or 2) on a parameter preset.
+               disturbance_onset: float = 10.0, uncertainty: float | None = None,
+               disturbance_end: float = math.inf) -> TruePlant:
+    """The Section IV plant for ``case`` (1 or 2) on a parameter preset; ``uncertainty`` (c in
+    ``dL = c L``) replaces the case's when given (a sweep's).
 
     ``disturbance_amplitude`` defaults to the paper's 2 rad/s^2 on the paper
     preset and to :data:`AERO2_DISTURBANCE` on the aero2 preset, whose real
@@ -192,8 +196,8 @@ def make_plant(preset: str = "paper", case: int = 2, disturbance_amplitude: floa
         disturbance_amplitude = 2.0 if preset == "paper" else AERO2_DISTURBANCE
     return TruePlant(
         params=PRESETS[preset],
-        uncertainty=CASE_UNCERTAINTY[case],
-        disturbance=Disturbance(amplitude=disturbance_amplitude, onset=disturbance_onset),
+        uncertainty=CASE_UNCERTAINTY[case] if uncertainty is None else uncertainty,
+        disturbance=Disturbance(amplitude=disturbance_amplitude, onset=disturbance_onset, end=disturbance_end),
     )
 
 
