@@ -539,7 +539,7 @@ def parser() -> argparse.ArgumentParser:
                           "NAME=[...] (e.g. x0=[[0,0],[0.25,-0.2]]); a scenario value or an IRLC parameter")
     src.add_argument("--file", help="a YAML sweep file: axes: {NAME: VALUES, ...}, controllers, samples, seed, fixed")
     src.add_argument("--study", choices=("robustness",), help="a named study (README 'Sweeps')")
-    sw.add_argument("--controllers", default="irlc,annc,rlc,pd", help="comma-separated controllers")
+    sw.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated controllers")
     sw.add_argument("--samples", type=int, default=0, help="random draws of the range axes (a:b)")
     sw.add_argument("--seed", type=int, default=0, help="the draws' seed")
     sw.add_argument("--axes", nargs=2, metavar=("X", "Y"), help="the heat maps' axes (default: the first two)")

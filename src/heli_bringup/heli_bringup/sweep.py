@@ -33,7 +33,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from heli_control.controllers import CONTROLLERS
+from heli_control.experiment import Scenario
+from heli_control.quantizer import DELTA, U_MIN
 from heli_msgs_py.params import ParamSpec
+from heli_sim.model import VOLTAGE_LIMIT
 
 __all__ = ["SCENARIO_SPECS", "Axis", "Sweep", "parse_axis", "jobs_of", "run_job", "run_sweep", "summary",
            "STUDIES", "disturbance_bound", "JOURNAL"]
@@ -51,12 +55,12 @@ SCENARIO_SPECS = {s.name: s for s in (
     ParamSpec("reference_frequency", 1.0, "x_d frequency, rad/s", lo=1e-3, hi=50.0),
     ParamSpec("x0", (0.0, 0.0), "initial angles [pitch, yaw], rad (inside the constraint set; rates 0)", lo=-1.5,
               hi=1.5, length=2),
-    ParamSpec("delta", 0.2, "quantizer delta of (6)", lo=1e-6, hi=0.999),
-    ParamSpec("u_min", 0.1, "quantizer dead zone u_min of (6), V", lo=1e-6, hi=100.0),
-    ParamSpec("voltage_limit", 24.0, "V before the quantizer", lo=1e-3, hi=math.inf),
+    ParamSpec("delta", DELTA, "quantizer delta of (6)", lo=1e-6, hi=0.999),
+    ParamSpec("u_min", U_MIN, "quantizer dead zone u_min of (6), V", lo=1e-6, hi=100.0),
+    ParamSpec("voltage_limit", VOLTAGE_LIMIT, "V before the quantizer", lo=1e-3, hi=math.inf),
     ParamSpec("preset", "paper", "plant parameters", choices=("paper", "aero2")),
     ParamSpec("case", 2, "Section IV case (its uncertainty unless 'uncertainty' is swept)", choices=(1, 2)),
-    ParamSpec("duration", 30.0, "plant seconds", lo=1.0, hi=600.0),
+    ParamSpec("duration", Scenario().duration, "plant seconds", lo=1.0, hi=600.0),
 )}
 #: Wall-clock figures are the bench's, not a sweep's (they differ run to run: local pool against Dask).
 TIMING_METRICS = ("controller_us_median",)
@@ -161,7 +165,7 @@ def parse_axis(text: str) -> Axis:
 @dataclass(frozen=True)
 class Sweep:
     axes: tuple[Axis, ...]
-    controllers: tuple[str, ...] = ("irlc", "annc", "rlc", "pd")
+    controllers: tuple[str, ...] = tuple(CONTROLLERS)
     samples: int = 0
     seed: int = 0
     fixed: dict = field(default_factory=dict)  # scenario values every job has (e.g. duration)
@@ -175,8 +179,6 @@ def _job_key(controller: str, values: dict) -> str:
 def jobs_of(sweep: Sweep) -> list[dict]:
     """Every job: ``{"key", "controller", "values"}``.  PD has no IRLC parameters: its jobs leave those axes
     out (one PD job per scenario, not one per gain)."""
-    from heli_control.controllers import CONTROLLERS
-
     for c in sweep.controllers:
         if c not in CONTROLLERS:
             raise ValueError(f"sweep: unknown controller {c!r} (known: {', '.join(CONTROLLERS)})")
@@ -205,7 +207,6 @@ def jobs_of(sweep: Sweep) -> list[dict]:
 
 
 def _scenario(values: dict):
-    from heli_control.experiment import Scenario
     from heli_control.irlc import IRLCParams
     from heli_control.reference import SineReference
 
@@ -469,11 +470,11 @@ STUDIES = {
         Axis("uncertainty", tuple(round(-0.6 + 0.1 * i, 12) for i in range(13))),
         Axis("disturbance_amplitude", (0.0, 1.0, 2.0, 3.0, 4.0)),
         Axis("x0", ((0.0, 0.0), (0.25, -0.2))),
-    ), controllers=("irlc", "annc", "rlc", "pd")),
+    ), controllers=tuple(CONTROLLERS)),
 }
 
 
-def disturbance_bound(preset: str = "paper", uncertainty: float = -0.6, limit: float = 24.0,
+def disturbance_bound(preset: str = "paper", uncertainty: float = -0.6, limit: float = VOLTAGE_LIMIT,
                       onset: float = 10.0, duration: float = 30.0, reference=None, dt: float = 0.002) -> float:
     """The largest disturbance amplitude D (rad/s^2) of (49)'s shape that ``±limit`` V can cancel along the
     reference: with the state on x_d, the input the true plant (4) needs is
