@@ -80,6 +80,10 @@ def test_killed_half_way_the_same_command_finishes_without_rerunning_a_finished_
         if p.poll() is None:
             p.kill()
             p.wait()
+    end = time.monotonic() + 20
+    while _processes_with(str(out)):  # the pool's workers died with the sweep
+        assert time.monotonic() < end, _processes_with(str(out))
+        time.sleep(0.1)
     before = [json.loads(line) for line in (out / JOURNAL).read_text().splitlines() if line.endswith("}")]
     assert 4 <= len(before) < total  # killed half-way
     r = _heli(args, tmp_path)
@@ -93,6 +97,19 @@ def test_killed_half_way_the_same_command_finishes_without_rerunning_a_finished_
     assert len(table) == total and {(t["controller"], t["uncertainty"]) for t in table} >= {("irlc", -0.6), ("pd", 0.6)}
     for f in ("results.csv", "summary.json", "sweep_heatmaps.png", "sweep_boxplot.png"):
         assert (out / f).is_file(), f
+
+
+def _processes_with(text: str) -> list[int]:
+    import os
+
+    pids = []
+    for pid in os.listdir("/proc"):
+        try:
+            if pid.isdigit() and text.encode() in open(f"/proc/{pid}/cmdline", "rb").read():
+                pids.append(int(pid))
+        except OSError:
+            continue
+    return pids
 
 
 def test_a_dask_local_cluster_gives_the_local_pool_s_rows_job_for_job(tmp_path):

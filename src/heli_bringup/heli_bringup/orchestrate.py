@@ -13,7 +13,6 @@ leaves a process behind (children also get PR_SET_PDEATHSIG).
 
 from __future__ import annotations
 
-import ctypes
 import json
 import math
 import os
@@ -32,14 +31,12 @@ from heli_msgs_py.recorder_node import EXIT_IO
 
 from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, LIVE, RECORDER, expected_publishers, node_names
 from .paths import config_dir
+from .procs import die_with_parent
 
 
 def _die_with_parent() -> None:
     """Child pre-exec: get SIGTERM if the orchestrator dies, whatever the cause."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
+    die_with_parent()
     os.setpgrp()  # Ctrl-C in the terminal reaches only the orchestrator, which stops the nodes in order
 
 

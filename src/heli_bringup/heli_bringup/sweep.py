@@ -344,7 +344,7 @@ def _on_pool(todo: list[dict], workers: int, record) -> None:
 
     if not todo:
         return
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)))
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=_worker_start)
     try:
         futures = [pool.submit(run_job, j) for j in todo]
         for fut in as_completed(futures):
@@ -353,6 +353,16 @@ def _on_pool(todo: list[dict], workers: int, record) -> None:
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
+
+
+def _worker_start() -> None:
+    """A pool worker dies with the sweep (a killed sweep leaves no worker behind) and leaves Ctrl-C to it."""
+    import signal
+
+    from .procs import die_with_parent
+
+    die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _on_dask(todo: list[dict], scheduler: str, record) -> None:
