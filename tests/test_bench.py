@@ -28,6 +28,9 @@ RESULT = {
     "lockstep_composed": {**_graph(5200.0, 100.0), "ratio_to_real_time": 10.4, "plant_time_s": 40.0},
     "recorder_500": {**_graph(), "cpu_pct": {"heli_sim": 20.0, "heli_recorder": 9.0},
                      "published_recorded": {"/heli/joint_states": [2001, 2001]}, "lost": 0},
+    "live_500_separate": {**_graph(500.0, 99.5), "cpu_pct": {"heli_sim": 20.0, "heli_foxglove": 8.2},
+                          "fresh_pct_runs": [99.4, 99.5, 99.6],
+                          "client": {"channels": 8, "messages": 50000, "bytes_per_s": 147700.0}},
     "recorded_lockstep_composed": {**_graph(1400.0, 100.0), "published_recorded": {"/heli/joint_states": [4001, 4001]},
                                    "lost": 0, "plant_time_s": 8.0, "wall_s": 9.5},
     "recorded_lockstep_composed_unpaced": {**_graph(9000.0, 100.0), "lost": 0, "plant_time_s": 8.0, "wall_s": 10.5,
@@ -60,6 +63,11 @@ def test_verdicts_follow_the_targets():
     assert bench.verdicts(worse)["recorded composed lockstep: no losses"] == ("7 lost at 1400 steps/s", False)
     assert v["lockstep separate >= 60 % of the round-trip ceiling (same bench run)"] == (
         "1200 steps/s = 54 % of 2222", False)
+    assert v["live view: fresh within 0.5 points of the run without it (500 Hz separate, one client on every "
+             "channel)"] == ("99.50 % against 99.40 %", True)
+    worse["live_500_separate"]["fresh_pct"] = 98.8
+    assert not bench.verdicts(worse)["live view: fresh within 0.5 points of the run without it (500 Hz separate, "
+                                     "one client on every channel)"][1]
     worse["recorder_500"]["cpu_pct"]["heli_recorder"] = 12.5
     assert bench.verdicts(worse)["recorder at 500 Hz, every topic: <= 10 % of a core"] == ("12.5 %", False)
 
@@ -71,6 +79,8 @@ def test_table_has_every_graph_and_target():
     assert "NOT MET  lockstep composed >= 8000 steps/s: 5200" in text
     assert "1 / (1.5 RTT) = 2222 steps/s" in text
     assert "realtime_500_separate: fresh % of 3 runs 99.60 / 99.70 / 99.80" in text
+    assert "live view (heli_foxglove) at 500 Hz with one client on every channel: 8 channels, 50000 messages, " \
+           "148 kB/s served, bridge 8.2 % of a core" in text
     assert "hardware_composed_recorded budget from the sample (p50/p99/max ms): published 0.050/0.100/0.400, " \
            "answered 0.300/0.600/2.000, written 0.350/0.700/2.100" in text
     assert "recorded_lockstep_composed: 8 s of plant time in 9.5 s wall (start to end, drain included), loop 1400 " \
