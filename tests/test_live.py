@@ -138,10 +138,15 @@ def test_parameters_are_listed_and_set_through_the_protocol_and_a_refusal_gives_
     before = _controller_k1(probe)
     c = Client(port)
     try:
-        c.send("getParameters", parameterNames=[], id="all")
-        c.pump(lambda: c.reply("parameterValues", "all") is not None)
-        names = {p["name"] for p in c.reply("parameterValues", "all")["parameters"]}
-        assert {"heli_controller.k1", "heli_quantizer.delta", "heli_sim.case"} <= names
+        wanted, names = {"heli_controller.k1", "heli_quantizer.delta", "heli_sim.case"}, set()
+        end = time.monotonic() + 30
+        while not wanted <= names:  # every node's parameters, once each has answered (asked every 2 s)
+            assert time.monotonic() < end, names
+            tag = f"all{time.monotonic()}"
+            c.send("getParameters", parameterNames=[], id=tag)
+            c.pump(lambda: c.reply("parameterValues", tag) is not None)
+            names = {p["name"] for p in c.reply("parameterValues", tag)["parameters"]}
+            time.sleep(0.2)
         c.send("setParameters", parameters=[{"name": "heli_controller.k1", "value": [12, before[1]]}], id="ok")
         c.pump(lambda: c.reply("parameterValues", "ok") is not None)
         assert c.reply("parameterValues", "ok")["parameters"][0]["value"] == [12.0, before[1]]

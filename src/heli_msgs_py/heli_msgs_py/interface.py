@@ -14,6 +14,7 @@ comma-separated element names, ``size`` and ``stride`` the element count.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ from . import JOINT_NAMES
 __all__ = [
     "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
     "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "message_class", "stamp_ns",
-    "stamp_from_ns", "make_joint_state", "fill_joint_state",
+    "stamp_from_ns", "make_joint_state", "fill_joint_state", "leading_stamp", "take_all",
     "read_joint_state", "NODE_NAMES", "LOOP_PUBLISHERS", "expected_text", "parse_expected", "GUARDED_TOPICS",
 ]
 
@@ -245,3 +246,23 @@ def read_joint_state(msg: JointState) -> tuple[int, tuple[float, float], tuple[f
     if names[0] != _JOINTS[0]:
         p0, p1, v0, v1 = p1, p0, v1, v0
     return stamp_ns(msg.header.stamp), (float(p0), float(p1)), (float(v0), float(v1))
+
+
+def leading_stamp(data: bytes) -> int | None:
+    """The stamp a serialized message starts with — sensor_msgs/JointState's header.stamp,
+    rosgraph_msgs/Clock's clock (CDR: 4-byte encapsulation, then int32 sec, uint32 nanosec) — in ns,
+    without decoding the message."""
+    if len(data) < 12:
+        return None
+    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def take_all(sub) -> list:
+    """Everything a raw subscription holds, as (CDR bytes, message info) pairs: for the observers (recorder,
+    live view), whose subscriptions no executor spins (one wake-up per period, not a callback per message)."""
+    got = []
+    with sub.handle:
+        while (m := sub.handle.take_message(sub.msg_type, True)) is not None:
+            got.append(m)
+    return got

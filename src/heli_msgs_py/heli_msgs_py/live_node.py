@@ -41,9 +41,8 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 
 from .bag import message_definition
 from .health import Health
-from .interface import NODE_NAMES, RECORD_QOS, TOPICS, message_class
+from .interface import NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
 from .params import ParamSpec, declare
-from .recorder_node import _leading_stamp
 from .runner import main_for
 
 __all__ = ["LiveNode", "live_specs", "main", "to_ros_value"]
@@ -196,12 +195,12 @@ class LiveNode(Node):
         batch = []
         subs = list(self._subs.items()) + ([(TOPICS["clock"], self._clock_sub)] if self._clock_sub else [])
         for topic, sub in subs:
-            batch += [(info["received_timestamp"] or time.time_ns(), topic, data) for data, info in _drain(sub)]
+            batch += [(info["received_timestamp"] or time.time_ns(), topic, data) for data, info in take_all(sub)]
         batch.sort(key=lambda m: m[0])  # stable: each topic stays in its order
         clock = TOPICS["clock"]
         for received_ns, topic, data in batch:
             if topic == clock:
-                ns = _leading_stamp(data)
+                ns = leading_stamp(data)
                 self._sim_ns = self._sim_ns if ns is None else ns
                 if not self._channels[clock].has_sinks():
                     continue
@@ -333,15 +332,6 @@ class LiveNode(Node):
     def destroy_node(self) -> None:
         self._reader.destroy_node()
         super().destroy_node()
-
-
-def _drain(sub) -> list:
-    """Everything ``sub`` holds: (CDR bytes, message info) pairs."""
-    got = []
-    with sub.handle:
-        while (m := sub.handle.take_message(sub.msg_type, True)) is not None:
-            got.append(m)
-    return got
 
 
 def _untaken(_msg) -> None:

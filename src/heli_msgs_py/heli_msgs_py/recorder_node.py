@@ -30,7 +30,6 @@ from __future__ import annotations
 import errno
 import functools
 import os
-import struct
 import time
 from operator import itemgetter
 
@@ -48,7 +47,7 @@ from .bag import COUNTS_RECORD, INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
 from .counts import PublishedCounts, missing
 from .health import Health
 from .interface import (CONTROL_QOS, LOOP_TOPICS, NODE_NAMES, PROGRESS, RECORD_QOS, TOPIC_TYPES, TOPICS,
-                        message_class)
+                        leading_stamp, message_class, take_all)
 from .params import ParamSpec, declare
 from .runner import StartupError, main_for
 
@@ -101,16 +100,6 @@ def qos_dict(q: QoSProfile) -> dict:
             "lifespan": _duration(q.lifespan), "liveliness": q.liveliness.name.lower(),
             "liveliness_lease_duration": _duration(q.liveliness_lease_duration),
             "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
-
-
-def _leading_stamp(data: bytes) -> int | None:
-    """The stamp a serialized message starts with — sensor_msgs/JointState's header.stamp,
-    rosgraph_msgs/Clock's clock (CDR: 4-byte encapsulation, then int32 sec, uint32 nanosec) — in ns,
-    without decoding the message."""
-    if len(data) < 12:
-        return None
-    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 def _yaml_value(v) -> str:
@@ -283,10 +272,8 @@ class RecorderNode(Node):
         """Everything the subscriptions hold, in receive order across the topics, into the bag."""
         batch = []
         for topic, sub in self._subs.items():
-            with sub.handle:
-                while (got := sub.handle.take_message(sub.msg_type, True)) is not None:
-                    data, info = got
-                    batch.append((info["received_timestamp"] or time.time_ns(), info["source_timestamp"], topic, data))
+            batch += [(info["received_timestamp"] or time.time_ns(), info["source_timestamp"], topic, data)
+                      for data, info in take_all(sub)]
         batch.sort(key=itemgetter(0))  # stable: each topic stays in its order
         for received_ns, source_ns, topic, data in batch:
             self._on_message(topic, data, received_ns, source_ns)
@@ -295,7 +282,7 @@ class RecorderNode(Node):
         if not self._sim_time:
             return received_ns
         if topic == self._clock_topic:
-            self._sim_ns = _leading_stamp(data)
+            self._sim_ns = leading_stamp(data)
         if self._clock_topic is not None and self._sim_ns is not None:
             return self._sim_ns
         return self.get_clock().now().nanoseconds
@@ -312,7 +299,7 @@ class RecorderNode(Node):
             return
         self.received += 1
         if topic == self._last:
-            self._plant_ns = _leading_stamp(data)
+            self._plant_ns = leading_stamp(data)
             self._measurements += 1
             if self._measurements % PROGRESS_EVERY == 0 and self._plant_ns is not None:
                 self._pub_progress.publish(PROGRESS.fill(self._progress, [self.received], self._plant_ns))
