@@ -128,6 +128,7 @@ def write_sweep_figures(rows: list[dict], x: str, y: str, out_dir: Path, title: 
     RMS |z1| (after the transient) and of the smallest constraint margin -- each cell the worst case over
     the other axes, a broken constraint marked with x -- and a box plot of RMS |z1| per controller."""
     import numpy as np
+    from matplotlib import colors
 
     plt = _pyplot()
     out_dir = Path(out_dir)
@@ -148,11 +149,17 @@ def write_sweep_figures(rows: list[dict], x: str, y: str, out_dir: Path, title: 
                 iy, ix = ys.index(_axis_text(r[y])), xs.index(_axis_text(r[x]))
                 rms[iy, ix] = np.nanmax([rms[iy, ix], r["rms_z1"]])
                 margin[iy, ix] = np.nanmin([margin[iy, ix], r["min_margin"]])
-            for i, (data, label, cmap) in enumerate(((rms, "RMS |z1| (rad)", "viridis"),
-                                                     (margin, "smallest margin Kc - |x1| (rad)", "RdYlGn"))):
+            # RMS on a log scale (a diverged run is metres of radians beside milliradians); the margin's scale
+            # is centred on 0 and clipped at ±0.05 rad, so a broken constraint is red however far it went
+            positive = rms[np.isfinite(rms) & (rms > 0)]
+            log = colors.LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else None
+            clip = colors.TwoSlopeNorm(vcenter=0.0, vmin=-0.05, vmax=0.05)
+            for i, (data, label, cmap, norm) in enumerate(((rms, "RMS |z1| (rad, log)", "viridis", log),
+                                                           (np.clip(margin, -0.05, 0.05),
+                                                            "smallest margin Kc - |x1| (rad)", "RdYlGn", clip))):
                 ax = axs[i, j]
                 shown = np.where(np.isfinite(data), data, np.nan)
-                im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cmap)
+                im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cmap, norm=norm)
                 for iy in range(len(ys)):
                     for ix in range(len(xs)):
                         if margin[iy, ix] <= 0.0 or not np.isfinite(margin[iy, ix]):
