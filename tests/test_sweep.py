@@ -46,6 +46,7 @@ def test_an_initial_state_outside_the_constraint_set_is_refused():
 
 
 def test_grid_jobs_and_samples_are_what_the_axes_say():
+    assert parse_axis("heli_controller.k2=[[5,5]]") == parse_axis("k2=[[5,5]]")  # run/batch --set's name too
     s = Sweep((parse_axis("uncertainty=-0.6:0.6:3"), parse_axis("k2=[[5,5],[8,8]]")), ("irlc", "pd"))
     jobs = jobs_of(s)
     assert len(jobs) == 3 * 2 + 3  # PD has no IRLC gains: one job per scenario

@@ -36,6 +36,7 @@ import yaml
 from heli_control.controllers import CONTROLLERS
 from heli_control.experiment import Scenario
 from heli_control.quantizer import DELTA, U_MIN
+from heli_msgs_py.interface import NODE_NAMES
 from heli_msgs_py.params import ParamSpec
 from heli_sim.model import VOLTAGE_LIMIT
 
@@ -134,6 +135,7 @@ def parse_axis(text: str) -> Axis:
     """``name=a:b:n`` | ``name=a:b`` | ``name=v1,v2,...`` | ``name=[...]`` -> a checked :class:`Axis`."""
     name, sep, rhs = text.partition("=")
     name, rhs = name.strip(), rhs.strip()
+    name = name.removeprefix(f"{NODE_NAMES['controller']}.")  # run/batch --set's spelling: heli_controller.k1
     if not sep or not name or not rhs:
         raise ValueError(f"sweep: an axis is name=values (a:b:n, a:b, v1,v2,... or a YAML list), got {text!r}")
     spec = _spec(name)
