@@ -370,3 +370,25 @@ def test_replay_with_live_serves_the_bag_s_topics(tmp_path):
         replay.stop()
     assert all(payload in sent for _sub, _ts, payload in c.data)  # the recorded bytes, untouched
     assert "live view on ws://127.0.0.1:<any free port" in replay.output()
+
+
+def test_the_live_view_never_arms_the_driver():
+    """``heli_driver.armed`` is shown in the panel but a set is refused with the reason, no service called."""
+    import foxglove
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from heli_msgs_py.live_node import LiveNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=BASE_DOMAIN + 1)
+    node = LiveNode(context=ctx, parameter_overrides=[Parameter("port", value=0)])
+    try:
+        node._params["heli_driver"] = {"armed": (False, Parameter.Type.BOOL)}
+        got = node.set_parameters([foxglove.Parameter("heli_driver.armed", value=True)])
+        assert [(p.name, p.get_value()) for p in got] == [("heli_driver.armed", False)]
+        assert node.refused == 1 and node.sets == 1
+    finally:
+        node.on_shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

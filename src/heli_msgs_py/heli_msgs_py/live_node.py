@@ -13,7 +13,9 @@ so it never publishes on a loop topic (heli_msgs_py.guard sees nothing foreign).
   A node that does not answer within ``parameter_timeout`` is left out until it answers again (one
   stalled node never blocks the others' panel).  ``setParameters`` goes to the node's SetParameters
   service; a refused value keeps the old one, and the node's reason goes to the clients as a status
-  message.  Values changed since the last refresh are published to subscribed clients.
+  message.  Values changed since the last refresh are published to subscribed clients.  The driver's
+  ``armed`` is shown, never set from here: arming a spinning machine is ``heli arm`` (or the driver's
+  arm service), a deliberate act at the rig, not a click in a browser tab (:data:`NOT_FROM_HERE`).
 - **Time**: in lockstep (``/clock`` published) the plant time is broadcast and is the log time of every
   forwarded message; in real time the log time is the receive time.
 - **Connection graph**: which node publishes and subscribes each graph topic, refreshed with the
@@ -48,6 +50,9 @@ from .runner import main_for
 __all__ = ["LiveNode", "live_specs", "main", "to_ros_value"]
 
 _GRAPH_NODES = ",".join(NODE_NAMES[k] for k in ("sim", "driver", "controller", "quantizer"))
+#: Parameters the live view shows but does not set, with the reason it gives.
+NOT_FROM_HERE = {(NODE_NAMES["driver"], "armed"): "the driver is armed with `heli arm` (or its arm service), "
+                                                   "not from the live view"}
 
 
 def live_specs() -> list[ParamSpec]:
@@ -282,7 +287,8 @@ class LiveNode(Node):
                 self._status(f"{fp.name}: no such parameter (known: <node>.<name> of {', '.join(self._nodes)})")
                 continue
             value, ros_type = current
-            reason = self._set(node, name, to_ros_value(fp.get_value(), ros_type), ros_type)
+            reason = NOT_FROM_HERE.get((node, name)) or self._set(node, name, to_ros_value(fp.get_value(), ros_type),
+                                                                  ros_type)
             self.sets += 1
             if reason is None:
                 with self._lock:
@@ -330,6 +336,7 @@ class LiveNode(Node):
         self.server.stop()
 
     def destroy_node(self) -> None:
+        logging.getLogger("foxglove").removeHandler(self._sdk_log)
         self._reader.destroy_node()
         super().destroy_node()
 
