@@ -59,8 +59,15 @@ def test_a_late_loop_takes_the_newest_sample_instead_of_answering_the_backlog():
     """A step that overruns by 60 ms (30 periods; the HIL watchdog's 100 ms not reached) costs those samples
     once: the next step takes the newest sample in the board's buffer.  Answering every buffered one instead
     (1 ms a step here), the loop stayed behind for ~60 steps, each stale."""
+    overran = []
+
     def answer(ns, q):
-        time.sleep(0.06 if ns == 100 * 2_000_000 else 0.001)  # the 101st step overruns; every step costs 1 ms
+        # the first step from the 101st sample on overruns (on a loaded machine the 101st itself may be passed
+        # over for a newer one: a fresh-clone run had no overrun at all with ns == 100 T); every step costs 1 ms
+        late = not overran and ns >= 100 * 2_000_000
+        if late:
+            overran.append(ns)
+        time.sleep(0.06 if late else 0.001)
         return np.array([1.0, 0.0])
 
     loop, board, log, published = _loop(answer, duration=1.0)
