@@ -26,7 +26,7 @@ from . import JOINT_NAMES
 
 __all__ = [
     "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
-    "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "message_class", "stamp_ns",
+    "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "LIVE_QOS", "message_class", "stamp_ns",
     "stamp_from_ns", "make_joint_state", "fill_joint_state", "leading_stamp", "take_all",
     "read_joint_state", "NODE_NAMES", "LOOP_PUBLISHERS", "expected_text", "parse_expected", "GUARDED_TOPICS",
 ]
@@ -107,6 +107,10 @@ LOOP_WRITER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=Reliabi
 #: recorder's progress (heli_sim), so the queue stays short.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+#: The live view (heli_foxglove): best effort, so a loop writer spends no acknowledgement traffic on it (a
+#: plot can miss a sample; a bag cannot: the recorder reads RECORD_QOS).
+LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 #: Observers (tests, status line): reliable with a deep queue.
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)

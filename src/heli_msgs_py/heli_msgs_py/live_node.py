@@ -43,7 +43,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 
 from .bag import message_definition
 from .health import Health
-from .interface import NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
+from .interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
 from .params import ParamSpec, declare
 from .runner import main_for
 
@@ -189,7 +189,7 @@ class LiveNode(Node):
             watched = ch.has_sinks()
             if watched and topic not in self._subs and topic != TOPICS["clock"]:
                 self._subs[topic] = self._reader.create_subscription(message_class(self._types[topic]), topic,
-                                                                     _untaken, RECORD_QOS, raw=True)
+                                                                     _untaken, _qos_for(topic), raw=True)
             elif not watched and topic in self._subs:
                 self._reader.destroy_subscription(self._subs.pop(topic))
         self._publish_graph(graph)
@@ -339,6 +339,12 @@ class LiveNode(Node):
         logging.getLogger("foxglove").removeHandler(self._sdk_log)
         self._reader.destroy_node()
         super().destroy_node()
+
+
+def _qos_for(topic: str):
+    """Best effort for the loop's topics (no acknowledgements asked of their writers); /diagnostics and the
+    other transient-local ones as the recorder reads them."""
+    return RECORD_QOS if topic in (TOPICS["diagnostics"], TOPICS["parameter_events"]) else LIVE_QOS
 
 
 def _untaken(_msg) -> None:
