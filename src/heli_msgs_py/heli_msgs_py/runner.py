@@ -11,9 +11,9 @@ driver writes 0 V there, every node's last /diagnostics is marked final); a node
 with ``drained()`` (the recorder) keeps receiving until it has everything, for at
 most its ``drain_seconds``.  Before the nodes are destroyed, every reliable publisher
 waits (at most :data:`ACK_WAIT` s in all) until its readers have acknowledged what it
-sent: a message still in flight when the participant goes is lost — a loaded
-recorder learned that the participant had left before it read the final report,
-and dropped the report as from an unknown writer.
+sent: a message not yet acknowledged when the participant goes can be lost (a
+loaded fresh-clone run's composed lockstep recording lacked heli_sim's final report
+after the 0.1 s the way out used to wait).
 """
 
 from __future__ import annotations

@@ -48,6 +48,7 @@ from .sensor import SENSORS, Sensor, sensor_model
 
 __all__ = ["SimNode", "sim_specs", "main"]
 
+
 def sim_specs() -> list[ParamSpec]:
     return [
         ParamSpec("rate_hz", 500.0, "plant step rate, Hz (step T = 1/rate_hz)", lo=1.0, hi=10000.0, read_only=True),
