@@ -83,6 +83,16 @@ def domain(text: str) -> int:
     return v
 
 
+def workers(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"workers must be an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"workers must be at least 1, got {v}")
+    return v
+
+
 def port(text: str) -> int:
     try:
         v = int(text)
@@ -220,7 +230,7 @@ def cmd_sweep(args) -> int:
         print(f"heli: {e}", file=sys.stderr)
         return EXIT_USAGE
     out = Path(args.out) if args.out else runs_dir() / f"sweep-{args.study or sw.sweep_key(jobs)}"
-    done = len(sw._read_journal(out / sw.JOURNAL))
+    done = len(sw.read_journal(out / sw.JOURNAL))
     print(f"heli: sweep of {len(jobs)} jobs ({', '.join(spec.controllers)}) into {out}"
           + (f"; {done} done before: resuming" if done else "")
           + (f"; on {args.scheduler}" if args.scheduler else f"; {args.workers or os.cpu_count()} processes"),
@@ -229,9 +239,12 @@ def cmd_sweep(args) -> int:
     try:
         rows = sw.run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler)
     except KeyboardInterrupt:
-        left = len(jobs) - len(sw._read_journal(out / sw.JOURNAL))
+        left = len(jobs) - len(sw.read_journal(out / sw.JOURNAL))
         print(f"heli: sweep interrupted, {left} jobs left: the same command resumes it", file=sys.stderr)
         return 130
+    except (RuntimeError, OSError) as e:  # no Dask, a scheduler that cannot be reached, a full disk
+        print(f"heli: sweep stopped: {e}; the finished jobs are in {out / sw.JOURNAL}", file=sys.stderr)
+        return 1
     wall = time.monotonic() - t0
     paths = sw.write_outputs(rows, spec, out, args.axes, title=args.study or "")
     print(sw.format_summary(rows))
@@ -328,8 +341,10 @@ def cmd_replay(args) -> int:
     live = None
     if args.live is not None:  # the live view beside the player: Foxglove shows the replayed topics
         print(_live_line(args.live_host, args.live), flush=True)
+        from .procs import die_with_parent
+
         live = subprocess.Popen([sys.executable, "-m", LIVE.module, "--ros-args", "-p",
-                                 f"port:={args.live}", "-p", f"host:={args.live_host}"])
+                                 f"port:={args.live}", "-p", f"host:={args.live_host}"], preexec_fn=die_with_parent)
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     dds.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -543,7 +558,7 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--samples", type=int, default=0, help="random draws of the range axes (a:b)")
     sw.add_argument("--seed", type=int, default=0, help="the draws' seed")
     sw.add_argument("--axes", nargs=2, metavar=("X", "Y"), help="the heat maps' axes (default: the first two)")
-    sw.add_argument("--workers", type=int, help="local processes (default: every core)")
+    sw.add_argument("--workers", type=workers, help="local processes (default: every core)")
     sw.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed cluster instead")
     sw.add_argument("--out", help="output directory (default: runs/sweep-<study or the sweep's key>: the same "
                                   "command resumes there)")

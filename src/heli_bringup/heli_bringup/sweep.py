@@ -41,7 +41,7 @@ from heli_msgs_py.params import ParamSpec
 from heli_sim.model import VOLTAGE_LIMIT
 
 __all__ = ["SCENARIO_SPECS", "Axis", "Sweep", "parse_axis", "jobs_of", "run_job", "run_sweep", "summary",
-           "STUDIES", "disturbance_bound", "JOURNAL"]
+           "STUDIES", "disturbance_bound", "JOURNAL", "read_journal"]
 
 JOURNAL = "results.jsonl"
 
@@ -273,7 +273,8 @@ def _envelope(tr) -> dict:
     return out
 
 
-def _read_journal(path: Path) -> dict[str, dict]:
+def read_journal(path: Path) -> dict[str, dict]:
+    """The finished jobs in a journal, by key (a line cut short by a kill is not one)."""
     done = {}
     if not path.is_file():
         return done
@@ -315,7 +316,7 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
     jobs = jobs_of(sweep)
     out.mkdir(parents=True, exist_ok=True)
     journal = out / JOURNAL
-    done = _read_journal(journal)
+    done = read_journal(journal)
     todo = [j for j in jobs if j["key"] not in done]
     bar = _Progress(len(jobs), len(jobs) - len(todo)) if progress else None
     if journal.is_file() and journal.stat().st_size and not journal.read_bytes().endswith(b"\n"):
