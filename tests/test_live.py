@@ -28,6 +28,18 @@ def _port(proc, timeout=60.0) -> int:
     return int(re.search(r"serving ws://[\d.]+:(\d+)", proc.output()).group(1))
 
 
+def _settled(port: int, topics=("/heli/joint_states", "/heli/reference", "/heli/voltage_command",
+                                 "/heli/voltage_quantized", "/heli/controller/state")) -> None:
+    """Wait until the live node has a channel for each of ``topics``: a client that connects while a channel
+    is being created can find it unknown to its session (foxglove-sdk 0.30.3; see the replay test)."""
+    c = Client(port)
+    try:
+        c.pump(lambda: all(t in c.channels for t in topics), timeout=60)
+    finally:
+        c.close()
+    time.sleep(0.5)
+
+
 class Client:
     """A Foxglove WebSocket client: what it received, by kind."""
 
@@ -90,6 +102,7 @@ def live_graph():
     try:
         port = _port(g)
         g.wait_for("graph up", timeout=60)
+        _settled(port)
         yield g, port, probe, seen
     finally:
         g.stop()
@@ -114,15 +127,17 @@ def test_a_client_gets_the_graph_s_measurements_as_the_sim_published_them(live_g
 
     decode = DecoderFactory().decoder_for("cdr", Schema(id=1, name=js["schemaName"], encoding="ros2msg",
                                                         data=js["schema"].encode()))
-    matched = 0
+    decoded = []
     for sub, _ts, payload in c.data:
         assert sub == 5
         m = decode(payload)
-        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-        if ns in seen:  # the same measurement the probe got over ROS
-            assert (tuple(m.position), tuple(m.velocity)) == seen[ns]
-            matched += 1
-    assert matched >= 40, (matched, len(c.data))
+        decoded.append((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m))
+    end = time.monotonic() + 20
+    while not all(ns in seen for ns, _m in decoded):  # the probe (reliable) may still be behind the client
+        assert time.monotonic() < end, [ns for ns, _m in decoded if ns not in seen]
+        time.sleep(0.05)
+    for ns, m in decoded:  # each the same measurement the probe got over ROS
+        assert (tuple(m.position), tuple(m.velocity)) == seen[ns]
 
 
 def _controller_k1(probe) -> list[float]:
@@ -217,7 +232,9 @@ def test_in_lockstep_the_plant_time_is_the_clients_time_and_every_log_time():
     the plant time of its own stamp."""
     g = Graph("--lockstep", "--duration", "60", "--live", "0", domain=BASE_DOMAIN + 1)
     try:
-        c = Client(_port(g))
+        port = _port(g)
+        _settled(port, ("/heli/joint_states", "/clock"))
+        c = Client(port)
         times = []
         try:
             c.pump(lambda: "/heli/joint_states" in c.channels)
@@ -359,13 +376,22 @@ def test_replay_with_live_serves_the_bag_s_topics(tmp_path):
     replay = Proc([sys.executable, "-m", "heli_bringup", "replay", str(tmp_path / "bag"), "--loop", "--live", "0",
                    "--wait-for-subscribers", "5"], domain=BASE_DOMAIN + 1)
     try:
-        c = Client(_port(replay))
-        try:
-            c.pump(lambda: TOPICS["joint_states"] in c.channels)
-            c.send("subscribe", subscriptions=[{"id": 2, "channelId": c.channels[TOPICS["joint_states"]]["id"]}])
-            c.pump(lambda: len(c.data) >= 20)
-        finally:
-            c.close()
+        port = _port(replay)
+        for attempt in range(3):
+            # foxglove-sdk 0.30.3: a channel created while a client registers can be advertised to that client
+            # and still be unknown to its session (the subscribe answered by the status "Unknown channel ID: 1";
+            # 1 run in ~25 here, and a fresh-clone run): the replay's topics appear right as the client
+            # connects, so reconnect, as the Foxglove app's user would
+            c = Client(port)
+            try:
+                c.pump(lambda: TOPICS["joint_states"] in c.channels)
+                c.send("subscribe", subscriptions=[{"id": 2, "channelId": c.channels[TOPICS["joint_states"]]["id"]}])
+                c.pump(lambda: len(c.data) >= 20 or c.reply("status") is not None)
+            finally:
+                c.close()
+            if len(c.data) >= 20:
+                break
+            assert attempt < 2 and "unknown channel" in c.reply("status")["message"].lower(), c.ops
     finally:
         replay.stop()
     assert all(payload in sent for _sub, _ts, payload in c.data)  # the recorded bytes, untouched
