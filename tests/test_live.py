@@ -318,7 +318,9 @@ def test_a_client_that_never_reads_costs_bounded_memory_and_the_others_keep_rece
             rss.append(_rss_mib(pid))
             n = len(watcher.data)
             watcher.pump(lambda: len(watcher.data) >= n + 20)  # the others keep receiving
-        g.wait_for("outbox for client", timeout=30)  # the SDK's report, in the node's log (and /diagnostics)
+        # the SDK's report, in the node's log (and /diagnostics): once the kernel's socket buffers (up to a few
+        # MB at ~0.3 MB/s here) and the client's queue are full -- seconds, longer on a loaded machine
+        g.wait_for("outbox for client", timeout=120)
     finally:
         watcher.close()
         silent.close()
