@@ -109,7 +109,12 @@ REPEATED = ("realtime_500_separate", "realtime_1000_composed", "live_500_separat
 
 def _median_run(n: int, duration: float, composed: bool, rate: float) -> dict:
     """``n`` real-time runs; the one with the median fresh fraction, with every run's fraction."""
-    runs = [_graph(duration, lockstep=False, composed=composed, rate=rate) for _ in range(n)]
+    return _median_of([_graph(duration, lockstep=False, composed=composed, rate=rate) for _ in range(n)])
+
+
+def _median_of(runs: list[dict]) -> dict:
+    """The run with the median fresh fraction, with every run's fraction (``fresh_pct_runs``)."""
+    n = len(runs)
     fresh = [r["fresh_pct"] for r in runs]
     order = sorted(range(n), key=lambda i: (math.isnan(fresh[i]), fresh[i]))
     out = dict(runs[order[n // 2]])
@@ -179,12 +184,7 @@ def _live(duration: float) -> dict:
 
 
 def _median_live(n: int, duration: float) -> dict:
-    runs = [_live(duration) for _ in range(n)]
-    fresh = [r["fresh_pct"] for r in runs]
-    order = sorted(range(n), key=lambda i: (math.isnan(fresh[i]), fresh[i]))
-    out = dict(runs[order[n // 2]])
-    out["fresh_pct_runs"] = fresh
-    return out
+    return _median_of([_live(duration) for _ in range(n)])
 
 
 def _controllers(duration: float) -> dict:

@@ -73,34 +73,27 @@ def rate(text: str) -> float:
     return _checked(text, "rate", lambda v: 0.0 < v <= 1000.0, "in (0, 1000]")
 
 
-def domain(text: str) -> int:
+def _integer(text: str, what: str, ok, allowed: str) -> int:
+    """An integer argument, or argparse's error naming ``what`` and the ``allowed`` values."""
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"domain must be an integer, got {text!r}") from None
-    if not 0 <= v <= 232:
-        raise argparse.ArgumentTypeError(f"domain must be in [0, 232] (Fast DDS's range), got {text}")
+        raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
+    if not ok(v):
+        raise argparse.ArgumentTypeError(f"{what} must be {allowed}, got {v}")
     return v
+
+
+def domain(text: str) -> int:
+    return _integer(text, "domain", lambda v: 0 <= v <= 232, "in [0, 232] (Fast DDS's range)")
 
 
 def workers(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"workers must be an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"workers must be at least 1, got {v}")
-    return v
+    return _integer(text, "workers", lambda v: v >= 1, "at least 1")
 
 
 def port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"port must be an integer, got {text!r}") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"port must be in [0, 65535], got {text}")
-    return v
+    return _integer(text, "port", lambda v: 0 <= v <= 65535, "in [0, 65535]")
 
 
 #: The live view's default port (Foxglove's).
