@@ -9,6 +9,7 @@ heli_driver:
     hil_watchdog_timeout: 0.1  # s: the board turns the outputs off if the driver stops reloading it
     voltage_limit: 18.0        # V, each motor (amplifier: 18 V recommended, 24 V maximum)
     command_timeout: 0.02      # s without a fresh command -> 0 V (at most 0.05)
+    command_loss_trip: 0.0     # s without commands after they flowed: latched trip (0: never; run --only sets 0.2)
     pitch_limit: 0.5           # rad: trip (latched) beyond; the controller's constraint Kc is 0.368
     yaw_limit: 0.45            # rad: trip beyond; Kc is 0.281
     current_limit: 1.8         # A per motor (amplifier peak 2 A, continuous 0.5 A)
@@ -26,6 +27,7 @@ heli_driver:
     emulated_fault: ""
     emulated_fault_after: 0.0
     emulated_trace: ""
+    remote_nodes: ""           # read-only: the graph's nodes on the other host (run --only sets it)
     expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only: the driver will not arm, and trips, while any other node publishes there
 heli_controller:
   ros__parameters:

@@ -100,6 +100,20 @@ def port(text: str) -> int:
 LIVE_PORT = 8765
 
 
+def node_list(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"want NODE[,NODE...], got {text!r}")
+    return names
+
+
+def hosts(text: str) -> tuple[str, ...]:
+    names = tuple(h.strip() for h in text.replace(";", ",").split(",") if h.strip())
+    if not names or any(" " in h for h in names):
+        raise argparse.ArgumentTypeError(f"want HOST[,HOST...], got {text!r}")
+    return names
+
+
 def _live_options(p) -> None:
     p.add_argument("--live", nargs="?", type=port, const=LIVE_PORT, metavar="PORT",
                    help=f"serve the graph to Foxglove (heli_foxglove) on PORT (default {LIVE_PORT}); README 'Live view'")
@@ -167,7 +181,7 @@ def cmd_batch(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .orchestrate import EXIT_REFUSED, Refused, RunOptions, network_line, ros_environment, run_graph
+    from .orchestrate import EXIT_REFUSED, Refused, RunOptions, network_line, ros_environment, run_graph, split
     from .paths import config_dir, new_run_dir
 
     record = args.record
@@ -180,13 +194,24 @@ def cmd_run(args) -> int:
                      params=args.params, sets=args.sets, record=record, hardware=hardware,
                      emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated),
                      wait_for_reset=hardware and args.wait_for_reset, rt=hardware and args.rt,
-                     domain=args.domain, preflight=args.preflight, live=args.live, live_host=args.live_host)
+                     domain=args.domain, preflight=args.preflight, live=args.live, live_host=args.live_host,
+                     only=args.only, discovery=args.discovery, peers=args.peers)
+    if opt.only and hardware and not args.composed:
+        opt.composed = False  # each node of a split graph in its own process
+    try:
+        here, elsewhere = split(opt)
+    except ValueError as e:
+        print(f"heli: {e}", file=sys.stderr)
+        return EXIT_USAGE
     mode = "lockstep" if opt.lockstep else "real time"
     what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
             f"{', armed once the graph is up' if opt.arm else ', disarmed: arm with heli arm'})" if hardware
             else "sim graph")
     print(f"heli: {what}, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
           f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
+    if elsewhere:
+        print(f"heli: this side runs {', '.join(here) or 'no loop node'}; the other side (another host, or another "
+              f"heli run) runs {', '.join(elsewhere)}", flush=True)
     print(f"heli: {network_line(ros_environment(opt))}; config from {config_dir()}", flush=True)
     if opt.live is not None:
         print(_live_line(opt.live_host, opt.live), flush=True)
@@ -575,6 +600,14 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--out", help="with --report: directory for metrics and figures (default: BAG/report)")
         _report_options(p)
         p.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of every process (default: the environment's)")
+        p.add_argument("--discovery", choices=("subnet", "localhost"),
+                       help="ROS_AUTOMATIC_DISCOVERY_RANGE of every process (default: the environment's; a whole "
+                            "sim graph: localhost)")
+        p.add_argument("--peers", type=hosts, default=(), metavar="HOST[,HOST]",
+                       help="ROS_STATIC_PEERS: hosts to discover by unicast (where multicast does not reach)")
+        p.add_argument("--only", type=node_list, default=(), metavar="NODE[,NODE]",
+                       help=f"start only these nodes (of {nodes}, heli_foxglove); the others run on another host "
+                            f"(README 'Two PCs')")
         _live_options(p)
         p.add_argument("--preflight", type=seconds, default=2.0, metavar="S",
                        help="look this long for another graph in the domain before starting; refuse if one is "

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from heli_driver.loop import EXIT_TRIPPED
 from heli_msgs_py import dds
-from heli_msgs_py.interface import parse_expected
+from heli_msgs_py.interface import NODE_NAMES, parse_expected
 from heli_msgs_py.recorder_node import EXIT_IO
 
 from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, LIVE, RECORDER, expected_publishers, node_names
@@ -135,6 +135,9 @@ class RunOptions:
     preflight: float = 2.0  # s to look for another graph in the domain before starting anything (0: none)
     live: int | None = None  # port of the live view (heli_foxglove), None: none
     live_host: str = "127.0.0.1"  # its bind address
+    only: tuple[str, ...] = ()  # the graph's nodes this run starts (--only; empty: all); the others run elsewhere
+    discovery: str | None = None  # subnet | localhost: ROS_AUTOMATIC_DISCOVERY_RANGE (None: the environment's)
+    peers: tuple[str, ...] = ()  # ROS_STATIC_PEERS (hosts discovered by unicast)
 
 
 #: Exit codes of run_graph beyond 0 / 1 (a node failed) / 130 / 143 (signals); 2 is the CLI's (usage).
@@ -148,6 +151,11 @@ RT_PRIORITY = 50
 RECORDER_GRACE = 20.0
 #: Plant seconds a recording is assumed to last when the run has no duration (the hardware graph).
 UNBOUNDED_RECORDING_S = 600.0
+#: The driver's command_loss_trip when its quantizer runs elsewhere (--only): 100 periods without a command
+#: latch a trip, so a link that comes back does not hand the helicopter back to the other host by itself.
+SPLIT_COMMAND_LOSS_TRIP = 0.2
+#: s without /diagnostics from a node on the other side (they come every second) before saying so.
+SILENCE_WARNING = 3.0
 
 
 def check_free_space(bag: Path, opt: RunOptions) -> None:
@@ -170,12 +178,17 @@ class Refused(RuntimeError):
 
 
 def ros_environment(opt: RunOptions, base: dict | None = None) -> dict:
-    """The environment of every process of the run: ``--domain`` as ROS_DOMAIN_ID; a sim graph needs no
-    network, so it discovers on this machine only unless ROS_AUTOMATIC_DISCOVERY_RANGE is set."""
+    """The environment of every process of the run: ``--domain`` as ROS_DOMAIN_ID, ``--discovery`` as
+    ROS_AUTOMATIC_DISCOVERY_RANGE, ``--peers`` as ROS_STATIC_PEERS; a whole sim graph needs no network, so
+    it discovers on this machine only unless the range is set (a graph split with --only: the network's)."""
     env = dict(os.environ if base is None else base)
     if opt.domain is not None:
         env["ROS_DOMAIN_ID"] = str(opt.domain)
-    if not opt.hardware and not env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
+    if opt.discovery is not None:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = opt.discovery.upper()
+    if opt.peers:
+        env["ROS_STATIC_PEERS"] = ";".join(opt.peers)
+    if not opt.hardware and not opt.only and not env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return env
 
@@ -188,6 +201,26 @@ def network_line(env: dict) -> str:
 
 def graph_of(opt: RunOptions):
     return GRAPHS["hardware" if opt.hardware else "sim"]
+
+
+def split(opt: RunOptions) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(here, elsewhere)``: the graph's nodes this run starts and those another orchestrator runs
+    (``--only``, checked: ValueError naming what is wrong)."""
+    names = node_names(graph_of(opt))
+    if not opt.only:
+        return names, ()
+    observers = {RECORDER.name: (opt.record, "--record DIR"), LIVE.name: (opt.live is not None, "--live")}
+    for n in opt.only:
+        if n in observers and not observers[n][0]:
+            raise ValueError(f"--only {n}: it needs {observers[n][1]} (which starts it on this side)")
+        if n not in names and n not in observers:
+            raise ValueError(f"--only: unknown node {n!r} (this graph's: {', '.join([*names, *observers])})")
+    here = tuple(n for n in names if n in opt.only)
+    if opt.composed:
+        raise ValueError("--only runs each node in its own process: drop --composed")
+    if not here and not opt.record and opt.live is None:
+        raise ValueError("--only: no node of the graph to run here")
+    return here, tuple(n for n in names if n not in here)
 
 
 def parse_sets(sets: list[str], graph=GRAPHS["sim"]) -> dict[str, list[tuple[str, str]]]:
@@ -249,6 +282,11 @@ def build_children(opt: RunOptions) -> list[Child]:
         "heli_controller": [f"controller:={opt.controller}"],
         "heli_quantizer": [],
     }
+    here, elsewhere = split(opt)
+    if elsewhere and "heli_driver" in here:  # the rest of the loop is on another host
+        base["heli_driver"].append(f"remote_nodes:={','.join(elsewhere)}")
+        if NODE_NAMES["quantizer"] in elsewhere:
+            base["heli_driver"].append(f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}")
     extra_files = []
     for f in opt.params:
         extra_files += ["--params-file", str(Path(f).resolve())]
@@ -282,7 +320,7 @@ def build_children(opt: RunOptions) -> list[Child]:
         argv += extra_files + ["--params-file", str(overrides)]
         return [Child("heli_composed", argv, nodes=node_names(graph), temp_files=[overrides])] + observers
     children = []
-    for n in graph:
+    for n in (n for n in graph if n.name in here):
         argv = [py, "-m", n.module, "--ros-args"]
         for cfg in n.configs:
             argv += ["--params-file", str(config / cfg)]
@@ -341,7 +379,7 @@ def _override_file(per_node: dict[str, list[str]]) -> Path:
 class Monitor:
     """The orchestrator's own node: discovery and /diagnostics for the status line."""
 
-    def __init__(self, arm_client: bool = False, env: dict | None = None):
+    def __init__(self, arm_client: bool = False, env: dict | None = None, name: str = "heli_orchestrator"):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
@@ -355,12 +393,13 @@ class Monitor:
         os.environ.update(env or {})
         try:
             dds.init(signal_handler_options=SignalHandlerOptions.NO)
-            self.node = rclpy.create_node("heli_orchestrator")
+            self.node = rclpy.create_node(name)
         finally:
             os.environ.clear()
             os.environ.update(saved)
         self.rclpy = rclpy
         self.status: dict[str, dict[str, str]] = {}
+        self.heard: dict[str, float] = {}  # node -> when its last /diagnostics arrived (monotonic)
         self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
         self._arm = None
         if arm_client:  # made before the executor spins: one added later from this thread was never answered
@@ -378,8 +417,10 @@ class Monitor:
             self.ex.spin_once(timeout_sec=0.05)
 
     def _on_diag(self, msg) -> None:
+        now = time.monotonic()
         for s in msg.status:
             self.status[s.name] = {kv.key: kv.value for kv in s.values}
+            self.heard[s.name] = now
 
     def spin(self, seconds: float) -> None:
         time.sleep(seconds)  # callbacks run on the monitor's own thread
@@ -420,9 +461,8 @@ class Monitor:
         from heli_msgs_py.interface import LOOP_PUBLISHERS, TOPICS
 
         found = []
-        if expected is None:
-            me = self.node.get_name()
-            found += [f"node {n}" for n in sorted(set(self.node.get_node_names()) & set(names)) if n != me]
+        me = self.node.get_name()
+        found += [f"node {n}" for n in sorted(set(self.node.get_node_names()) & set(names)) if n != me]
         for key in LOOP_PUBLISHERS:
             topic = TOPICS[key]
             infos = self.node.get_publishers_info_by_topic(topic)
@@ -435,11 +475,12 @@ class Monitor:
                     found.append(f"{info.node_namespace.rstrip('/')}/{info.node_name} publishing {topic}".lstrip("/"))
         return sorted(set(found))
 
-    def preflight(self, names, seconds: float) -> list[str]:
-        """Look at the domain for up to ``seconds`` (discovery of existing nodes takes 0.1-3 s here)."""
+    def preflight(self, names, seconds: float, expected: dict[str, str] | None = None) -> list[str]:
+        """Look at the domain for up to ``seconds`` (discovery of existing nodes takes 0.1-3 s here);
+        ``expected``: the loop topics' publishers that may be there already (the other side of --only)."""
         end = time.monotonic() + seconds
         while True:
-            found = self.others(names)
+            found = self.others(names, expected)
             if found or time.monotonic() >= end:
                 return found
             time.sleep(0.1)
@@ -469,6 +510,85 @@ class Monitor:
         self.rclpy.try_shutdown()
 
 
+#: The orchestrator's node name (a run of part of the graph adds its nodes' names: heli_orchestrator_driver).
+ORCHESTRATOR = "heli_orchestrator"
+
+
+def orchestrator_name(here, children, elsewhere) -> str:
+    if not elsewhere:
+        return ORCHESTRATOR
+    names = list(here) or [n for c in children for n in c.nodes]
+    return "_".join([ORCHESTRATOR, *(n.removeprefix("heli_") for n in names)])
+
+
+def _wait_for_nodes(monitor: Monitor, children, names, stop_requested, expired) -> int:
+    """Wait until ``names`` are discovered, a child dies or a stop is asked (0), or ``expired()`` gives a
+    reason (1, said)."""
+    while not monitor.discovered(names) and not stop_requested:
+        if any(c.proc.poll() is not None for c in children):
+            return 0  # the caller's loop reports the dead node
+        why = expired()
+        if why:
+            print(f"heli: {why} (have {sorted(monitor.node.get_node_names())})", file=sys.stderr)
+            return 1
+        monitor.spin(0.1)
+    return 0
+
+
+class OtherSide:
+    """The graph's nodes another orchestrator runs (--only), as this side sees them: a node that leaves
+    the graph, or whose /diagnostics (every second) stop for SILENCE_WARNING s, is said once; when the
+    plant is over there and leaves, this side's run ends (:meth:`check`'s exit code)."""
+
+    def __init__(self, monitor: Monitor, elsewhere, remote_plant: str | None):
+        self.monitor = monitor
+        self.elsewhere = tuple(elsewhere)
+        self.plant = remote_plant
+        self.up = set(self.elsewhere) if monitor.discovered(self.elsewhere) else set()
+        self.silent: dict[str, float] = {}  # node -> when it was last heard, for the silent ones
+        self._last = 0.0
+
+    def check(self, lead: str = "") -> int | None:
+        """Say what changed over there; the run's exit code once the remote plant has left, else None."""
+        now = time.monotonic()
+        if not self.elsewhere or now - self._last < 0.5:
+            return None
+        self._last = now
+        present = set(self.monitor.node.get_node_names())
+        self.up |= set(self.elsewhere) & present
+        for n in sorted(self.up - present):
+            self.up.discard(n)
+            if n == self.plant:
+                return self._plant_left(lead)
+            print(f"{lead}heli: {n} (the other side) left the graph; this side goes on", file=sys.stderr)
+        for n in self.elsewhere:
+            heard = self.monitor.heard.get(n)
+            if heard is None:
+                continue
+            if now - heard > SILENCE_WARNING and n not in self.silent:
+                self.silent[n] = heard
+                print(f"{lead}heli: WARNING: nothing from {n} (the other side) for {now - heard:.1f} s: the link "
+                      f"or that host is down; waiting (its nodes and the driver act on their own)", file=sys.stderr)
+            elif now - heard <= SILENCE_WARNING and n in self.silent:
+                print(f"{lead}heli: {n} heard again after {heard - self.silent.pop(n):.1f} s", file=sys.stderr)
+        return None
+
+    def _plant_left(self, lead: str) -> int:
+        from heli_msgs_py.counts import FINAL_KEY
+
+        last = self.monitor.status.get(self.plant, {})
+        if last.get("trip", "-") != "-":
+            print(f"{lead}heli: the run ends: {self.plant} (the other side) tripped ({last['trip']}) and stopped",
+                  file=sys.stderr)
+            return EXIT_TRIPPED_RUN
+        if last.get(FINAL_KEY) == "true":
+            print(f"{lead}heli: {self.plant} (the other side) finished; stopping this side", flush=True)
+            return 0
+        print(f"{lead}heli: {self.plant} (the other side) left the graph without its final report (the link, or a "
+              f"crash over there); stopping this side", file=sys.stderr)
+        return 1
+
+
 def run_graph(opt: RunOptions, result: dict | None = None) -> int:
     """Run the graph until the plant finishes, a node dies, or a signal; returns the exit code.
 
@@ -486,12 +606,17 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
     failed: tuple[str, int] | None = None
     try:
         env = ros_environment(opt)
-        monitor = Monitor(arm_client=opt.arm, env=env)
         graph = graph_of(opt)
+        here, elsewhere = split(opt)
+        monitor = Monitor(arm_client=opt.arm, env=env, name=orchestrator_name(here, children, elsewhere))
         mine = parse_expected(expected_publishers(graph))
         if opt.preflight > 0:
-            found = monitor.preflight([*node_names(graph), RECORDER.name, LIVE.name, monitor.node.get_name()],
-                                      opt.preflight)
+            if elsewhere:  # the other side's nodes may be up already: only this side's names must be free
+                names = [*here, *(n for c in children for n in c.nodes if n not in here), ORCHESTRATOR]
+                theirs = {t: n for t, n in mine.items() if n in elsewhere}
+            else:
+                names, theirs = [*node_names(graph), RECORDER.name, LIVE.name], None
+            found = monitor.preflight([*names, monitor.node.get_name()], opt.preflight, theirs)
             if found:
                 raise Refused(f"{network_line(env).split(',')[0]} is in use: {', '.join(found)}. Another graph "
                               f"runs in this domain: pick a free one with --domain N (or ROS_DOMAIN_ID), see README "
@@ -504,29 +629,28 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 if time.monotonic() - t0 > opt.discovery_timeout:
                     break
                 monitor.spin(0.05)
-        plant = children[0]
-        for c in children[1:]:  # the plant last: it starts with its consumers up (less start-up load, too)
-            if c.proc is None:
-                c.start(env)
-        waiting_for = [n for c in children[1:] for n in c.nodes]
+        plant = children[0] if graph[0].name in children[0].nodes else None  # None: on the other side
+        consumers = [c for c in children if c is not plant and c.proc is None]
+        for c in consumers:  # the plant last: it starts with its consumers up (less start-up load, too)
+            c.start(env)
+        waiting_for = [n for c in consumers for n in c.nodes]
         while not monitor.discovered(waiting_for) and not stop_requested:
-            if time.monotonic() - t0 > opt.discovery_timeout or any(c.proc.poll() is not None for c in children[1:]):
+            if time.monotonic() - t0 > opt.discovery_timeout or any(c.proc.poll() is not None for c in consumers):
                 break
             monitor.spin(0.05)
-        plant.start(env)
+        if plant is not None:
+            plant.start(env)
         expected = [n for c in children for n in c.nodes]
-        while not monitor.discovered(expected):
-            monitor.spin(0.1)
-            dead = [c for c in children if c.proc.poll() is not None]
-            if dead or stop_requested:
-                break
-            if time.monotonic() - t0 > opt.discovery_timeout:
-                print(f"heli: graph not discovered after {opt.discovery_timeout:g} s "
-                      f"(have {sorted(monitor.node.get_node_names())})", file=sys.stderr)
-                code = 1
-                break
-        else:
-            print(f"heli: graph up ({', '.join(expected)}) in {time.monotonic() - t0:.1f} s", flush=True)
+        code = _wait_for_nodes(monitor, children, expected, stop_requested, lambda: (
+            time.monotonic() - t0 > opt.discovery_timeout and f"graph not discovered after {opt.discovery_timeout:g} s"))
+        if code == 0 and elsewhere and not stop_requested:
+            print(f"heli: this side up ({', '.join(expected)}) in {time.monotonic() - t0:.1f} s; waiting for the "
+                  f"other side's {', '.join(elsewhere)}", flush=True)
+            code = _wait_for_nodes(monitor, children, [*expected, *elsewhere], stop_requested, lambda: (
+                opt.timeout is not None and time.monotonic() - t0 > opt.timeout
+                and f"the other side's nodes not discovered after {opt.timeout:g} s"))
+        if code == 0 and not stop_requested and not any(c.proc.poll() is not None for c in children):
+            print(f"heli: graph up ({', '.join([*expected, *elsewhere])}) in {time.monotonic() - t0:.1f} s", flush=True)
             for c in children:
                 c.sample_cpu()
                 c.cpu_up = (c.cpu_s, c.wall_s)
@@ -539,6 +663,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                     code = 1
                 else:
                     print("heli: driver armed", flush=True)
+        other_side = OtherSide(monitor, elsewhere, graph[0].name if plant is None else None)
         tty = sys.stdout.isatty()
         last_line = last_look = 0.0
         warned: set[str] = set()
@@ -551,6 +676,10 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                     warned.update(new)
                     print(("\n" if tty else "") + f"heli: WARNING: foreign publisher on the loop: {', '.join(new)} "
                           f"(another graph in this domain, or a stray ros2 topic pub?)", file=sys.stderr)
+            ended = other_side.check("\n" if tty else "")
+            if ended is not None:  # the plant, on the other side, has gone: this side's run is over
+                code = ended
+                break
             if opt.timeout is not None and time.monotonic() - t0 > opt.timeout:
                 print(f"heli: run not finished after {opt.timeout:g} s of wall time", file=sys.stderr)
                 code = 1
@@ -579,7 +708,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                   f"{rec.get('safe_until', 'its last flush')}; stopping the graph. `heli bag recover "
                   f"{opt.record}` makes it a whole bag", file=sys.stderr)
             code = EXIT_RECORDING
-        elif failed is not None and opt.hardware and failed == (plant.name, EXIT_TRIPPED):
+        elif failed is not None and opt.hardware and plant is not None and failed == (plant.name, EXIT_TRIPPED):
             # the driver node's report (composed, the process holds three nodes: its name is not the node's)
             trip = monitor.status.get(graph_of(opt)[0].name, {}).get("trip", "see the driver's log")
             print(f"heli: the run ends: the driver tripped ({trip}); 0 V, amplifiers off "

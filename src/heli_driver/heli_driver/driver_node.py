@@ -60,6 +60,9 @@ def driver_specs() -> list[ParamSpec]:
                   hi=safety.MAX_VOLTAGE),
         ParamSpec("command_timeout", d.command_timeout, "0 V when no fresh command for this long, s", lo=0.002,
                   hi=safety.MAX_COMMAND_TIMEOUT),
+        ParamSpec("command_loss_trip", d.command_loss_trip, "trip (latched) when commands that were flowing since "
+                  "arming stop for this long, s (0: never, the watchdog's 0 V holds until they resume; a graph split "
+                  "across hosts, run --only, sets 0.2)", lo=0.0, hi=safety.MAX_COMMAND_LOSS),
         ParamSpec("pitch_limit", d.pitch_limit, "trip when |pitch| exceeds this, rad", lo=0.01, hi=1.2),
         ParamSpec("yaw_limit", d.yaw_limit, "trip when |yaw| exceeds this, rad", lo=0.01, hi=3.2),
         ParamSpec("current_limit", d.current_limit, "trip when a motor current exceeds this, A", lo=0.05, hi=2.0),
@@ -88,6 +91,8 @@ def driver_specs() -> list[ParamSpec]:
                   hi=1e6, read_only=True),
         ParamSpec("emulated_trace", "", "emulated board: append every output change to this file (JSON lines)",
                   read_only=True),
+        ParamSpec("remote_nodes", "", "the graph's nodes another orchestrator runs, maybe on another host "
+                  "(run --only; comma-separated): named in a command-loss trip", read_only=True),
         expected_spec("driver"),
     ]
 
@@ -96,7 +101,15 @@ def _limits(v: dict) -> safety.SafetyLimits:
     return safety.SafetyLimits(voltage_limit=v["voltage_limit"], command_timeout=v["command_timeout"],
                                pitch_limit=v["pitch_limit"], yaw_limit=v["yaw_limit"],
                                current_limit=v["current_limit"], stuck_volts=v["stuck_volts"],
-                               stuck_time=v["stuck_time"]).validate()
+                               stuck_time=v["stuck_time"], command_loss_trip=v["command_loss_trip"]).validate()
+
+
+def command_source(remote_nodes: str) -> str:
+    """The words a command-loss trip adds about where the commands come from."""
+    quantizer = NODE_NAMES["quantizer"]
+    if quantizer not in [n.strip() for n in remote_nodes.split(",")]:
+        return f" from {quantizer}"
+    return f" from {quantizer}, which runs on the other host: the link to it is down, or that host stopped"
 
 
 class DriverNode(Node):
@@ -138,7 +151,8 @@ class DriverNode(Node):
                               duration=p["duration"], stall_timeout=p["hil_watchdog_timeout"],
                               velocity_source=p["velocity_source"], realtime_priority=p["realtime_priority"],
                               end_on_trip=not p["wait_for_reset"], lock_memory=p["lock_memory"],
-                              cpus=tuple(c for c in p["cpu_affinity"] if c >= 0))
+                              cpus=tuple(c for c in p["cpu_affinity"] if c >= 0),
+                              command_source=command_source(p["remote_nodes"]))
         self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], LOOP_WRITER_QOS, self.health.published,
                                      bus)
         self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,

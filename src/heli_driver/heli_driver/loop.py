@@ -62,7 +62,7 @@ class BoardLoop:
     def __init__(self, board: Aero2Board, limits: safety.SafetyLimits, hooks: LoopHooks, *, rate_hz: float,
                  command_wait: float, duration: float = 0.0, stall_timeout: float = 0.1,
                  velocity_source: str = "tachometer", realtime_priority: int = 0, end_on_trip: bool = True,
-                 lock_memory: bool = False, cpus: tuple[int, ...] = ()):
+                 lock_memory: bool = False, cpus: tuple[int, ...] = (), command_source: str = ""):
         self.board = board
         self.limits = limits
         self.hooks = hooks
@@ -77,6 +77,7 @@ class BoardLoop:
         self.realtime_priority = realtime_priority
         self.lock_memory = lock_memory
         self.cpus = tuple(cpus)
+        self.command_source = command_source  # words for a command-loss trip (safety.step's source)
         self._velocity = DifferenceVelocity() if velocity_source == "difference" else None
         self.safety = safety.SafetyState()
         self._requests: deque = deque()  # actions for the loop thread (it owns the board and the state)
@@ -224,7 +225,7 @@ class BoardLoop:
             h, _ns, arrived = self._cmd
             self.safety, out = safety.step(self.safety, time.monotonic(), h, arrived, sample.position,
                                            sample.current, sample.counts, self._applied, self.limits,
-                                           hold=self.period)
+                                           hold=self.period, source=self.command_source)
             if out.event:
                 hooks.log("error" if out.led == "tripped" else "info", out.event)
             try:

@@ -11,7 +11,10 @@ apply (:class:`Output`).  Precedence, highest first:
 3. **command watchdog**: a command is never applied beyond ``command_timeout`` after the
    sample it answers was taken (the driver passes that time as ``last_command``): when the
    output decided now would be held past that (the driver holds it for one period, ``hold``),
-   0 V instead (amplifiers stay enabled) until fresh commands resume;
+   0 V instead (amplifiers stay enabled) until fresh commands resume -- unless
+   ``command_loss_trip`` is set (> 0): a command stream that was established since arming and
+   has then been silent for that long latches a trip (a lost link to a controller on another
+   host must not hand the helicopter back to it by itself when the link returns);
 4. **clamp**: the command limited to +/-``voltage_limit``; NaN/Inf -> 0 V and a fault.
 """
 
@@ -25,10 +28,11 @@ import numpy as np
 from heli_sim.model import VOLTAGE_LIMIT
 
 __all__ = ["SafetyLimits", "SafetyState", "Output", "clamp", "command_fresh", "trip_reason", "step", "arm",
-           "reset", "latch", "overdue", "MAX_VOLTAGE", "MAX_COMMAND_TIMEOUT"]
+           "reset", "latch", "overdue", "MAX_VOLTAGE", "MAX_COMMAND_TIMEOUT", "MAX_COMMAND_LOSS"]
 
 MAX_VOLTAGE = VOLTAGE_LIMIT  # the amplifiers' maximum
 MAX_COMMAND_TIMEOUT = 0.05
+MAX_COMMAND_LOSS = 5.0
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,7 @@ class SafetyLimits:
     current_limit: float = 1.8  # A; the amplifier's peak is 2 A
     stuck_volts: float = 4.0
     stuck_time: float = 0.5
+    command_loss_trip: float = 0.0  # s without a fresh command (after fresh ones since arming): trip; 0: never
 
     def validate(self) -> "SafetyLimits":
         if not 0.0 < self.voltage_limit <= MAX_VOLTAGE:
@@ -49,6 +54,9 @@ class SafetyLimits:
         for name in ("pitch_limit", "yaw_limit", "current_limit", "stuck_volts", "stuck_time"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.command_loss_trip != 0.0 and not self.command_timeout < self.command_loss_trip <= MAX_COMMAND_LOSS:
+            raise ValueError(f"command_loss_trip must be 0 (never) or in (command_timeout {self.command_timeout:g}, "
+                             f"{MAX_COMMAND_LOSS:g}] s, got {self.command_loss_trip}")
         return self
 
 
@@ -58,6 +66,7 @@ class SafetyState:
     trip: str = ""  # the latched trip reason ("" = none)
     fresh: bool = False  # commands were fresh at the last step
     holding_events: int = 0  # command-watchdog expiries (fresh -> not fresh while armed)
+    streaming: bool = False  # fresh commands arrived since arming (what command_loss_trip watches)
     faults: int = 0  # non-finite commands replaced by 0 V
     still_since: float | None = None  # since when the encoders have not moved under load
     last_counts: tuple | None = None
@@ -118,36 +127,41 @@ def _stuck(state: SafetyState, now: float, counts, applied: np.ndarray, limits: 
 
 
 def step(state: SafetyState, now: float, command, last_command: float | None, position, current, counts,
-         applied, limits: SafetyLimits, hold: float = 0.0) -> tuple[SafetyState, Output]:
+         applied, limits: SafetyLimits, hold: float = 0.0, source: str = "") -> tuple[SafetyState, Output]:
     """One period of the safety layer; ``applied`` is what the previous step put out (V), ``hold`` how
-    long the output decided now stays on (the driver's period)."""
+    long the output decided now stays on (the driver's period), ``source`` where the commands come from
+    (words for a command-loss trip, e.g. that the quantizer runs on another host)."""
     off = np.zeros(2)
     still, last_counts, stuck = _stuck(state, now, counts, np.asarray(applied, dtype=float), limits)
     state = replace(state, still_since=still, last_counts=last_counts)
     if not state.trip:
         reason = trip_reason(position, current, limits) or stuck
         if reason:
-            state = replace(state, trip=reason, armed=False, fresh=False)
+            state = replace(state, trip=reason, armed=False, fresh=False, streaming=False)
             return state, Output(off, False, "tripped", f"tripped: {reason}")
     if state.trip:
         return state, Output(off, False, "tripped")
     if not state.armed:
         return replace(state, fresh=False), Output(off, False, "standby")
     if not command_fresh(now, last_command, limits.command_timeout, hold):
+        if state.streaming and limits.command_loss_trip > 0.0 and now - last_command > limits.command_loss_trip:
+            reason = f"commands lost: none for {(now - last_command) * 1e3:.0f} ms{source}"
+            return (replace(state, trip=reason, armed=False, fresh=False, streaming=False),
+                    Output(off, False, "tripped", f"tripped: {reason}"))
         event = "command watchdog: no fresh command, holding 0 V" if state.fresh else ""
         return (replace(state, fresh=False, holding_events=state.holding_events + (1 if state.fresh else 0)),
                 Output(off, True, "holding", event))
     volts, fault = clamp(command, limits.voltage_limit)
     event = "commands resumed" if not state.fresh else ""
     if fault:
-        return replace(state, fresh=True, faults=state.faults + 1), Output(off, True, "holding",
+        return replace(state, fresh=True, streaming=True, faults=state.faults + 1), Output(off, True, "holding",
                                                                           "non-finite command: 0 V")
-    return replace(state, fresh=True), Output(volts, True, "armed", event)
+    return replace(state, fresh=True, streaming=True), Output(volts, True, "armed", event)
 
 
 def latch(state: SafetyState, reason: str) -> SafetyState:
     """Latch a trip found outside :func:`step` (e.g. the board's watchdog expired)."""
-    return replace(state, trip=state.trip or reason, armed=False, fresh=False)
+    return replace(state, trip=state.trip or reason, armed=False, fresh=False, streaming=False)
 
 
 def arm(state: SafetyState, on: bool) -> tuple[SafetyState, str]:
@@ -156,7 +170,7 @@ def arm(state: SafetyState, on: bool) -> tuple[SafetyState, str]:
         return state, f"tripped ({state.trip}): call the reset service first"
     if on == state.armed:
         return state, ""  # already so: a repeated request changes nothing
-    return replace(state, armed=on, fresh=False), ""
+    return replace(state, armed=on, fresh=False, streaming=False), ""
 
 
 def reset(state: SafetyState, position, current, limits: SafetyLimits) -> tuple[SafetyState, str]:
@@ -166,4 +180,4 @@ def reset(state: SafetyState, position, current, limits: SafetyLimits) -> tuple[
     reason = trip_reason(position, current, limits)
     if reason:
         return state, f"cannot reset, still {reason}"
-    return replace(state, trip="", armed=False, fresh=False, still_since=None), ""
+    return replace(state, trip="", armed=False, fresh=False, streaming=False, still_since=None), ""
