@@ -44,7 +44,9 @@ RESULT = {
                                                  "written_ms_p50": 0.35, "written_ms_p99": 0.7, "written_ms_max": 2.1}},
     "hardware_composed_recorded_rt": {**_graph(500.0, 99.8), "latency_ms_p99": 0.5, "lost": 0,
                                       "published_recorded": {}},
+    "hardware_split_recorded": {**_graph(500.0, 96.0), "lost": 0},
 }
+SPLIT = "two hosts (split hardware graph + recorder): fresh within 2 points of the one-host separate graph, no losses"
 
 
 def test_verdicts_follow_the_targets():
@@ -68,6 +70,12 @@ def test_verdicts_follow_the_targets():
     worse["live_500_separate"]["fresh_pct"] = 98.8
     assert not bench.verdicts(worse)["live view: fresh within 0.5 points of the run without it (500 Hz separate, "
                                      "one client on every channel)"][1]
+    assert v[SPLIT] == ("96.00 % against 97.50 %, 0 lost", True)
+    worse["hardware_split_recorded"]["fresh_pct"] = 95.4
+    assert not bench.verdicts(worse)[SPLIT][1]
+    worse["hardware_split_recorded"] = {"skipped": "network namespaces need root"}
+    assert bench.verdicts(worse)[SPLIT] == ("n/a", False)  # skipped is not met
+    assert "hardware_split_recorded            skipped: network namespaces need root" in bench.table(worse)
     worse["recorder_500"]["cpu_pct"]["heli_recorder"] = 12.5
     assert bench.verdicts(worse)["recorder at 500 Hz, every topic: <= 10 % of a core"] == ("12.5 %", False)
 
@@ -83,6 +91,7 @@ def test_table_has_every_graph_and_target():
            "148 kB/s served, bridge 8.2 % of a core" in text
     assert "hardware_composed_recorded budget from the sample (p50/p99/max ms): published 0.050/0.100/0.400, " \
            "answered 0.300/0.600/2.000, written 0.350/0.700/2.100" in text
+    assert "hardware_split_recorded: driver | controller + quantizer + recorder across a veth pair" in text
     assert "recorded_lockstep_composed: 8 s of plant time in 9.5 s wall (start to end, drain included), loop 1400 " \
            "steps/s, lost 0" in text
 

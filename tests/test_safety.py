@@ -36,6 +36,8 @@ def test_clamp_never_exceeds_the_limit_and_zeroes_non_finite(cmd, limit):
     ("voltage_limit", 0.0, "voltage_limit must be in (0, 24] V"),
     ("command_timeout", 0.06, "command_timeout must be in (0, 0.05] s"),
     ("pitch_limit", -1.0, "pitch_limit must be > 0"),
+    ("command_loss_trip", 0.01, "command_loss_trip must be 0 (never) or in (command_timeout 0.02, 5] s"),
+    ("command_loss_trip", 6.0, "command_loss_trip must be 0 (never) or in (command_timeout 0.02, 5] s"),
 ])
 def test_limits_refused_with_reason(field, value, reason):
     with pytest.raises(ValueError, match=reason.replace("(", r"\(").replace("]", r"\]").replace(")", r"\)")):
@@ -76,6 +78,40 @@ def test_command_watchdog_holds_zero_until_fresh_commands_resume():
     assert np.all(out.volts == 0) and s.holding_events == 1  # one expiry, not one per step
     s, out = _step(s, 1.032, [4.0, 4.0], 1.031)  # a fresh command: resume
     assert out.volts[0] == 4.0 and "resumed" in out.event
+
+
+def test_a_lost_command_stream_latches_a_trip_after_command_loss_trip_naming_its_source():
+    """command_loss_trip 0.2 s: the watchdog's 0 V first (at 20 ms), then, 200 ms after the last command's
+    sample, a latched trip naming where the commands came from; commands that come back change nothing."""
+    lim = SafetyLimits(command_loss_trip=0.2)
+    where = " from heli_quantizer, on the other host"
+    s, _ = safety.arm(SafetyState(), True)
+    s, out = safety.step(s, 1.000, np.full(2, 6.0), 0.999, ZERO, ZERO, (0, 0), ZERO, lim, 0.002, where)
+    assert out.volts[0] == 6.0 and s.streaming
+    s, out = safety.step(s, 1.030, np.full(2, 6.0), 0.999, ZERO, ZERO, (0, 0), ZERO, lim, 0.002, where)
+    assert out.led == "holding" and out.amplifiers and np.all(out.volts == 0)  # the watchdog: 0 V, not a trip
+    s, out = safety.step(s, 1.1985, np.full(2, 6.0), 0.999, ZERO, ZERO, (0, 0), ZERO, lim, 0.002, where)
+    assert out.led == "holding" and not s.trip  # 199.5 ms since the sample: not yet
+    s, out = safety.step(s, 1.201, np.full(2, 6.0), 0.999, ZERO, ZERO, (0, 0), ZERO, lim, 0.002, where)
+    assert out.led == "tripped" and not out.amplifiers and not s.armed
+    assert s.trip == "commands lost: none for 202 ms from heli_quantizer, on the other host", s.trip
+    s, out = safety.step(s, 1.300, np.full(2, 6.0), 1.299, ZERO, ZERO, (0, 0), ZERO, lim, 0.002, where)
+    assert out.led == "tripped" and np.all(out.volts == 0) and not out.amplifiers  # the link is back: still off
+    assert "reset" in safety.arm(s, True)[1]
+
+
+def test_command_loss_trip_waits_for_a_stream_and_is_off_by_default():
+    """Armed with no command yet (the controller starting), nothing trips; 0 (the default) never trips."""
+    s, _ = safety.arm(SafetyState(), True)
+    s, out = _step(s, 5.0, [6.0, 6.0], None, lim=SafetyLimits(command_loss_trip=0.2))
+    assert out.led == "holding" and not s.trip
+    s, _ = _step(s, 5.002, [6.0, 6.0], 5.001)
+    s, out = _step(s, 9.0, [6.0, 6.0], 5.001)  # 4 s without a command, command_loss_trip 0: hold 0 V
+    assert out.led == "holding" and out.amplifiers and not s.trip
+    s, _ = safety.arm(s, False)
+    s, _ = safety.arm(s, True)  # a stream is one since this arming: the old command does not count
+    s, out = _step(s, 9.5, [6.0, 6.0], 5.001, lim=SafetyLimits(command_loss_trip=0.2))
+    assert out.led == "holding" and not s.trip
 
 
 @pytest.mark.parametrize("pos, cur, why", [

@@ -55,6 +55,11 @@ TARGETS = {
     "live view: fresh within 0.5 points of the run without it (500 Hz separate, one client on every channel)":
         lambda r: (f"{r['live_500_separate']['fresh_pct']:.2f} % against {r['realtime_500_separate']['fresh_pct']:.2f} %",
                    r["live_500_separate"]["fresh_pct"] >= r["realtime_500_separate"]["fresh_pct"] - 0.5),
+    "two hosts (split hardware graph + recorder): fresh within 2 points of the one-host separate graph, no losses":
+        lambda r: (f"{r['hardware_split_recorded']['fresh_pct']:.2f} % against "
+                   f"{r['hardware_separate_recorded']['fresh_pct']:.2f} %, {r['hardware_split_recorded']['lost']} lost",
+                   r["hardware_split_recorded"]["fresh_pct"] >= r["hardware_separate_recorded"]["fresh_pct"] - 2.0
+                   and r["hardware_split_recorded"]["lost"] == 0),
     "recorded composed lockstep: no losses": lambda r: (
         f"{r['recorded_lockstep_composed']['lost']} lost at "
         f"{r['recorded_lockstep_composed']['steps_per_s']:.0f} steps/s", r["recorded_lockstep_composed"]["lost"] == 0),
@@ -213,6 +218,49 @@ def _recorder(duration: float, lockstep: bool = False, composed: bool = False, s
     g["published_recorded"] = {t: list(v) for t, v in counts.items()}
     g["lost"] = sum(p - r for p, r in counts.values())
     return g
+
+
+def _split(duration: float) -> dict:
+    """The emulated hardware graph split across two hosts (heli_bringup.netns: two network namespaces and a
+    veth pair): heli_driver on one, heli_controller + heli_quantizer + heli_recorder on the other, subnet
+    discovery; the figures are the driver's last /diagnostics in the bag.  Skipped (with the reason)
+    where namespaces cannot be made."""
+    from heli_msgs_py.counts import counts_of_bag, last_statuses
+
+    from .netns import VethPair, unavailable
+
+    why = unavailable()
+    if why:
+        return {"skipped": why}
+    env = dds.own_settings_removed(os.environ)
+    run = [sys.executable, "-m", "heli_bringup", "run", "hardware", "--discovery", "subnet"]
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp, VethPair() as pair:
+        bag = Path(tmp) / "bag"
+        quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        ctl = subprocess.Popen([*pair.prefix("b"), *run, "--only", "heli_controller,heli_quantizer", "--record",
+                                str(bag)], **quiet)
+        drv = subprocess.Popen([*pair.prefix("a"), *run, "--emulated", "--only", "heli_driver", "--duration",
+                                f"{duration:g}"], **quiet)
+        codes = []
+        for p in (drv, ctl):
+            try:
+                codes.append(p.wait(duration * 20 + 120))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                codes.append(p.wait())
+        if not (bag / "metadata.yaml").is_file():
+            return {"exit_code": max(codes, key=abs), "skipped": "no bag (see heli run ... --only)"}
+        sim = last_statuses(bag).get("heli_driver", {})
+        counts = counts_of_bag(bag)
+    f = lambda k: float(sim[k]) if k in sim else math.nan  # noqa: E731
+    fresh, stale = f("fresh"), f("stale")
+    return {"exit_code": max(codes, key=abs), "steps_per_s": f("loop_rate_hz"),
+            "fresh_pct": 100.0 * fresh / (fresh + stale) if fresh + stale > 0 else math.nan,
+            "period_ms_p50": f("period_ms_p50"), "period_ms_p99": f("period_ms_p99"), "period_ms_max": f("period_ms_max"),
+            "latency_ms_p50": f("latency_ms_p50"), "latency_ms_p99": f("latency_ms_p99"), "cpu_pct": {},
+            "budget_ms": {k: f(k) for k in sorted(sim) if k.split("_ms_")[0] in ("published", "answered", "written")},
+            "lost": sum(p - r for p, r in counts.values()), "wall_s": time.monotonic() - t0}
 
 
 #: The soak's targets: (what, measured value, is it met).
@@ -424,6 +472,8 @@ def run_bench(quick: bool = False) -> dict:
         res[f"hardware_{shape}_recorded"] = _recorder(d, composed=composed, hardware=True)
     # the default hardware graph as a lab would run it: --rt (SCHED_FIFO 50 for the board loop, memory locked)
     res["hardware_composed_recorded_rt"] = _recorder(d, composed=True, hardware=True, rt=True)
+    # two PCs: the driver on one host, the rest on another (two network namespaces), beside the one-host rows
+    res["hardware_split_recorded"] = _split(d)
     return res
 
 
@@ -442,8 +492,12 @@ def table(res: dict) -> str:
     for key in ("realtime_500_separate", "realtime_500_composed", "realtime_1000_separate", "realtime_1000_composed",
                 "lockstep_separate", "lockstep_composed", "recorder_500", "live_500_separate", "recorded_lockstep_composed",
                 "recorded_lockstep_composed_unpaced", "hardware_separate", "hardware_separate_recorded",
-                "hardware_composed", "hardware_composed_recorded", "hardware_composed_recorded_rt"):
-        g = res[key]
+                "hardware_composed", "hardware_composed_recorded", "hardware_composed_recorded_rt",
+                "hardware_split_recorded"):
+        g = res.get(key, {})
+        if "skipped" in g:
+            lines.append(f"{key:34s} skipped: {g['skipped']}")
+            continue
         cpu = ", ".join(f"{k.replace('heli_', '')} {v:.0f}" for k, v in g["cpu_pct"].items() if not math.isnan(v))
         lines.append(f"{key:34s} {_fmt(g['steps_per_s'], '{:.0f}'):>8s} {_fmt(g['fresh_pct']):>8s} "
                      f"{_fmt(g['period_ms_p50'], '{:.3f}'):>8s} {_fmt(g['period_ms_p99'], '{:.3f}'):>8s} "
@@ -474,12 +528,15 @@ def table(res: dict) -> str:
                  f"channels, {lv['client']['messages']} messages, {_fmt(lv['client']['bytes_per_s'] / 1e3, '{:.0f}')} "
                  f"kB/s served, bridge {_fmt(lv['cpu_pct'].get('heli_foxglove'), '{:.1f}')} % of a core")
     for key in ("hardware_separate", "hardware_separate_recorded", "hardware_composed", "hardware_composed_recorded",
-                "hardware_composed_recorded_rt"):
-        b = res[key].get("budget_ms", {})
+                "hardware_composed_recorded_rt", "hardware_split_recorded"):
+        b = res.get(key, {}).get("budget_ms", {})
         if b:
             lines.append(f"{key} budget from the sample (p50/p99/max ms): " + ", ".join(
                 f"{stage} {_fmt(b.get(stage + '_ms_p50'), '{:.3f}')}/{_fmt(b.get(stage + '_ms_p99'), '{:.3f}')}/"
                 f"{_fmt(b.get(stage + '_ms_max'), '{:.3f}')}" for stage in ("published", "answered", "written")))
+    if "lost" in res.get("hardware_split_recorded", {}):
+        lines.append(f"hardware_split_recorded: driver | controller + quantizer + recorder across a veth pair "
+                     f"(two network namespaces, subnet discovery); lost {res['hardware_split_recorded']['lost']}")
     for key in ("recorded_lockstep_composed", "recorded_lockstep_composed_unpaced"):
         r = res[key]
         lines.append(f"{key}: {r['plant_time_s']:g} s of plant time in {r['wall_s']:.1f} s wall (start to end, "

@@ -27,7 +27,7 @@ from pathlib import Path
 from heli_driver.loop import EXIT_TRIPPED
 from heli_msgs_py import dds
 from heli_msgs_py.interface import NODE_NAMES, parse_expected
-from heli_msgs_py.recorder_node import EXIT_IO
+from heli_msgs_py.recorder_node import EXIT_IO, READER_NODE
 
 from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, LIVE, RECORDER, expected_publishers, node_names
 from .paths import config_dir
@@ -185,6 +185,7 @@ def ros_environment(opt: RunOptions, base: dict | None = None) -> dict:
     if opt.domain is not None:
         env["ROS_DOMAIN_ID"] = str(opt.domain)
     if opt.discovery is not None:
+        env = dds.own_settings_removed(env)
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = opt.discovery.upper()
     if opt.peers:
         env["ROS_STATIC_PEERS"] = ";".join(opt.peers)
@@ -449,6 +450,20 @@ class Monitor:
         result = next(f for f in futures if f.done()).result()
         return "" if result.success else result.message
 
+    def wait_for_recorder(self, timeout: float) -> bool:
+        """A recorder in the graph (on either side of a split graph) subscribes to the measurements last,
+        once it has the loop's publishers and their parameters: wait for that before arming, so the bag has
+        the first measurement (the driver waits for the match itself: MatchHold).  False: timed out."""
+        from heli_msgs_py.interface import TOPICS
+
+        end = time.monotonic() + timeout
+        while RECORDER.name in self.node.get_node_names() and not any(
+                i.node_name == READER_NODE for i in self.node.get_subscriptions_info_by_topic(TOPICS["joint_states"])):
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.05)
+        return True
+
     def discovered(self, names) -> bool:
         have = set(self.node.get_node_names())
         return all(n in have for n in names)
@@ -657,6 +672,9 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
                 c.rss_up_mb = c.rss_mb
             if opt.arm:  # once start-up load has settled: a burst of late commands is worst at the start
                 monitor.spin(ARM_SETTLE)
+                if not monitor.wait_for_recorder(opt.discovery_timeout):
+                    print(f"heli: WARNING: {RECORDER.name} has not subscribed to the measurements after "
+                          f"{opt.discovery_timeout:g} s; arming anyway (the bag misses the start)", file=sys.stderr)
                 refusal = monitor.arm_driver(opt.discovery_timeout)
                 if refusal:
                     print(f"heli: arming refused: {refusal}", file=sys.stderr)

@@ -32,7 +32,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
-from heli_msgs_py.intra import LoopPublisher, loop_subscription
+from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
 from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state,
                                     make_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
@@ -157,6 +157,9 @@ class DriverNode(Node):
                                      bus)
         self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
                                       CONTROL_QOS, bus)
+        # the first measurement waits for every reader the graph knows to match (a recorder on another host
+        # matched the writer after the driver had armed and lost its first 0.29 s)
+        self._match = MatchHold(self, (self._pub_js,))
         self.create_service(SetBool, "~/arm", self._srv_arm)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(Trigger, "~/zero_encoders", self._srv_zero)
@@ -191,7 +194,8 @@ class DriverNode(Node):
             self._bus.drain()
 
     def _may_publish(self) -> bool:
-        return self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1
+        return (self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1
+                and self._match.ready())
 
     def _log(self, level: str, text: str) -> None:
         """Queued, written by the executor: rclpy's logger looks up its caller's source (inspect): 0.6 ms a
@@ -272,7 +276,8 @@ class DriverNode(Node):
     def _diagnostics(self) -> None:
         loop = self.loop
         level = DiagnosticStatus.ERROR if loop.safety.trip or loop.exit_code else None
-        self.health.publish({**loop.diagnostics(), **self.guard.diagnostics()}, level=level,
+        self.health.publish({**loop.diagnostics(), **self.guard.diagnostics(), "held_for_readers": self._match.held},
+                            level=level,
                             message=loop.safety.trip or loop.board_status)
 
     def on_shutdown(self) -> None:

@@ -15,7 +15,7 @@ from collections import Counter
 
 from .interface import NODE_NAMES, TOPICS
 
-__all__ = ["PublishedCounts", "missing", "counts_of_bag", "FINAL_KEY"]
+__all__ = ["PublishedCounts", "missing", "counts_of_bag", "last_statuses", "FINAL_KEY"]
 
 #: The key a node's last /diagnostics report carries (value "true").
 FINAL_KEY = "final"
@@ -85,3 +85,17 @@ def counts_of_bag(bag) -> dict[str, tuple[int, int]]:
     for _t, _l, _p, data in iter_messages(bag, [_DIAG]):
         counts.add_array(deserialize_message(data, DiagnosticArray))
     return counts.compare({t["name"]: t["count"] for t in read_info(bag).topics})
+
+
+def last_statuses(bag) -> dict[str, dict[str, str]]:
+    """Every node's last /diagnostics status in ``bag``: ``{node: {key: value}}``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from .bag import iter_messages
+
+    last: dict[str, dict[str, str]] = {}
+    for _t, _l, _p, data in iter_messages(bag, [_DIAG]):
+        for st in deserialize_message(data, DiagnosticArray).status:
+            last[st.name] = {kv.key: kv.value for kv in st.values}
+    return last

@@ -27,7 +27,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-__all__ = ["LOCALHOST_PROFILE", "transport_environment", "describe", "apply", "init"]
+__all__ = ["LOCALHOST_PROFILE", "transport_environment", "own_settings_removed", "describe", "apply", "init"]
 
 #: The Fast DDS profile of a LOCALHOST graph without SHM.
 LOCALHOST_PROFILE = Path(__file__).with_name("fastdds_localhost_udp.xml")
@@ -54,6 +54,17 @@ def transport_environment(env: Mapping[str, str]) -> dict[str, str]:
         out["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LOCALHOST_PROFILE)
     elif out.get(_RANGE, "SUBNET") in ("", "SUBNET"):
         out["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+    return out
+
+
+def own_settings_removed(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` without what :func:`transport_environment` put there (a copy): a process started by a heli
+    process, told another discovery range, must not keep its parent's LOCALHOST profile."""
+    out = dict(env)
+    if out.get("FASTRTPS_DEFAULT_PROFILES_FILE") == str(LOCALHOST_PROFILE):
+        del out["FASTRTPS_DEFAULT_PROFILES_FILE"]
+        if out.get(_RANGE) == "SYSTEM_DEFAULT":
+            del out[_RANGE]
     return out
 
 

@@ -109,6 +109,8 @@ def _yaml_value(v) -> str:
 
 #: Publish the progress every this many measurements.
 PROGRESS_EVERY = 50
+#: The node that holds the recorder's subscriptions (never spun: it only takes what arrived).
+READER_NODE = f"{NODE_NAMES['recorder']}_reader"
 #: Nodes still running when the recorder stops send no final report: wait this long for more, s.
 DRAIN_LEAST = 1.0
 
@@ -143,7 +145,7 @@ class RecorderNode(Node):
         self._clock_topic = TOPICS["clock"] if TOPICS["clock"] in names else None
         self._sim_ns = None
         # the subscriptions' node: never spun, so no executor callback runs per message (_take reads them)
-        self._reader = Node(f"{NODE_NAMES['recorder']}_reader", context=self.context, use_global_arguments=False,
+        self._reader = Node(READER_NODE, context=self.context, use_global_arguments=False,
                             start_parameter_services=False, enable_rosout=False)
         self._subs = {}
         self._types: dict[str, str] = {}

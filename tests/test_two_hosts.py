@@ -1,0 +1,191 @@
+"""Two PCs, one graph (README "Two PCs"): ``heli run ... --only``, discovery settings, and the hardware graph
+split across two network namespaces joined by a veth pair (heli_bringup.netns) -- real networking between
+the driver's "host" and the controller's, so a link can go down under an armed helicopter.
+
+The namespace tests need root (they are skipped with the reason otherwise); their traffic stays on the
+veth pair the test made, and the namespaces are deleted on every exit path."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import pytest
+
+from conftest import BASE_DOMAIN
+from heli_bringup.cli import main
+from heli_msgs_py import dds
+from rosutil import Proc
+from test_driver import _trace, _wait
+
+#: This process's environment as a user's shell has it (without the LOCALHOST transport conftest gave it).
+SUBNET_ENV = dict(dds.own_settings_removed(os.environ), ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
+
+
+def heli(capsys, *argv) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["hardware", "--only", "heli_drver"], "--only: unknown node 'heli_drver' (this graph's: heli_driver, "
+                                           "heli_controller, heli_quantizer, heli_recorder, heli_foxglove)"),
+    (["hardware", "--only", "heli_sim"], "--only: unknown node 'heli_sim'"),
+    (["hardware", "--only", "heli_recorder"], "--only heli_recorder: it needs --record DIR"),
+    (["hardware", "--only", "heli_driver", "--composed"], "--only runs each node in its own process"),
+    (["sim", "--only", "heli_sim", "--composed"], "--only runs each node in its own process"),
+])
+def test_only_is_checked_before_anything_starts(argv, message, capsys):
+    code, out, err = heli(capsys, "run", *argv, "--preflight", "0")
+    assert code == 2 and message in err and err.count("\n") == 1, err
+    assert "[heli_" not in out and "graph up" not in out
+
+
+def test_only_starts_its_nodes_and_tells_the_driver_what_runs_elsewhere(tmp_path):
+    """--only heli_driver: one process, told which nodes are on the other host and to latch a trip when their
+    commands stop (command_loss_trip); the other side gets no driver.  A --set still wins."""
+    from heli_bringup.orchestrate import SPLIT_COMMAND_LOSS_TRIP, RunOptions, build_children
+
+    drv = build_children(RunOptions(hardware=True, lockstep=False, only=("heli_driver",)))
+    assert [c.name for c in drv] == ["heli_driver"]
+    assert "remote_nodes:=heli_controller,heli_quantizer" in drv[0].argv
+    assert f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}" in drv[0].argv
+    ctl = build_children(RunOptions(hardware=True, lockstep=False, only=("heli_controller", "heli_quantizer"),
+                                    record=str(tmp_path / "bag")))
+    assert [c.name for c in ctl] == ["heli_controller", "heli_quantizer", "heli_recorder"]
+    mine = build_children(RunOptions(hardware=True, lockstep=False, only=("heli_driver",),
+                                     sets=["heli_driver.command_loss_trip=0.5"]))[0].argv
+    assert mine.index("command_loss_trip:=0.5") > mine.index(f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}")
+    whole = build_children(RunOptions(hardware=True, lockstep=False, composed=False))
+    assert not any("remote_nodes" in a or "command_loss_trip" in a for c in whole for a in c.argv)
+
+
+def test_discovery_and_peers_reach_every_process_and_the_start_up_line():
+    from heli_bringup.orchestrate import RunOptions, network_line, ros_environment
+
+    base = {"ROS_DOMAIN_ID": "7"}
+    env = ros_environment(RunOptions(hardware=True, discovery="localhost", peers=("10.0.0.2", "rig-pc")), base)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_STATIC_PEERS"] == "10.0.0.2;rig-pc"
+    assert network_line(env).endswith("static peers 10.0.0.2;rig-pc")
+    assert ros_environment(RunOptions(), base)["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"  # a whole sim graph
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in ros_environment(RunOptions(only=("heli_sim",)), base)  # split
+    sub = ros_environment(RunOptions(discovery="subnet"), base)
+    assert sub["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET" and "SUBNET (UDP)" in network_line(sub)
+    # started by a heli process (its LOCALHOST transport in the environment): --discovery still holds
+    nested = dds.transport_environment({**base, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    assert "SUBNET (UDP)" in network_line(ros_environment(RunOptions(discovery="subnet"), nested))
+
+
+# -- across two network namespaces ------------------------------------------------------------------------
+@pytest.fixture
+def hosts():
+    from heli_bringup.netns import VethPair, unavailable
+
+    why = unavailable()
+    if why:
+        pytest.skip(f"two hosts on one machine: {why}")
+    with VethPair() as pair:
+        yield pair
+
+
+def _side(pair, side: str, *argv: str, domain: int) -> Proc:
+    """``heli run hardware ARGV`` on ``side``'s host, with subnet discovery (the veth pair is its subnet)."""
+    return Proc([*pair.prefix(side), sys.executable, "-m", "heli_bringup", "run", "hardware", "--discovery",
+                 "subnet", "--domain", str(domain), *argv], env=SUBNET_ENV)
+
+
+def _stop(*procs: Proc) -> None:
+    for p in procs:
+        if p is not None:
+            p.stop()
+
+
+def test_the_split_hardware_graph_tracks_like_one_host_and_records_every_message(hosts, tmp_path):
+    """The emulated hardware graph, driver on one host and controller + quantizer + recorder on the other:
+    the constraints hold, RMS |z1| within 1.5 x the same graph on one host, and the bag has every message."""
+    from heli_bringup.bag_tools import report
+    from heli_control.experiment import window_tag
+    from heli_msgs_py.counts import counts_of_bag
+
+    one = tmp_path / "one_host"
+    ref = Proc([sys.executable, "-m", "heli_bringup", "run", "hardware", "--emulated", "--separate", "--duration",
+                "10", "--record", str(one), "--domain", str(BASE_DOMAIN + 1)])
+    assert ref.proc.wait(120) == 0, ref.output()[-3000:]
+    two = tmp_path / "two_hosts"
+    ctl = drv = None
+    try:
+        ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", "--record", str(two), domain=BASE_DOMAIN)
+        ctl.wait_for("waiting for the other side's heli_driver", timeout=60)
+        drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "10", domain=BASE_DOMAIN)
+        assert drv.proc.wait(120) == 0, drv.output()[-3000:]
+        assert ctl.proc.wait(60) == 0, ctl.output()[-3000:]
+    finally:
+        _stop(drv, ctl)
+    out = ctl.output()
+    assert "heli_driver (the other side) finished; stopping this side" in out, out[-3000:]
+    assert "recorded every published message" in out, out[-3000:]
+    assert "discovery SUBNET (UDP)" in drv.output() and "this side runs heli_driver" in drv.output()
+    r = report([one, two], tmp_path / "report")
+    assert not r.gaps, r.gaps
+    m1, m2 = r.metrics
+    assert m1["constraint_held"] and m2["constraint_held"], (m1, m2)
+    tag = window_tag(*m2["windows"][0])
+    for axis in ("pitch", "yaw"):
+        key = f"rms_z1_{axis}_{tag}"
+        print(f"{key}: one host {m1[key]:.5f}, two hosts {m2[key]:.5f}")
+        assert m2[key] <= 1.5 * m1[key], (key, m1[key], m2[key])
+    counts = counts_of_bag(two)
+    assert "/diagnostics heli_driver" in counts and "/heli/joint_states" in counts, counts
+    assert all(sent == got for sent, got in counts.values()), counts
+
+
+def test_the_link_down_for_300_ms_gives_zero_volts_then_a_latched_trip_naming_it(hosts, tmp_path):
+    """Armed, the link between the hosts down for 300 ms: the emulated board's outputs are 0 V within the
+    command timeout plus one period (its own trace, in board samples), the driver latches a trip naming the
+    other host's link, and when the link is back nothing re-arms (arming is refused until a reset)."""
+    trace = tmp_path / "trace.jsonl"
+    ctl = drv = None
+    try:
+        ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", domain=BASE_DOMAIN)
+        ctl.wait_for("waiting for the other side's heli_driver", timeout=60)
+        drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "60", "--wait-for-reset",
+                    "--set", f"heli_driver.emulated_trace={trace}", "heli_driver.pitch_limit=1.2",
+                    "heli_driver.yaw_limit=3.2", domain=BASE_DOMAIN)
+        drv.wait_for("heli: driver armed", timeout=60)
+        _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1000,
+              30, lambda: "2 s of commands\n" + drv.output()[-3000:])
+        asked = time.monotonic_ns()
+        hosts.link(False)
+        down = time.monotonic_ns()  # the link is down by now (`ip` took down - asked)
+        time.sleep(0.3)
+        hosts.link(True)
+        up = time.monotonic_ns()
+        _wait(lambda: "TRIPPED: commands lost" in ctl.output(), 30,
+              lambda: "the controller's side to see the trip\n" + ctl.output()[-3000:])
+        time.sleep(1.0)
+        again = Proc([*hosts.prefix("b"), sys.executable, "-m", "heli_bringup", "arm", "--domain", str(BASE_DOMAIN),
+                      "--timeout", "20"], env=SUBNET_ENV)
+        assert again.proc.wait(60) == 1 and "reset" in again.output(), again.output()
+        second = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--preflight", "8", domain=BASE_DOMAIN)
+        assert second.proc.wait(60) == 3 and "node heli_driver" in second.output(), second.output()
+        events = _trace(trace)
+    finally:
+        _stop(drv, ctl)
+    start = next(e for e in events if e["event"] == "task_start")["board_ns"]
+    k_down = (down - start) // 2_000_000
+    writes = [e for e in events if e["event"] == "write_analog"]
+    zero_from = next(i for i, e in enumerate(writes) if e["sample"] > k_down
+                     and all(x["analog"] == [0.0, 0.0] for x in writes[i:]))
+    samples = writes[zero_from]["sample"] - k_down
+    print(f"link down -> 0 V: {samples} board samples ({(writes[zero_from]['t_ns'] - down) * 1e-6:.1f} ms; "
+          f"`ip link set down` took {(down - asked) * 1e-6:.1f} ms)")
+    # command_timeout 20 ms = 10 samples, plus the period the output is held and the write's own (test_driver)
+    assert samples <= 12, samples
+    off = [e for e in events if e["event"] == "write_digital" and e["t_ns"] > down]
+    assert off and off[0]["digital"] == [0, 0], off  # amplifiers off: the trip
+    assert all(e.get("digital", [0, 0]) == [0, 0] for e in events if e["t_ns"] > up), "re-armed after the link is back"
+    out = drv.output()
+    assert "tripped: commands lost: none for 2" in out and "runs on the other host: the link to it is down" in out, \
+        out[-3000:]
