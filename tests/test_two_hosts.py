@@ -8,6 +8,7 @@ veth pair the test made, and the namespaces are deleted on every exit path."""
 from __future__ import annotations
 
 import os
+import re
 import sys
 import time
 
@@ -76,6 +77,13 @@ def test_discovery_and_peers_reach_every_process_and_the_start_up_line():
     # started by a heli process (its LOCALHOST transport in the environment): --discovery still holds
     nested = dds.transport_environment({**base, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
     assert "SUBNET (UDP)" in network_line(ros_environment(RunOptions(discovery="subnet"), nested))
+
+
+def test_the_firewall_ports_of_a_domain_are_rtps_well_known_ports():
+    """RTPS 9.6.1.1: PB 7400 + DG 250 * domain (+ d0 0 / d2 1 multicast, d1 10 / d3 11 + PG 2 * i unicast)."""
+    assert dds.udp_ports(0, 3) == ("UDP 7400 and 7401 (discovery and user multicast, group 239.255.0.1), 7410-7415 "
+                                   "(unicast, two per process, for 3 processes)")
+    assert "UDP 12650 and 12651" in dds.udp_ports(21) and "12660-12699" in dds.udp_ports(21)
 
 
 # -- across two network namespaces ------------------------------------------------------------------------
@@ -154,6 +162,12 @@ def test_the_link_down_for_300_ms_gives_zero_volts_then_a_latched_trip_naming_it
                     "--set", f"heli_driver.emulated_trace={trace}", "heli_driver.pitch_limit=1.2",
                     "heli_driver.yaw_limit=3.2", domain=BASE_DOMAIN)
         drv.wait_for("heli: driver armed", timeout=60)
+        # the check command of README "Two PCs", on the driver's host: it sees the other host's nodes
+        look = Proc([*hosts.prefix("a"), sys.executable, "-m", "heli_bringup", "nodes", "--domain", str(BASE_DOMAIN),
+                     "--discovery", "subnet"], env=SUBNET_ENV)
+        assert look.proc.wait(60) == 0, look.output()
+        assert "the hardware graph: every node seen" in look.output(), look.output()
+        assert re.search(r"heli_quantizer +on \S+", look.output()), look.output()
         _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1000,
               30, lambda: "2 s of commands\n" + drv.output()[-3000:])
         asked = time.monotonic_ns()

@@ -514,6 +514,32 @@ def cmd_limit(args) -> int:
     return 0 if all(r.successful for r in results) else 1
 
 
+def cmd_nodes(args) -> int:
+    """Which nodes this host sees in the domain, and on which host each runs (README "Two PCs")."""
+    from .graphs import GRAPHS
+    from .orchestrate import RunOptions, network_line, ros_environment
+    from .services import graph_nodes
+
+    env = ros_environment(RunOptions(hardware=True, domain=args.domain, discovery=args.discovery, peers=args.peers))
+    os.environ.update(env)  # read by rcl and Fast DDS when the node starts (this process only)
+    print(f"heli: {network_line(env)}; looking for {args.timeout:g} s", flush=True)
+    print(f"heli: Fast DDS uses {dds.udp_ports(int(env.get('ROS_DOMAIN_ID', '0')))} in this domain", flush=True)
+    found = graph_nodes(args.timeout)
+    for name, host in found:
+        print(f"  {name:28s} {('on ' + host) if host else '(no /diagnostics: host unknown)'}")
+    names = {n for n, _ in found}
+    for graph, nodes in GRAPHS.items():
+        have = [n.name for n in nodes if n.name in names]
+        if have:
+            missing = [n.name for n in nodes if n.name not in names]
+            print(f"heli: the {graph} graph: " + (f"missing {', '.join(missing)}" if missing else "every node seen"))
+    if not found:
+        print("heli: no node seen (same ROS_DOMAIN_ID and discovery on both hosts? firewall: README 'Two PCs')",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_driver(args) -> int:
     from .services import ServiceClient
 
@@ -704,6 +730,14 @@ def parser() -> argparse.ArgumentParser:
             q.add_argument("name")
             q.add_argument("value", help="YAML, as ros2 param set takes it: 0.05, true, \"[12.0, 12.0]\"")
 
+    nd = _sub(sub, "nodes", help="the nodes this host sees in the domain, and the host each runs on (two PCs: run it "
+                                 "on both)")
+    nd.add_argument("--timeout", type=seconds, default=3.0, help="seconds to listen")
+    nd.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID (default: the environment's)")
+    nd.add_argument("--discovery", choices=("subnet", "localhost"), help="ROS_AUTOMATIC_DISCOVERY_RANGE "
+                    "(default: the environment's)")
+    nd.add_argument("--peers", type=hosts, default=(), metavar="HOST[,HOST]", help="ROS_STATIC_PEERS")
+    nd.set_defaults(func=cmd_nodes)
     lim = _sub(sub, "limit", help="set every voltage limit of the running loop (controller, quantizer, driver) "
                                   "in the order they accept")
     lim.add_argument("volts", type=voltage, help="V (inf: none; the driver allows at most 24)")

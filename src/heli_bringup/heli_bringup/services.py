@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from heli_msgs_py import dds
 
-__all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES"]
+__all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES", "graph_nodes"]
 
 #: ``heli <verb>`` -> (driver service, type, request data); the driver is heli_driver.driver_node.
 DRIVER_SERVICES = {
@@ -58,6 +58,12 @@ class ServiceClient:
         self._ex.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self._ctx)
+
+    def spin(self, seconds: float) -> None:
+        """Run the node's callbacks for ``seconds``."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self._ex.spin_once(timeout_sec=0.05)
 
     def call(self, srv_type, name: str, request):
         """Call service ``name`` and return its response (:class:`ServiceError` if it is absent or mute)."""
@@ -195,3 +201,28 @@ class ServiceClient:
         else:
             res = self.call(Trigger, f"/{node}/{service}", Trigger.Request())
         return bool(res.success), res.message
+
+
+def graph_nodes(seconds: float, domain: int | None = None) -> list[tuple[str, str]]:
+    """``[(node, host)]``: every node discovered in the domain within ``seconds``, with the host its
+    /diagnostics name (heli_msgs_py.health ``HOST_KEY``; "" for a node that publishes none)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from heli_msgs_py.health import HOST_KEY
+    from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+
+    hosts: dict[str, str] = {}
+
+    def on_diag(msg) -> None:
+        for st in msg.status:
+            for kv in st.values:
+                if kv.key == HOST_KEY:
+                    hosts[st.name] = kv.value
+
+    with ServiceClient(domain=domain) as c:
+        c.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], on_diag, DIAGNOSTICS_QOS)
+        c.spin(seconds)
+        me = c.node.get_name()
+        names = sorted({ns.rstrip("/") + "/" + n if ns != "/" else n for n, ns in c.node.get_node_names_and_namespaces()
+                        if n != me})
+    return [(n, hosts.get(n, "")) for n in names]

@@ -27,7 +27,8 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-__all__ = ["LOCALHOST_PROFILE", "transport_environment", "own_settings_removed", "describe", "apply", "init"]
+__all__ = ["LOCALHOST_PROFILE", "transport_environment", "own_settings_removed", "describe", "udp_ports", "apply",
+           "init"]
 
 #: The Fast DDS profile of a LOCALHOST graph without SHM.
 LOCALHOST_PROFILE = Path(__file__).with_name("fastdds_localhost_udp.xml")
@@ -77,6 +78,14 @@ def describe(env: Mapping[str, str]) -> str:
     if eff.get("FASTDDS_BUILTIN_TRANSPORTS") == "UDPv4":
         return f"{rng} (UDP)"
     return f"{rng} (Fast DDS transports as configured)"
+
+
+def udp_ports(domain: int, participants: int = 20) -> str:
+    """The UDP ports Fast DDS uses in ``domain`` (the RTPS well-known ports: PB 7400, DG 250, PG 2, offsets
+    d0..d3 = 0, 10, 1, 11), for ``participants`` processes on a host -- what a lab's firewall must let through."""
+    base = 7400 + 250 * domain
+    return (f"UDP {base} and {base + 1} (discovery and user multicast, group 239.255.0.1), "
+            f"{base + 10}-{base + 11 + 2 * (participants - 1)} (unicast, two per process, for {participants} processes)")
 
 
 def apply(environ=os.environ) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import socket
 import time
 from collections import Counter
 
@@ -12,7 +13,11 @@ from .counts import FINAL_KEY
 from .interface import DIAGNOSTICS_QOS, TOPICS, InvalidMessage
 from .stats import Window
 
-__all__ = ["Health", "Window"]
+__all__ = ["Health", "Window", "HOST_KEY"]
+
+#: The key of the host name in every node's /diagnostics (``heli nodes``: which node runs where).
+HOST_KEY = "host"
+_HOST = socket.gethostname()
 
 
 class Health:
@@ -89,6 +94,7 @@ class Health:
         status.message = message if level == DiagnosticStatus.OK or message != "ok" else "rejected messages"
         kv = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
         kv.append(KeyValue(key="gc_ms", value=_fmt(self.gc_ms)))
+        kv.append(KeyValue(key=HOST_KEY, value=_HOST))
         kv.append(KeyValue(key="rejected_total", value=str(self.rejected_total)))
         kv += [KeyValue(key=f"rejected[{k}]", value=str(n)) for k, n in sorted(self.rejected.items())]
         self.published[TOPICS["diagnostics"]] += 1  # this message included
