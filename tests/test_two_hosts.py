@@ -86,6 +86,37 @@ def test_the_firewall_ports_of_a_domain_are_rtps_well_known_ports():
     assert "UDP 12650 and 12651" in dds.udp_ports(21) and "12660-12699" in dds.udp_ports(21)
 
 
+def test_the_other_sides_nodes_are_read_from_its_orchestrators_name():
+    from heli_bringup.orchestrate import ORCHESTRATOR, RunOptions, other_sides, plant_waits_for
+
+    names = ["heli_driver", f"{ORCHESTRATOR}_driver", f"{ORCHESTRATOR}_controller_quantizer_recorder"]
+    remote = other_sides(names, me=f"{ORCHESTRATOR}_driver")
+    assert remote == {"heli_controller", "heli_quantizer", "heli_recorder"}
+    assert other_sides(names[:2], me=f"{ORCHESTRATOR}_driver") is None  # not up yet
+    assert plant_waits_for(RunOptions(lockstep=True), remote) == ["wait_for_subscribers:=2", "wait_for_recorder:=true"]
+    assert plant_waits_for(RunOptions(lockstep=True), {"heli_controller"}) == []
+
+
+def test_a_sim_graph_split_in_two_runs_records_every_message(tmp_path):
+    """Lockstep, the plant in one run and controller + quantizer + recorder in another (one host): the plant
+    waits for the other side's recorder (its orchestrator's name announces it), so the bag has every
+    message; the recording side ends when the plant finishes."""
+    bag = tmp_path / "bag"
+    d = str(BASE_DOMAIN + 1)
+    ctl = Proc([sys.executable, "-m", "heli_bringup", "run", "sim", "--lockstep", "--only",
+                "heli_controller,heli_quantizer", "--record", str(bag), "--domain", d])
+    try:
+        ctl.wait_for("waiting for the other side's heli_sim", timeout=60)
+        sim = Proc([sys.executable, "-m", "heli_bringup", "run", "sim", "--lockstep", "--only", "heli_sim",
+                    "--duration", "3", "--domain", d])
+        assert sim.proc.wait(120) == 0, sim.output()[-3000:]
+        assert ctl.proc.wait(60) == 0, ctl.output()[-3000:]
+    finally:
+        _stop(ctl)
+    assert "heli_sim (the other side) finished; stopping this side" in ctl.output()
+    assert "recorded every published message" in ctl.output(), ctl.output()[-3000:]
+
+
 # -- across two network namespaces ------------------------------------------------------------------------
 @pytest.fixture
 def hosts():

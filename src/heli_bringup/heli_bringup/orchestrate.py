@@ -525,21 +525,42 @@ class Monitor:
         self.rclpy.try_shutdown()
 
 
-#: The orchestrator's node name (a run of part of the graph adds its nodes' names: heli_orchestrator_driver).
+#: The orchestrator's node name.  A run of part of the graph (--only) adds the names of the nodes it
+#: starts (heli_orchestrator_controller_quantizer_recorder): that is how the other side learns of them.
 ORCHESTRATOR = "heli_orchestrator"
 
 
-def orchestrator_name(here, children, elsewhere) -> str:
+def orchestrator_name(children, elsewhere) -> str:
     if not elsewhere:
         return ORCHESTRATOR
-    names = list(here) or [n for c in children for n in c.nodes]
-    return "_".join([ORCHESTRATOR, *(n.removeprefix("heli_") for n in names)])
+    return "_".join([ORCHESTRATOR, *(n.removeprefix("heli_") for c in children for n in c.nodes)])
 
 
-def _wait_for_nodes(monitor: Monitor, children, names, stop_requested, expired) -> int:
-    """Wait until ``names`` are discovered, a child dies or a stop is asked (0), or ``expired()`` gives a
-    reason (1, said)."""
-    while not monitor.discovered(names) and not stop_requested:
+def other_sides(node_names, me: str) -> set[str] | None:
+    """The nodes the other side's orchestrators start, read from their names (None: none is up yet)."""
+    prefix = ORCHESTRATOR + "_"
+    sides = [n[len(prefix):] for n in node_names if n.startswith(prefix) and n != me]
+    if not sides:
+        return None
+    return {"heli_" + short for side in sides for short in side.split("_")}
+
+
+def plant_waits_for(opt: RunOptions, remote: set[str]) -> list[str]:
+    """The plant's extra ``-p`` items when the other side runs a recorder: it counts among the
+    measurements' subscribers (it subscribes last, once the loop is there), and a lockstep plant keeps
+    within its window (heli_sim ``wait_for_recorder``), as with a recorder on this side."""
+    if RECORDER.name not in remote:
+        return []
+    extra = [f"wait_for_subscribers:={opt.wait_for_subscribers + (1 if opt.record else 0) + 1}"]
+    if opt.lockstep and not opt.record:
+        extra.append("wait_for_recorder:=true")
+    return extra
+
+
+def _wait_for_nodes(monitor: Monitor, children, names, stop_requested, expired, also=lambda: True) -> int:
+    """Wait until ``names`` are discovered and ``also()`` holds, a child dies or a stop is asked (0), or
+    ``expired()`` gives a reason (1, said)."""
+    while not (monitor.discovered(names) and also()) and not stop_requested:
         if any(c.proc.poll() is not None for c in children):
             return 0  # the caller's loop reports the dead node
         why = expired()
@@ -623,7 +644,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
         env = ros_environment(opt)
         graph = graph_of(opt)
         here, elsewhere = split(opt)
-        monitor = Monitor(arm_client=opt.arm, env=env, name=orchestrator_name(here, children, elsewhere))
+        monitor = Monitor(arm_client=opt.arm, env=env, name=orchestrator_name(children, elsewhere))
         mine = parse_expected(expected_publishers(graph))
         if opt.preflight > 0:
             if elsewhere:  # the other side's nodes may be up already: only this side's names must be free
@@ -648,22 +669,32 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
         consumers = [c for c in children if c is not plant and c.proc is None]
         for c in consumers:  # the plant last: it starts with its consumers up (less start-up load, too)
             c.start(env)
-        waiting_for = [n for c in consumers for n in c.nodes]
-        while not monitor.discovered(waiting_for) and not stop_requested:
-            if time.monotonic() - t0 > opt.discovery_timeout or any(c.proc.poll() is not None for c in consumers):
-                break
-            monitor.spin(0.05)
-        if plant is not None:
-            plant.start(env)
-        expected = [n for c in children for n in c.nodes]
-        code = _wait_for_nodes(monitor, children, expected, stop_requested, lambda: (
-            time.monotonic() - t0 > opt.discovery_timeout and f"graph not discovered after {opt.discovery_timeout:g} s"))
+        started = [c for c in children if c.proc is not None]
+        expected = [n for c in started for n in c.nodes]
+        t_up = t0
+        code = _wait_for_nodes(monitor, started, expected, stop_requested, lambda: (
+            time.monotonic() - t_up > opt.discovery_timeout and f"graph not discovered after {opt.discovery_timeout:g} s"))
         if code == 0 and elsewhere and not stop_requested:
-            print(f"heli: this side up ({', '.join(expected)}) in {time.monotonic() - t0:.1f} s; waiting for the "
-                  f"other side's {', '.join(elsewhere)}", flush=True)
-            code = _wait_for_nodes(monitor, children, [*expected, *elsewhere], stop_requested, lambda: (
+            # for as long as it takes (a person starts the other side): its nodes, or, with the plant here,
+            # its orchestrator, whose name says whether a recorder runs there (the plant then waits for it)
+            print(f"heli: this side up ({', '.join(expected) or 'no node yet'}) in {time.monotonic() - t0:.1f} s; "
+                  f"waiting for the other side's {', '.join(elsewhere)}", flush=True)
+            me = monitor.node.get_name()
+            code = _wait_for_nodes(monitor, started, [*expected, *(n for n in elsewhere if plant is None)],
+                                   stop_requested, lambda: (
                 opt.timeout is not None and time.monotonic() - t0 > opt.timeout
-                and f"the other side's nodes not discovered after {opt.timeout:g} s"))
+                and f"the other side's nodes not discovered after {opt.timeout:g} s"), lambda: (
+                other_sides(monitor.node.get_node_names(), me) is not None))
+            if code == 0 and plant is not None and not stop_requested:
+                for item in plant_waits_for(opt, other_sides(monitor.node.get_node_names(), me) or set()):
+                    plant.argv += ["-p", item]
+                t_up = time.monotonic()
+        if plant is not None and code == 0 and not stop_requested:
+            plant.start(env)
+            expected = [n for c in children for n in c.nodes]
+            code = _wait_for_nodes(monitor, children, [*expected, *elsewhere], stop_requested, lambda: (
+                time.monotonic() - t_up > opt.discovery_timeout
+                and f"graph not discovered after {opt.discovery_timeout:g} s"))
         if code == 0 and not stop_requested and not any(c.proc.poll() is not None for c in children):
             print(f"heli: graph up ({', '.join([*expected, *elsewhere])}) in {time.monotonic() - t0:.1f} s", flush=True)
             for c in children:
