@@ -190,14 +190,13 @@ def cmd_run(args) -> int:
     hardware = args.target == "hardware"
     opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
                      lockstep=not hardware and args.lockstep,
-                     composed=args.composed or (hardware and not args.separate),  # hardware: composed by default
+                     # hardware: composed by default, but a split graph (--only) runs each node in its own process
+                     composed=args.composed or (hardware and not args.separate and not args.only),
                      params=args.params, sets=args.sets, record=record, hardware=hardware,
                      emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated),
                      wait_for_reset=hardware and args.wait_for_reset, rt=hardware and args.rt,
                      domain=args.domain, preflight=args.preflight, live=args.live, live_host=args.live_host,
                      only=args.only, discovery=args.discovery, peers=args.peers)
-    if opt.only and hardware and not args.composed:
-        opt.composed = False  # each node of a split graph in its own process
     try:
         here, elsewhere = split(opt)
     except ValueError as e:

@@ -284,7 +284,7 @@ def build_children(opt: RunOptions) -> list[Child]:
         "heli_quantizer": [],
     }
     here, elsewhere = split(opt)
-    if elsewhere and "heli_driver" in here:  # the rest of the loop is on another host
+    if elsewhere and NODE_NAMES["driver"] in here:  # the rest of the loop is on another host
         base["heli_driver"].append(f"remote_nodes:={','.join(elsewhere)}")
         if NODE_NAMES["quantizer"] in elsewhere:
             base["heli_driver"].append(f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}")
