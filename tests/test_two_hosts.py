@@ -59,6 +59,13 @@ def test_only_starts_its_nodes_and_tells_the_driver_what_runs_elsewhere(tmp_path
     mine = build_children(RunOptions(hardware=True, lockstep=False, only=("heli_driver",),
                                      sets=["heli_driver.command_loss_trip=0.5"]))[0].argv
     assert mine.index("command_loss_trip:=0.5") > mine.index(f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}")
+    with_quantizer = build_children(RunOptions(hardware=True, lockstep=False, only=("heli_driver", "heli_quantizer")))
+    assert f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}" in with_quantizer[0].argv  # its input is elsewhere
+    from heli_driver.driver_node import command_source
+
+    assert "heli_controller runs on the other host" in command_source("heli_controller")
+    assert "heli_quantizer, which runs on the other host" in command_source("heli_controller,heli_quantizer")
+    assert command_source("") == " from heli_quantizer"
     whole = build_children(RunOptions(hardware=True, lockstep=False, composed=False))
     assert not any("remote_nodes" in a or "command_loss_trip" in a for c in whole for a in c.argv)
 

@@ -151,7 +151,7 @@ RT_PRIORITY = 50
 RECORDER_GRACE = 20.0
 #: Plant seconds a recording is assumed to last when the run has no duration (the hardware graph).
 UNBOUNDED_RECORDING_S = 600.0
-#: The driver's command_loss_trip when its quantizer runs elsewhere (--only): 100 periods without a command
+#: The driver's command_loss_trip when the rest of the loop runs elsewhere (--only): 100 periods without a command
 #: latch a trip, so a link that comes back does not hand the helicopter back to the other host by itself.
 SPLIT_COMMAND_LOSS_TRIP = 0.2
 #: s without /diagnostics from a node on the other side (they come every second) before saying so.
@@ -285,9 +285,8 @@ def build_children(opt: RunOptions) -> list[Child]:
     }
     here, elsewhere = split(opt)
     if elsewhere and NODE_NAMES["driver"] in here:  # the rest of the loop is on another host
-        base["heli_driver"].append(f"remote_nodes:={','.join(elsewhere)}")
-        if NODE_NAMES["quantizer"] in elsewhere:
-            base["heli_driver"].append(f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}")
+        base["heli_driver"] += [f"remote_nodes:={','.join(elsewhere)}",
+                                f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}"]
     extra_files = []
     for f in opt.params:
         extra_files += ["--params-file", str(Path(f).resolve())]

@@ -105,11 +105,16 @@ def _limits(v: dict) -> safety.SafetyLimits:
 
 
 def command_source(remote_nodes: str) -> str:
-    """The words a command-loss trip adds about where the commands come from."""
-    quantizer = NODE_NAMES["quantizer"]
-    if quantizer not in [n.strip() for n in remote_nodes.split(",")]:
-        return f" from {quantizer}"
-    return f" from {quantizer}, which runs on the other host: the link to it is down, or that host stopped"
+    """The words a command-loss trip adds about where the commands come from (``remote_nodes``: the loop's
+    nodes on another host)."""
+    quantizer, controller = NODE_NAMES["quantizer"], NODE_NAMES["controller"]
+    remote = {n.strip() for n in remote_nodes.split(",")}
+    if quantizer in remote:
+        return f" from {quantizer}, which runs on the other host: the link to it is down, or that host stopped"
+    if controller in remote:
+        return (f" from {quantizer}, whose input {controller} runs on the other host: the link to it is down, or "
+                f"that host stopped")
+    return f" from {quantizer}"
 
 
 class DriverNode(Node):
