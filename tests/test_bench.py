@@ -144,3 +144,28 @@ def test_soak_figures_per_minute_from_the_bag(tmp_path):
     assert "recorder 60.0 -> 66.0" in text and "met      no losses: 0 lost" in text
     res["rss_timeline_mb"] = {"heli_recorder": [[1.0, 60.0], [50.0, 61.0], [70.0, 62.0], [110.0, 63.5], [125.0, 64.0]]}
     assert "RSS MiB of recorder, the last sample of each minute of its life: 61.0 63.5 64.0" in bench.soak_table(res)
+
+
+def test_a_process_that_has_exited_keeps_the_figures_of_its_life():
+    """The soak's "RSS at the end" is the last sample of the living process: a zombie (exited, not yet
+    reaped) reads 0 pages and must not count as the end (it read "composed 199.0 -> 0.0 MiB")."""
+    import subprocess
+    import sys
+    import time
+
+    from heli_bringup.orchestrate import Child
+
+    c = Child("probe", [sys.executable, "-c", "import time; b = bytearray(30 << 20); time.sleep(1.0)"])
+    c.started_at = time.monotonic()
+    c.proc = subprocess.Popen(c.argv)
+    try:
+        time.sleep(0.6)
+        c.sample_cpu()
+        alive = c.rss_mb
+        assert alive > 30.0, alive
+        while open(f"/proc/{c.proc.pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z":
+            time.sleep(0.05)  # exited; not reaped until wait()
+        c.sample_cpu()
+        assert c.rss_mb == alive
+    finally:
+        c.proc.wait()

@@ -69,6 +69,8 @@ class Child:
             pages = int(Path(f"/proc/{self.proc.pid}/statm").read_text().split()[1])
         except (OSError, IndexError, ValueError):
             return
+        if pages == 0:
+            return  # exited, not yet reaped (a zombie has no memory): keep the last figures of its life
         ticks = os.sysconf("SC_CLK_TCK")
         self.cpu_s = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
         self.wall_s = time.monotonic() - self.started_at
