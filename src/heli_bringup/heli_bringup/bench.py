@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -238,17 +239,27 @@ def _split(duration: float) -> dict:
     with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp, VethPair() as pair:
         bag = Path(tmp) / "bag"
         quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        ctl = subprocess.Popen([*pair.prefix("b"), *run, "--only", "heli_controller,heli_quantizer", "--record",
-                                str(bag)], **quiet)
-        drv = subprocess.Popen([*pair.prefix("a"), *run, "--emulated", "--only", "heli_driver", "--duration",
-                                f"{duration:g}"], **quiet)
+        procs = [subprocess.Popen([*pair.prefix("b"), *run, "--only", "heli_controller,heli_quantizer",
+                                   "--record", str(bag)], **quiet)]
         codes = []
-        for p in (drv, ctl):
-            try:
-                codes.append(p.wait(duration * 20 + 120))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                codes.append(p.wait())
+        try:
+            procs.append(subprocess.Popen([*pair.prefix("a"), *run, "--emulated", "--only", "heli_driver",
+                                           "--duration", f"{duration:g}"], **quiet))
+            for p in reversed(procs):  # the driver's side ends the run, the recording side follows
+                try:
+                    codes.append(p.wait(duration * 20 + 120))
+                except subprocess.TimeoutExpired:
+                    codes.append(1)  # stopped below
+                    break
+        finally:  # a timeout or Ctrl-C: stop both sides as the user would (SIGINT), then for good
+            for p in procs:
+                if p.poll() is None:
+                    p.send_signal(signal.SIGINT)
+                    try:
+                        p.wait(30)
+                    except subprocess.TimeoutExpired:
+                        p.kill()
+                        p.wait()
         if not (bag / "metadata.yaml").is_file():
             return {"exit_code": max(codes, key=abs), "skipped": "no bag (see heli run ... --only)"}
         sim = last_statuses(bag).get("heli_driver", {})
