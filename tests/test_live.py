@@ -132,7 +132,7 @@ def test_a_client_gets_the_graph_s_measurements_as_the_sim_published_them(live_g
         assert sub == 5
         m = decode(payload)
         decoded.append((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m))
-    end = time.monotonic() + 20
+    end = time.monotonic() + 60  # a deadline for the event, not a figure: generous for a loaded machine
     while not all(ns in seen for ns, _m in decoded):  # the probe (reliable) may still be behind the client
         assert time.monotonic() < end, [ns for ns, _m in decoded if ns not in seen]
         time.sleep(0.05)

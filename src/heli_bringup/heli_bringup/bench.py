@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -229,6 +228,7 @@ def _split(duration: float) -> dict:
     from heli_msgs_py.counts import counts_of_bag, last_statuses
 
     from .netns import VethPair, unavailable
+    from .procs import stop_process
 
     why = unavailable()
     if why:
@@ -253,13 +253,7 @@ def _split(duration: float) -> dict:
                     break
         finally:  # a timeout or Ctrl-C: stop both sides as the user would (SIGINT), then for good
             for p in procs:
-                if p.poll() is None:
-                    p.send_signal(signal.SIGINT)
-                    try:
-                        p.wait(30)
-                    except subprocess.TimeoutExpired:
-                        p.kill()
-                        p.wait()
+                stop_process(p)
         if not (bag / "metadata.yaml").is_file():
             return {"exit_code": max(codes, key=abs), "skipped": "no bag (see heli run ... --only)"}
         sim = last_statuses(bag).get("heli_driver", {})

@@ -358,7 +358,7 @@ def cmd_replay(args) -> int:
     live = None
     if args.live is not None:  # the live view beside the player: Foxglove shows the replayed topics
         print(_live_line(args.live_host, args.live), flush=True)
-        from .procs import die_with_parent
+        from .procs import die_with_parent, stop_process
 
         live = subprocess.Popen([sys.executable, "-m", LIVE.module, "--ros-args", "-p",
                                  f"port:={args.live}", "-p", f"host:={args.live_host}"], preexec_fn=die_with_parent)
@@ -379,12 +379,7 @@ def cmd_replay(args) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         if live is not None:
-            live.send_signal(signal.SIGINT)
-            try:
-                live.wait(10)
-            except subprocess.TimeoutExpired:
-                live.kill()
-                live.wait()
+            stop_process(live, grace=10.0)
         for s, h in old.items():
             signal.signal(s, h)
     return 0

@@ -31,7 +31,7 @@ from heli_msgs_py.recorder_node import EXIT_IO, READER_NODE
 
 from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, LIVE, RECORDER, expected_publishers, node_names
 from .paths import config_dir
-from .procs import die_with_parent
+from .procs import die_with_parent, stop_process
 
 
 def _die_with_parent() -> None:
@@ -93,21 +93,9 @@ class Child:
     def stop(self) -> int | None:
         """SIGTERM, then SIGKILL; returns the exit code.  A running node takes SIGTERM as Ctrl-C (it stops
         cleanly: heli_msgs_py.runner); one still importing dies of it quietly, without a traceback."""
-        p = self.proc
-        if p is None:
+        if self.proc is None:
             return None
-        for sig, wait in ((signal.SIGTERM, self.grace), (signal.SIGKILL, 5.0)):
-            if p.poll() is not None:
-                break
-            try:
-                p.send_signal(sig)
-            except ProcessLookupError:
-                break
-            try:
-                p.wait(wait)
-            except subprocess.TimeoutExpired:
-                continue
-        code = p.wait()
+        code = stop_process(self.proc, signal.SIGTERM, self.grace)
         if self.reader is not None:
             self.reader.join(timeout=2.0)
         for f in self.temp_files:
