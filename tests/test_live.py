@@ -102,6 +102,13 @@ def live_graph():
     try:
         port = _port(g)
         g.wait_for("graph up", timeout=60)
+        # the probe is no node of the graph: on a loaded machine its reader can match the sim's writer after
+        # the loop started (a fresh-clone run: its first measurement at 1.72 s, the client's at 1.04 s); from
+        # its first measurement on it gets every one (reliable), so a client connecting later is comparable
+        end = time.monotonic() + 60
+        while not seen:
+            assert time.monotonic() < end and g.proc.poll() is None, "the probe got no measurement\n" + g.output()
+            time.sleep(0.05)
         _settled(port)
         yield g, port, probe, seen
     finally:
@@ -132,7 +139,7 @@ def test_a_client_gets_the_graph_s_measurements_as_the_sim_published_them(live_g
         assert sub == 5
         m = decode(payload)
         decoded.append((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m))
-    end = time.monotonic() + 60  # a deadline for the event, not a figure: generous for a loaded machine
+    end = time.monotonic() + 20
     while not all(ns in seen for ns, _m in decoded):  # the probe (reliable) may still be behind the client
         assert time.monotonic() < end, [ns for ns, _m in decoded if ns not in seen]
         time.sleep(0.05)
