@@ -137,6 +137,43 @@ def test_the_writer_s_indexes_point_at_its_records(tmp_path):
     assert window == [10_000 + 7 * k for k in range(600, 630) if k % 3 == 1]
 
 
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_the_writer_takes_its_chunk_memory_once(tmp_path, compression):
+    """The chunk buffer and the compressor's context are made at construction and reused (issue 14: a
+    new buffer, its copy and a compressor per chunk grew the recorder's memory by 5 MiB in its first
+    seconds): twenty chunks after the first allocate less than 1.5 chunks at their peak (3.2 before); a message larger
+    than the buffer grows it, and every message reads back."""
+    import tracemalloc
+
+    chunk = 256 * 1024
+    w = BagWriter(tmp_path / "b", chunk_size=chunk, compression=compression)
+    topic = w.add_topic("/t", "std_msgs/msg/Float64MultiArray", [])
+    data = bytes(range(200)) * 2  # compressible, as the loop's messages are
+    per_chunk = chunk // (len(data) + 31) + 1
+    sent = 0
+    for _ in range(per_chunk):
+        w.write(topic, sent, sent, data)
+        sent += 1
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        for _ in range(20 * per_chunk):
+            w.write(topic, sent, sent, data)
+            sent += 1
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    big = bytes(3 * chunk)
+    w.write(topic, sent, sent, big)
+    w.write(topic, sent + 1, sent + 1, data)
+    w.close()
+    limit = chunk * 3 // 2  # the compressed bytes (output buffers sized to a chunk's bound); before: 3.2 chunks
+    assert peak < limit, f"{peak} bytes at the peak of writing 20 chunks ({compression})"
+    with open(tmp_path / "b" / "b_0.mcap", "rb") as f:
+        got = [m.data for _s, _c, m in make_reader(f).iter_messages()]
+    assert got == [data] * sent + [big, data]
+
+
 def test_recover_keeps_every_flushed_message(tmp_path):
     """A writer that never closed: what was flushed comes back, what was not does not."""
     w = BagWriter(tmp_path / "k")

@@ -7,10 +7,10 @@ file layout for what :class:`heli_msgs_py.bag.BagWriter` needs (MCAP spec, mcap.
 
 - magic, Header; Schema and Channel records in the data section, outside the chunks (as mcap's
   C++ writer does, which rosbag2 uses), so every chunk reads with the schemas before it;
-- Message records appended to the chunk in progress (a ``bytearray``), each channel's
-  ``(log_time, offset)`` pairs appended to an ``array('Q')``; a full chunk (``chunk_size``
-  uncompressed bytes) or :meth:`flush` writes the Chunk (zstd, lz4 or none, with its
-  uncompressed CRC) and one MessageIndex per channel after it;
+- Message records packed into the chunk in progress, each channel's ``(log_time, offset)`` pairs
+  appended to an ``array('Q')``; a full chunk (``chunk_size`` uncompressed bytes) or :meth:`flush`
+  writes the Chunk (zstd, lz4 or none, with its uncompressed CRC) and one MessageIndex per channel
+  after it;
 - Metadata records with their index; on :meth:`finish`: DataEnd, the summary (schemas, channels,
   statistics, chunk indexes, metadata indexes, each group with its SummaryOffset), Footer (with the
   summary CRC) and the closing magic.
@@ -18,6 +18,13 @@ file layout for what :class:`heli_msgs_py.bag.BagWriter` needs (MCAP spec, mcap.
 Everything but the messages and their indexes is written with the ``mcap`` library's own record
 classes, so the records are the library's and readers (``mcap``, rosbag2's mcap storage) see an
 ordinary file.  The data section's CRC is not computed (0: allowed by the spec; rosbag2 writes none).
+
+Memory is taken once, at construction: the chunk buffer (a ``bytearray`` that is reused, never
+shrunk: grown only by a chunk larger than any before) and the compressor, whose context is made
+by compressing that buffer once.  Writing a chunk then allocates only its compressed bytes.  Before
+(a new buffer per chunk, its copy, a compressor per chunk), the recorder's resident memory grew by
+5 MiB in its first seconds of recording — glibc keeps freed blocks of that size in the heap once
+its mmap threshold has risen — and the soak's 5 % growth target was missed (issue 14).
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from array import array
 
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema,
+from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema,
                           Statistics, SummaryOffset)
 from mcap.writer import MCAP0_MAGIC
 
@@ -40,18 +47,25 @@ COMPRESSIONS = {"zstd": "zstd", "lz4": "lz4", "none": ""}
 
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8
+_OP_MESSAGE = int(Opcode.MESSAGE)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, byte length of the pairs
+_CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, record length, start, end, uncompressed size and CRC
 _LITTLE = sys.byteorder == "little"
+#: The chunk buffer's room past ``chunk_size`` (the message that fills a chunk ends there) and the most
+#: it is made with at the start (a larger ``chunk_size`` grows it as chunks need).
+_SLACK = 64 * 1024
+_MOST_AT_START = 4 * 1024 * 1024
 
 
-def _compress(name: str, data: bytes) -> bytes:
+def _compressor(name: str):
+    """``bytes -> bytes`` for the chunk compression; one context for the writer's life."""
     if name == "zstd":
         import zstandard
-        return zstandard.compress(data)
+        return zstandard.ZstdCompressor(level=3).compress  # zstandard.compress's level
     if name == "lz4":
         import lz4.frame
-        return lz4.frame.compress(data)
-    return data
+        return lz4.frame.compress
+    return bytes
 
 
 class ChunkedWriter:
@@ -67,7 +81,10 @@ class ChunkedWriter:
         self._rb = RecordBuilder()
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
-        self._chunk = bytearray()
+        self._compress = _compressor(compression)
+        self._buf = bytearray(min(chunk_size, _MOST_AT_START) + _SLACK)  # the chunk in progress: _buf[:_pos]
+        self._pos = 0
+        self._compress(self._buf)  # the compressor's context, at its size for a full chunk
         self._index: dict[int, array] = {}  # channel id -> [log_time, offset, log_time, offset, ...]
         self._chunk_start = self._chunk_end = 0  # log times of the chunk in progress
         self._chunk_indexes: list[ChunkIndex] = []
@@ -108,22 +125,29 @@ class ChunkedWriter:
         return channel.id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int) -> None:
-        chunk = self._chunk
+        pos = self._pos
         index = self._index.get(channel_id)
         if index is None:
             index = self._index[channel_id] = array("Q")
-        if not chunk:
+        if not pos:
             self._chunk_start = self._chunk_end = log_time
         elif log_time < self._chunk_start:
             self._chunk_start = log_time
         elif log_time > self._chunk_end:
             self._chunk_end = log_time
         index.append(log_time)
-        index.append(len(chunk))
-        chunk += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, 0, log_time, publish_time)
-        chunk += data
+        index.append(pos)
+        n = len(data)
+        body = pos + _MESSAGE.size
+        end = body + n
+        buf = self._buf
+        if end > len(buf):  # a chunk larger than any before: the buffer grows, and stays
+            buf.extend(bytes(end - len(buf) + _SLACK))
+        _MESSAGE.pack_into(buf, pos, _OP_MESSAGE, _MESSAGE_FIELDS + n, channel_id, 0, log_time, publish_time)
+        buf[body:end] = data
+        self._pos = end
         self._counts[channel_id] += 1
-        if len(chunk) >= self._chunk_size:
+        if end >= self._chunk_size:
             self._finish_chunk()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -136,16 +160,21 @@ class ChunkedWriter:
 
     def _finish_chunk(self) -> None:
         """Write the chunk in progress (if it holds a message) and its message indexes."""
-        if not self._chunk:
+        size = self._pos
+        if not size:
             return
-        raw = bytes(self._chunk)
-        packed = _compress(self._compression, raw)
-        Chunk(message_start_time=self._chunk_start, message_end_time=self._chunk_end, uncompressed_size=len(raw),
-              uncompressed_crc=zlib.crc32(raw), compression=COMPRESSIONS[self._compression], data=packed
-              ).write(self._rb)
-        record = self._rb.end()
+        with memoryview(self._buf) as whole, whole[:size] as raw:
+            packed = self._compress(raw)
+            crc = zlib.crc32(raw)
+        name = COMPRESSIONS[self._compression].encode()
+        # the Chunk record (mcap spec), written as its fields: the compressed bytes are not copied again
+        head = _CHUNK_HEAD.pack(Opcode.CHUNK, 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(packed), self._chunk_start,
+                                self._chunk_end, size, crc)
+        head += struct.pack("<I", len(name)) + name + struct.pack("<Q", len(packed))
         chunk_offset = self._offset
-        self._write(record)
+        self._write(head)
+        self._write(packed)
+        record_length = len(head) + len(packed)
         index_offsets, parts, at = {}, [], self._offset
         for channel_id, pairs in self._index.items():
             if not _LITTLE:
@@ -159,12 +188,12 @@ class ChunkedWriter:
         self._write(indexes)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_offset,
-            chunk_length=len(record), message_index_offsets=index_offsets, message_index_length=len(indexes),
-            compression=COMPRESSIONS[self._compression], compressed_size=len(packed), uncompressed_size=len(raw)))
+            chunk_length=record_length, message_index_offsets=index_offsets, message_index_length=len(indexes),
+            compression=COMPRESSIONS[self._compression], compressed_size=len(packed), uncompressed_size=size))
         if self._start_time is None or self._chunk_start < self._start_time:
             self._start_time = self._chunk_start
         self._end_time = max(self._end_time, self._chunk_end)
-        self._chunk = bytearray()
+        self._pos = 0
         self._index = {}
 
     def flush(self) -> None:
