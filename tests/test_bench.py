@@ -22,6 +22,7 @@ RESULT = {
                     "batch_30s_wall_s": 0.9},
     "dds_round_trip": {"round_trips": 100, "rtt_us_p50": 300.0, "rtt_us_p99": 450.0,
                        "lockstep_ceiling_steps_per_s": 2222.0},
+    "dds_ring": {"round_trips": 100, "rtt_us_p50": 400.0, "rtt_us_p99": 700.0, "steps_per_s": 2500.0},
     "realtime_500_separate": {**_graph(), "fresh_pct_runs": [99.6, 99.7, 99.8]}, "realtime_500_composed": _graph(),
     "realtime_1000_separate": _graph(1000.0, 98.0), "realtime_1000_composed": _graph(1000.0, 100.0),
     "lockstep_separate": {**_graph(1200.0, 100.0), "ratio_to_real_time": 2.4, "plant_time_s": 12.0},
@@ -63,8 +64,11 @@ def test_verdicts_follow_the_targets():
     assert v["IRLC step <= 30 us (p50)"] == ("n/a", False)  # a missing figure is not a pass
     worse["recorded_lockstep_composed"]["lost"] = 7
     assert bench.verdicts(worse)["recorded composed lockstep: no losses"] == ("7 lost at 1400 steps/s", False)
-    assert v["lockstep separate >= 60 % of the round-trip ceiling (same bench run)"] == (
-        "1200 steps/s = 54 % of 2222", False)
+    ring = "lockstep separate >= 60 % of the round-trip ceiling (same bench run: the loop's ring, measured)"
+    assert v[ring] == ("1200 steps/s = 48 % of 2500 (54 % of the ping-pong's 1 / (1.5 RTT) = 2222)", False)
+    worse["dds_ring"]["steps_per_s"] = 1900.0  # judged against the measured ring, not the ping-pong's figure
+    assert bench.verdicts(worse)[ring] == ("1200 steps/s = 63 % of 1900 (54 % of the ping-pong's 1 / (1.5 RTT) = "
+                                           "2222)", True)
     assert v["live view: fresh within 0.5 points of the run without it (500 Hz separate, one client on every "
              "channel)"] == ("99.50 % against 99.40 %", True)
     worse["live_500_separate"]["fresh_pct"] = 98.8
@@ -86,6 +90,8 @@ def test_table_has_every_graph_and_target():
         assert key in text
     assert "NOT MET  lockstep composed >= 8000 steps/s: 5200" in text
     assert "1 / (1.5 RTT) = 2222 steps/s" in text
+    assert "the loop's ring, three processes (JointState -> array -> array, the loop's writers, nothing computed): " \
+           "p50 400 us, p99 700 us -> lockstep ceiling 2500 steps/s" in text
     assert "realtime_500_separate: fresh % of 3 runs 99.60 / 99.70 / 99.80" in text
     assert "live view (heli_foxglove) at 500 Hz with one client on every channel: 8 channels, 50000 messages, " \
            "148 kB/s served, bridge 8.2 % of a core" in text
@@ -101,6 +107,14 @@ def test_round_trip_between_two_processes():
     r = bench._round_trip(1.0)
     assert r["round_trips"] > 100 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
     assert r["lockstep_ceiling_steps_per_s"] == pytest.approx(1e6 / (1.5 * r["rtt_us_p50"]))
+
+
+def test_the_loop_s_ring_of_three_processes():
+    """The lockstep ceiling, measured: a JointState and two arrays around three processes (two children,
+    both reaped)."""
+    r = bench._round_trip(1.0, hops=3, kinds=("joint_state", "array", "array"), loop_writers=True)
+    assert r["round_trips"] > 50 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
+    assert r["steps_per_s"] == pytest.approx(1e6 / r["rtt_us_p50"])
 
 
 def _soak_bag(path):

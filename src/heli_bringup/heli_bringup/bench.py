@@ -28,11 +28,13 @@ TARGETS = {
         f"{r['realtime_1000_composed']['fresh_pct']:.2f} %", r["realtime_1000_composed"]["fresh_pct"] >= 99.5),
     "lockstep separate >= 2000 steps/s": lambda r: (
         f"{r['lockstep_separate']['steps_per_s']:.0f}", r["lockstep_separate"]["steps_per_s"] >= 2000),
-    "lockstep separate >= 60 % of the round-trip ceiling (same bench run)": lambda r: (
+    "lockstep separate >= 60 % of the round-trip ceiling (same bench run: the loop's ring, measured)": lambda r: (
         f"{r['lockstep_separate']['steps_per_s']:.0f} steps/s = "
+        f"{100.0 * r['lockstep_separate']['steps_per_s'] / r['dds_ring']['steps_per_s']:.0f} % "
+        f"of {r['dds_ring']['steps_per_s']:.0f} ("
         f"{100.0 * r['lockstep_separate']['steps_per_s'] / r['dds_round_trip']['lockstep_ceiling_steps_per_s']:.0f} % "
-        f"of {r['dds_round_trip']['lockstep_ceiling_steps_per_s']:.0f}",
-        r["lockstep_separate"]["steps_per_s"] >= 0.6 * r["dds_round_trip"]["lockstep_ceiling_steps_per_s"]),
+        f"of the ping-pong's 1 / (1.5 RTT) = {r['dds_round_trip']['lockstep_ceiling_steps_per_s']:.0f})",
+        r["lockstep_separate"]["steps_per_s"] >= 0.6 * r["dds_ring"]["steps_per_s"]),
     "lockstep composed >= 8000 steps/s": lambda r: (
         f"{r['lockstep_composed']['steps_per_s']:.0f}", r["lockstep_composed"]["steps_per_s"] >= 8000),
     "IRLC step <= 30 us (p50)": lambda r: (
@@ -370,25 +372,43 @@ def soak_table(res: dict) -> str:
 _PING, _PONG = "/heli_bench/ping", "/heli_bench/pong"
 
 
+def _hop_topic(i: int, hops: int) -> str:
+    """The topic into process ``i`` of the ring (0: the measuring one)."""
+    return _PONG if i == 0 else (_PING if i == 1 else f"/heli_bench/hop{i}")
+
+
 def _spin_until(ex, cond, timeout: float) -> None:
     end = time.monotonic() + timeout
     while not cond() and time.monotonic() < end:
         ex.spin_once(timeout_sec=0.05)
 
 
-def _echo(seconds: float) -> None:
-    """Child process of :func:`_round_trip`: answer every ping with the same message."""
+def _message(kind: str):
+    """What one hop carries: ``joint_state`` as the plant's measurement, ``array`` a 4-element
+    Float64MultiArray (a command's size)."""
+    from std_msgs.msg import Float64MultiArray
+
+    from heli_msgs_py.interface import fill_joint_state, make_joint_state
+
+    if kind == "joint_state":
+        return fill_joint_state(make_joint_state(), 1, (0.1, 0.2), (0.3, 0.4))
+    return Float64MultiArray(data=[0.0, 0.0, 0.0, 0.0])
+
+
+def _echo(seconds: float, topic_in: str, topic_out: str, kind_in: str, kind_out: str, loop_writer: bool) -> None:
+    """A child process of :func:`_round_trip`: answer every message on ``topic_in`` with one on
+    ``topic_out``, nothing computed."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
-    from std_msgs.msg import Float64MultiArray
 
-    from heli_msgs_py.interface import CONTROL_QOS
+    from heli_msgs_py.interface import CONTROL_QOS, LOOP_WRITER_QOS
 
     dds.init()
-    node = rclpy.create_node("heli_bench_echo")
-    pub = node.create_publisher(Float64MultiArray, _PONG, CONTROL_QOS)
-    node.create_subscription(Float64MultiArray, _PING, pub.publish, CONTROL_QOS)
+    node = rclpy.create_node(f"heli_bench_echo_{topic_in.rsplit('/', 1)[-1]}")
+    answer = _message(kind_out)
+    pub = node.create_publisher(type(answer), topic_out, LOOP_WRITER_QOS if loop_writer else CONTROL_QOS)
+    node.create_subscription(type(_message(kind_in)), topic_in, lambda _m: pub.publish(answer), CONTROL_QOS)
     ex = EventsExecutor()
     ex.add_node(node)
     try:
@@ -398,22 +418,28 @@ def _echo(seconds: float) -> None:
     rclpy.try_shutdown()
 
 
-def _round_trip(seconds: float) -> dict:
-    """The floor under the separate-process graph: rclpy ping-pong with another process (a 4-element
-    Float64MultiArray, the loop's QoS and executor, nothing computed).  Lockstep needs three one-way
-    hops per step (plant -> controller -> quantizer -> plant), so it cannot beat 1 / (1.5 RTT)."""
+def _round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = None, loop_writers: bool = False
+                ) -> dict:
+    """The floor under the separate-process graph: rclpy messages around a ring of ``hops`` processes
+    (this one and ``hops - 1`` children; hop ``i`` carries ``kinds[i]``), the loop's executor and reader
+    QoS (writers too with ``loop_writers``: keep-all), nothing computed.  Two hops: the ping-pong, from
+    which three one-way hops per lockstep step (plant -> controller -> quantizer -> plant) would give
+    1 / (1.5 RTT); three hops with the loop's message types and writers: that ring itself, measured — on
+    two cores its three processes also wait for a core, which the ping-pong's two never do."""
     import rclpy
     from rclpy.experimental import EventsExecutor
-    from std_msgs.msg import Float64MultiArray
 
-    from heli_msgs_py.interface import CONTROL_QOS
+    from heli_msgs_py.interface import CONTROL_QOS, LOOP_WRITER_QOS
 
-    child = subprocess.Popen([sys.executable, "-m", __name__, "echo", str(seconds + 30.0)])
+    kinds = kinds or ("array",) * hops
+    children = [subprocess.Popen([sys.executable, "-m", __name__, "echo", str(seconds + 30.0), _hop_topic(i, hops),
+                                  _hop_topic((i + 1) % hops, hops), kinds[i - 1], kinds[i], str(int(loop_writers))])
+                for i in range(1, hops)]
     dds.init()
     try:
         node = rclpy.create_node("heli_bench_ping")
-        pub = node.create_publisher(Float64MultiArray, _PING, CONTROL_QOS)
-        msg = Float64MultiArray(data=[0.0, 0.0, 0.0, 0.0])
+        msg = _message(kinds[0])
+        pub = node.create_publisher(type(msg), _PING, LOOP_WRITER_QOS if loop_writers else CONTROL_QOS)
         rtt: list[float] = []
         sent = [0.0]
 
@@ -423,28 +449,33 @@ def _round_trip(seconds: float) -> dict:
             sent[0] = now
             pub.publish(msg)
 
-        node.create_subscription(Float64MultiArray, _PONG, back, CONTROL_QOS)
+        node.create_subscription(type(_message(kinds[-1])), _PONG, back, CONTROL_QOS)
         ex = EventsExecutor()
         ex.add_node(node)
-        _spin_until(ex, lambda: pub.get_subscription_count() > 0 and node.count_publishers(_PONG) > 0, 30.0)
+        _spin_until(ex, lambda: all(node.count_publishers(_hop_topic(i, hops)) > 0 for i in range(hops))
+                    and pub.get_subscription_count() > 0, 30.0)
         _spin_until(ex, lambda: False, 1.0)  # let discovery settle
         sent[0] = time.perf_counter()
         pub.publish(msg)
         _spin_until(ex, lambda: False, seconds)
     finally:
         rclpy.try_shutdown()
-        child.terminate()
-        try:
-            child.wait(10)
-        except subprocess.TimeoutExpired:
-            child.kill()
-            child.wait()
+        for child in children:
+            child.terminate()
+        for child in children:
+            try:
+                child.wait(10)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
     us = np.array(rtt) * 1e6
-    if not len(us):
-        return {"round_trips": 0, "rtt_us_p50": math.nan, "rtt_us_p99": math.nan, "lockstep_ceiling_steps_per_s": math.nan}
-    p50 = float(np.percentile(us, 50))
-    return {"round_trips": len(us), "rtt_us_p50": p50, "rtt_us_p99": float(np.percentile(us, 99)),
-            "lockstep_ceiling_steps_per_s": 1e6 / (1.5 * p50)}
+    p50 = float(np.percentile(us, 50)) if len(us) else math.nan
+    out = {"round_trips": len(us), "rtt_us_p50": p50, "rtt_us_p99": float(np.percentile(us, 99)) if len(us) else math.nan}
+    if hops == 2:
+        out["lockstep_ceiling_steps_per_s"] = 1e6 / (1.5 * p50)
+    else:
+        out["steps_per_s"] = 1e6 / p50
+    return out
 
 
 def run_bench(quick: bool = False) -> dict:
@@ -452,6 +483,8 @@ def run_bench(quick: bool = False) -> dict:
     res = {"machine": {"cpus": os.cpu_count()}, "duration_s": d, "quick": quick}
     res["controllers"] = _controllers(2.0 if quick else 10.0)
     res["dds_round_trip"] = _round_trip(2.0 if quick else 5.0)
+    res["dds_ring"] = _round_trip(2.0 if quick else 5.0, hops=3, kinds=("joint_state", "array", "array"),
+                                  loop_writers=True)
     for rate in (500.0, 1000.0):
         for composed in (False, True):
             key = f"realtime_{int(rate)}_{'composed' if composed else 'separate'}"
@@ -520,6 +553,10 @@ def table(res: dict) -> str:
     lines.append(f"rclpy round trip between two processes (nothing computed): p50 {_fmt(rt['rtt_us_p50'], '{:.0f}')} us, "
                  f"p99 {_fmt(rt['rtt_us_p99'], '{:.0f}')} us -> lockstep ceiling in separate processes "
                  f"1 / (1.5 RTT) = {_fmt(rt['lockstep_ceiling_steps_per_s'], '{:.0f}')} steps/s")
+    ring = res["dds_ring"]
+    lines.append(f"the loop's ring, three processes (JointState -> array -> array, the loop's writers, nothing computed): "
+                 f"p50 {_fmt(ring['rtt_us_p50'], '{:.0f}')} us, p99 {_fmt(ring['rtt_us_p99'], '{:.0f}')} us -> "
+                 f"lockstep ceiling {_fmt(ring['steps_per_s'], '{:.0f}')} steps/s")
     lines.append("")
     c = res["controllers"]
     lines.append("controller step (batch loop): " + ", ".join(
@@ -553,7 +590,8 @@ def table(res: dict) -> str:
     return "\n".join(lines)
 
 
-if __name__ == "__main__":  # "python -m heli_bringup.bench echo SECONDS": the other process of _round_trip
-    if sys.argv[1:2] != ["echo"]:
-        sys.exit("usage: python -m heli_bringup.bench echo SECONDS (run by heli bench)")
-    _echo(float(sys.argv[2]))
+if __name__ == "__main__":  # "python -m heli_bringup.bench echo ...": another process of _round_trip's ring
+    if sys.argv[1:2] != ["echo"] or len(sys.argv) != 8:
+        sys.exit("usage: python -m heli_bringup.bench echo SECONDS TOPIC_IN TOPIC_OUT KIND_IN KIND_OUT LOOP_WRITER "
+                 "(run by heli bench)")
+    _echo(float(sys.argv[2]), *sys.argv[3:7], sys.argv[7] == "1")
