@@ -84,6 +84,14 @@ def test_verdicts_follow_the_targets():
     assert bench.verdicts(worse)["recorder at 500 Hz, every topic: <= 10 % of a core"] == ("12.5 %", False)
 
 
+def test_a_median_row_keeps_every_run_s_losses():
+    """A repeated recorded row is its median run, but a loss in any run stays in its ``lost``."""
+    runs = [{**_graph(500.0, f), "lost": n} for f, n in ((97.2, 0), (96.1, 4), (98.0, 0))]
+    row = bench._median_of(runs)
+    assert row["fresh_pct"] == 97.2 and row["fresh_pct_runs"] == [97.2, 96.1, 98.0] and row["lost"] == 4
+    assert "lost" not in bench._median_of([_graph(), _graph(), _graph()])
+
+
 def test_table_has_every_graph_and_target():
     text = bench.table(RESULT)
     for key in ("realtime_500_separate", "realtime_1000_composed", "lockstep_composed", "recorder_500"):

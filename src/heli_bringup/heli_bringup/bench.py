@@ -111,7 +111,7 @@ def _graph(duration: float, lockstep: bool, composed: bool, rate: float = 500.0,
 #: The real-time graphs with a target run this often: one 20 s run's fresh fraction varies by a few
 #: tenths of a percent with the host (stalls of 10-50 ms), so the row is the median run.
 REPEATS = 3
-REPEATED = ("realtime_500_separate", "realtime_1000_composed", "live_500_separate")
+REPEATED = ("realtime_500_separate", "realtime_1000_composed", "live_500_separate", "hardware_separate_recorded")
 
 
 def _median_run(n: int, duration: float, composed: bool, rate: float) -> dict:
@@ -120,12 +120,15 @@ def _median_run(n: int, duration: float, composed: bool, rate: float) -> dict:
 
 
 def _median_of(runs: list[dict]) -> dict:
-    """The run with the median fresh fraction, with every run's fraction (``fresh_pct_runs``)."""
+    """The run with the median fresh fraction, with every run's fraction (``fresh_pct_runs``); a recorded
+    row's ``lost`` is every run's together (a loss in any run is not hidden by the median)."""
     n = len(runs)
     fresh = [r["fresh_pct"] for r in runs]
     order = sorted(range(n), key=lambda i: (math.isnan(fresh[i]), fresh[i]))
     out = dict(runs[order[n // 2]])
     out["fresh_pct_runs"] = fresh
+    if all("lost" in r for r in runs):
+        out["lost"] = sum(r["lost"] for r in runs)
     return out
 
 
@@ -507,7 +510,9 @@ def run_bench(quick: bool = False) -> dict:
     for composed in (False, True):
         shape = "composed" if composed else "separate"
         res[f"hardware_{shape}"] = _graph(d, lockstep=False, composed=composed, hardware=True)
-        res[f"hardware_{shape}_recorded"] = _recorder(d, composed=composed, hardware=True)
+        key = f"hardware_{shape}_recorded"
+        res[key] = _median_of([_recorder(d, composed=composed, hardware=True)
+                               for _ in range(REPEATS if key in REPEATED else 1)])
     # the default hardware graph as a lab would run it: --rt (SCHED_FIFO 50 for the board loop, memory locked)
     res["hardware_composed_recorded_rt"] = _recorder(d, composed=True, hardware=True, rt=True)
     # two PCs: the driver on one host, the rest on another (two network namespaces), beside the one-host rows
