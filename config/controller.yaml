@@ -42,4 +42,5 @@ heli_controller:
     anti_windup: true
     angle_filter_bandwidth: 0.0  # rad/s: complementary filter on the encoder angle (0: off; docs/algorithm.md "Sensing")
     velocity_filter_tau: 0.0     # s: low-pass on the measured rate (0: off)
+    velocity_model_aid: false    # the rate filter predicts with the nominal model (off: the paper's measurement)
     expected_publishers: "/heli/joint_states=heli_sim,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only

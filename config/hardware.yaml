@@ -33,8 +33,9 @@ heli_controller:
   ros__parameters:
     preset: "aero2"            # Quanser's identified Aero 2 model as the nominal L(x), B(x)
     reference_ramp: 2.0        # s: the Aero 2 cannot follow the paper's velocity step at t = 0 (as batch --preset aero2)
-    angle_filter_bandwidth: 5.0  # rad/s: the encoders' counts would turn into volts (docs/algorithm.md "Sensing")
-    velocity_filter_tau: 0.01    # s: the software tachometer is quantized at low speed
+    angle_filter_bandwidth: 6.0  # rad/s: the encoders' counts would turn into volts (docs/algorithm.md "Sensing")
+    velocity_filter_tau: 0.1     # s: the software tachometer is quantized and late at low speed ...
+    velocity_model_aid: true     # ... so the rate filter predicts with the nominal model, and lags not
     voltage_limit: 18.0
     expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"
 heli_quantizer:

@@ -4,6 +4,7 @@ and the chatter metrics that show what they do to the command."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -129,19 +130,41 @@ def test_the_measurement_filter_is_off_at_zero_and_interpolates_the_counts():
     assert f(y, 0.0, 5.0, 0.01) is y  # restart
 
 
-def test_the_chosen_mitigation_keeps_the_aero2_batch_from_chattering():
-    """The hardware config's filters (angle 5 rad/s, rate 0.01 s: docs/algorithm.md, "Sensing"): median |du|
-    under 1 V a step and fewer quantizer changes than without, the constraints held."""
+def test_the_model_aided_rate_filter_does_not_lag():
+    """A rate rising at 2 rad/s^2 through the low-pass (tau 0.1 s) lags by a tau = 0.2 rad/s; predicted
+    with a nominal acceleration 0.5 rad/s^2 wrong, the filter learns what the model misses and the lag goes."""
+    from heli_control.measurement_filter import MeasurementFilter
+
+    T, a, tau = 0.002, 2.0, 0.1
+    lag = {}
+    for aided in (False, True):
+        f = MeasurementFilter()
+        for k in range(3000):
+            v = 0.1 + a * k * T
+            out = f(np.array([0.0, 0.0, v, -v]), T if k else 0.0, 0.0, tau, (a - 0.5, -(a - 0.5)) if aided else None)
+        lag[aided] = (v - out[2], -v - out[3])
+    assert lag[False] == pytest.approx((a * tau, -a * tau), rel=0.05)
+    assert abs(lag[True][0]) < 0.01 * a * tau and abs(lag[True][1]) < 0.01 * a * tau, lag
+
+
+def test_the_chosen_mitigation_meets_the_chatter_goal_in_the_aero2_batch():
+    """The hardware config's filters (angle 6 rad/s, rate 0.1 s model-aided: docs/algorithm.md, "Sensing")
+    in the aero2 batch (case 2, 18 V, 14 s, over [5, 14] s) against the exact state: quantizer changes per
+    second within 1.5 x, median |du| under 1 V a step (without them: 2.4 V), RMS |z1| within 1.5 x, the
+    constraints held."""
     import yaml
 
     from heli_bringup.paths import config_dir
 
     rig = yaml.safe_load((config_dir() / "hardware.yaml").read_text())["heli_controller"]["ros__parameters"]
-    chosen = {k: rig[k] for k in ("angle_filter_bandwidth", "velocity_filter_tau")}
-    assert chosen == {"angle_filter_bandwidth": 5.0, "velocity_filter_tau": 0.01}
-    sc = Scenario(preset="aero2", duration=8.0, voltage_limit=18.0)
-    plain, filtered = metrics(run("irlc", sc)), metrics(run("irlc", sc, **chosen))
+    chosen = {k: rig[k] for k in ("angle_filter_bandwidth", "velocity_filter_tau", "velocity_model_aid")}
+    assert chosen == {"angle_filter_bandwidth": 6.0, "velocity_filter_tau": 0.1, "velocity_model_aid": True}
+    sc = Scenario(case=2, preset="aero2", duration=14.0, voltage_limit=18.0, sensor="aero2")
+    window = [(5.0, 14.0)]
+    ideal = metrics(run("irlc", replace(sc, sensor="ideal")), windows=window)
+    plain, filtered = (metrics(run("irlc", sc, **p), windows=window) for p in ({}, chosen))
     for axis in ("pitch", "yaw"):
         assert filtered[f"du_median_{axis}"] < 1.0 < plain[f"du_median_{axis}"]
-        assert filtered[f"quantizer_changes_per_s_{axis}"] < 0.7 * plain[f"quantizer_changes_per_s_{axis}"]
+        assert filtered[f"quantizer_changes_per_s_{axis}"] <= 1.5 * ideal[f"quantizer_changes_per_s_{axis}"]
+        assert filtered[f"rms_z1_{axis}_5_14"] <= 1.5 * ideal[f"rms_z1_{axis}_5_14"]
     assert filtered["constraint_held"] and filtered["max_abs_u"] <= 18.0 + 1e-9

@@ -86,6 +86,7 @@ class IRLCParams:
     # Not in the paper: the measurement's filters before the law (heli_control.measurement_filter; 0: off).
     angle_filter_bandwidth: float = 0.0  # rad/s, the complementary filter on the encoder angle
     velocity_filter_tau: float = 0.0  # s, the low-pass on the measured rate
+    velocity_model_aid: bool = False  # the rate filter predicts with the nominal model under the last command
 
     def validate(self) -> "IRLCParams":
         """Raise :class:`ControllerConfigError` naming the first bad field."""
@@ -176,6 +177,7 @@ class IRLCController:
         self._nu = np.zeros(n_c + n_a)
         self._internals = np.zeros(len(INTERNAL_LABELS))
         self._filter.reset()
+        self._accel = (0.0, 0.0)  # nominal acceleration under the last command (velocity_model_aid)
         # the learned state before the step, restored if the step produced anything non-finite
         self._saved = (self.Wc.copy(), self.Wa.copy(), self._nu_prev.copy(), self._est.copy())  # guarded_step scratch
         self.nonfinite = 0  # steps refused for a non-finite result (0 V returned, learning undone)
@@ -208,7 +210,8 @@ class IRLCController:
         comes from heli_sim.model, its one home.
         """
         p = self.params
-        y = self._filter(np.asarray(y, dtype=float), float(dt), p.angle_filter_bandwidth, p.velocity_filter_tau)
+        y = self._filter(np.asarray(y, dtype=float), float(dt), p.angle_filter_bandwidth, p.velocity_filter_tau,
+                         self._accel if p.velocity_model_aid else None)
         lb = nominal_terms_scalar(float(y[0]), float(y[2]), float(y[3]), self.plant)
         # all or nothing: a non-finite command or learned state (a sum per array: NaN/inf anywhere, or an
         # overflow) puts the state back as it was
@@ -217,7 +220,9 @@ class IRLCController:
                                   self.Wc, self.Wa, self._nu_prev, self._est, self._nu, self._internals, *self._saved)
         if not ok:
             self.nonfinite += 1
-            return np.zeros(2)  # 0 V: the plant's safe input (the driver's too), the learned state kept
+            u0 = u1 = 0.0  # 0 V: the plant's safe input (the driver's too), the learned state kept
+        l0, l1, b00, b01, b10, b11 = lb  # the nominal acceleration under this command, for the next step's filter
+        self._accel = (l0 + b00 * u0 + b01 * u1, l1 + b10 * u0 + b11 * u1)
         return np.array((u0, u1))
 
 
@@ -256,6 +261,8 @@ PARAM_DOCS: dict[str, str] = {
     "anti_windup": "freeze growth of adaptive estimates while saturated",
     "angle_filter_bandwidth": "complementary filter on the measured angle (encoder counts), rad/s (0: off; not in the paper)",
     "velocity_filter_tau": "low-pass time constant on the measured rate, s (0: off; not in the paper)",
+    "velocity_model_aid": "the rate filter predicts each step with the nominal model under the last command "
+                          "(not in the paper)",
 }
 #: Fields fixed after start (network sizes, centres, widths, structural switches).
 READ_ONLY = frozenset({"critic_counts", "critic_half_ranges", "actor_counts", "actor_half_ranges",

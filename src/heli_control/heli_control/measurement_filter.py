@@ -28,11 +28,14 @@ class MeasurementFilter:
     def __init__(self):
         self._q = None  # filtered angles
         self._v = None  # filtered rates
+        self._d = (0.0, 0.0)  # the acceleration the nominal model misses (model-aided)
 
     def reset(self) -> None:
         self._q = self._v = None
+        self._d = (0.0, 0.0)
 
-    def __call__(self, y: np.ndarray, dt: float, angle_bandwidth: float, velocity_tau: float) -> np.ndarray:
+    def __call__(self, y: np.ndarray, dt: float, angle_bandwidth: float, velocity_tau: float,
+                 accel: tuple[float, float] | None = None) -> np.ndarray:
         if angle_bandwidth <= 0.0 and velocity_tau <= 0.0:
             self.reset()
             return y
@@ -41,7 +44,18 @@ class MeasurementFilter:
             self._q, self._v = q, v
             return y
         a = dt / (velocity_tau + dt) if velocity_tau > 0.0 else 1.0
-        vf = tuple(self._v[i] + a * (v[i] - self._v[i]) for i in range(2))
+        # the rate predicted over the step (model-aided: the nominal acceleration under the command applied),
+        # then pulled to the measured one
+        if accel is None:
+            vf = tuple(self._v[i] + a * (v[i] - self._v[i]) for i in range(2))
+        else:
+            d = self._d
+            pred = tuple(self._v[i] + dt * (accel[i] + d[i]) for i in range(2))
+            e = tuple(v[i] - pred[i] for i in range(2))
+            ka = min(2.0 * dt / velocity_tau, 1.0) if velocity_tau > 0.0 else 1.0
+            kd = dt / (velocity_tau * velocity_tau) if velocity_tau > 0.0 else 0.0
+            vf = tuple(pred[i] + ka * e[i] for i in range(2))
+            self._d = tuple(d[i] + kd * e[i] for i in range(2))
         if angle_bandwidth > 0.0:
             qf = tuple(self._q[i] + dt * (vf[i] + angle_bandwidth * (q[i] - self._q[i])) for i in range(2))
         else:
