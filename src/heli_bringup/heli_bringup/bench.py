@@ -375,7 +375,7 @@ def soak_table(res: dict) -> str:
 _PING, _PONG = "/heli_bench/ping", "/heli_bench/pong"
 
 
-def _hop_topic(i: int, hops: int) -> str:
+def _hop_topic(i: int) -> str:
     """The topic into process ``i`` of the ring (0: the measuring one)."""
     return _PONG if i == 0 else (_PING if i == 1 else f"/heli_bench/hop{i}")
 
@@ -435,8 +435,8 @@ def _round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = N
     from heli_msgs_py.interface import CONTROL_QOS, LOOP_WRITER_QOS
 
     kinds = kinds or ("array",) * hops
-    children = [subprocess.Popen([sys.executable, "-m", __name__, "echo", str(seconds + 30.0), _hop_topic(i, hops),
-                                  _hop_topic((i + 1) % hops, hops), kinds[i - 1], kinds[i], str(int(loop_writers))])
+    children = [subprocess.Popen([sys.executable, "-m", __name__, "echo", str(seconds + 30.0), _hop_topic(i),
+                                  _hop_topic((i + 1) % hops), kinds[i - 1], kinds[i], str(int(loop_writers))])
                 for i in range(1, hops)]
     dds.init()
     try:
@@ -455,7 +455,7 @@ def _round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = N
         node.create_subscription(type(_message(kinds[-1])), _PONG, back, CONTROL_QOS)
         ex = EventsExecutor()
         ex.add_node(node)
-        _spin_until(ex, lambda: all(node.count_publishers(_hop_topic(i, hops)) > 0 for i in range(hops))
+        _spin_until(ex, lambda: all(node.count_publishers(_hop_topic(i)) > 0 for i in range(hops))
                     and pub.get_subscription_count() > 0, 30.0)
         _spin_until(ex, lambda: False, 1.0)  # let discovery settle
         sent[0] = time.perf_counter()

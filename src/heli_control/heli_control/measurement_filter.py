@@ -47,14 +47,12 @@ class MeasurementFilter:
             return y
         q, v = (float(y[0]), float(y[1])), (float(y[2]), float(y[3]))
         if self._q is None or dt <= 0.0:
-            self._q, self._v = q, v
+            self._q, self._v, self._d = q, v, (0.0, 0.0)
             return y
-        a = dt / (velocity_tau + dt) if velocity_tau > 0.0 else 1.0
-        # the rate predicted over the step (model-aided: the nominal acceleration under the command applied),
-        # then pulled to the measured one
-        if accel is None:
+        if accel is None:  # the first-order low-pass
+            a = dt / (velocity_tau + dt) if velocity_tau > 0.0 else 1.0
             vf = tuple(self._v[i] + a * (v[i] - self._v[i]) for i in range(2))
-        else:
+        else:  # model-aided: predicted with the nominal acceleration and d, then pulled to the measured rate
             d = self._d
             pred = tuple(self._v[i] + dt * (accel[i] + d[i]) for i in range(2))
             e = tuple(v[i] - pred[i] for i in range(2))

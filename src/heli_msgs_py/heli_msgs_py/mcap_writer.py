@@ -15,7 +15,8 @@ file layout for what :class:`heli_msgs_py.bag.BagWriter` needs (MCAP spec, mcap.
   statistics, chunk indexes, metadata indexes, each group with its SummaryOffset), Footer (with the
   summary CRC) and the closing magic.
 
-Everything but the messages and their indexes is written with the ``mcap`` library's own record
+Everything but the messages, their indexes and the chunk records (written field by field, so the
+compressed bytes are not copied once more) is written with the ``mcap`` library's own record
 classes, so the records are the library's and readers (``mcap``, rosbag2's mcap storage) see an
 ordinary file.  The data section's CRC is not computed (0: allowed by the spec; rosbag2 writes none).
 
