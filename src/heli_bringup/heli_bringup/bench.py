@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -18,6 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from heli_msgs_py import dds
+
+from .procs import stop_process
 
 #: The project's performance targets (set for a 2-core lab PC): (what, measured value from the results, is it met).
 TARGETS = {
@@ -233,7 +236,6 @@ def _split(duration: float) -> dict:
     from heli_msgs_py.counts import counts_of_bag, last_statuses
 
     from .netns import VethPair, unavailable
-    from .procs import stop_process
 
     why = unavailable()
     if why:
@@ -464,13 +466,7 @@ def _round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = N
     finally:
         rclpy.try_shutdown()
         for child in children:
-            child.terminate()
-        for child in children:
-            try:
-                child.wait(10)
-            except subprocess.TimeoutExpired:
-                child.kill()
-                child.wait()
+            stop_process(child, signal.SIGTERM, 10.0)
     us = np.array(rtt) * 1e6
     p50 = float(np.percentile(us, 50)) if len(us) else math.nan
     out = {"round_trips": len(us), "rtt_us_p50": p50, "rtt_us_p99": float(np.percentile(us, 99)) if len(us) else math.nan}

@@ -221,8 +221,9 @@ class IRLCController:
         if not ok:
             self.nonfinite += 1
             u0 = u1 = 0.0  # 0 V: the plant's safe input (the driver's too), the learned state kept
-        l0, l1, b00, b01, b10, b11 = lb  # the nominal acceleration under this command, for the next step's filter
-        self._accel = (l0 + b00 * u0 + b01 * u1, l1 + b10 * u0 + b11 * u1)
+        if p.velocity_model_aid:  # the nominal acceleration under this command, for the next step's filter
+            l0, l1, b00, b01, b10, b11 = lb
+            self._accel = (l0 + b00 * u0 + b01 * u1, l1 + b10 * u0 + b11 * u1)
         return np.array((u0, u1))
 
 

@@ -77,7 +77,7 @@ class ChunkedWriter:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         self._stream = stream
         self._chunk_size = chunk_size
-        self._compression = compression
+        self._compression = COMPRESSIONS[compression]  # as the Chunk record names it
         self._offset = 0  # bytes written to the stream
         self._rb = RecordBuilder()
         self._schemas: list[Schema] = []
@@ -167,7 +167,7 @@ class ChunkedWriter:
         with memoryview(self._buf) as whole, whole[:size] as raw:
             packed = self._compress(raw)
             crc = zlib.crc32(raw)
-        name = COMPRESSIONS[self._compression].encode()
+        name = self._compression.encode()
         # the Chunk record (mcap spec), written as its fields: the compressed bytes are not copied again
         head = _CHUNK_HEAD.pack(Opcode.CHUNK, 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(packed), self._chunk_start,
                                 self._chunk_end, size, crc)
@@ -190,7 +190,7 @@ class ChunkedWriter:
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_offset,
             chunk_length=record_length, message_index_offsets=index_offsets, message_index_length=len(indexes),
-            compression=COMPRESSIONS[self._compression], compressed_size=len(packed), uncompressed_size=size))
+            compression=self._compression, compressed_size=len(packed), uncompressed_size=size))
         if self._start_time is None or self._chunk_start < self._start_time:
             self._start_time = self._chunk_start
         self._end_time = max(self._end_time, self._chunk_end)
