@@ -229,8 +229,7 @@ def cmd_run(args) -> int:
                                                       if any(Path(record).glob("*.mcap")) else ""), file=sys.stderr)
     if code != 0 or not args.report:
         return code
-    return cmd_report(argparse.Namespace(bags=[record], out=args.out, allow_gaps=args.allow_gaps,
-                                         windows=args.windows, csv=False, mat=False))
+    return _report([record], args.out, allow_gaps=args.allow_gaps, windows=args.windows)
 
 
 def cmd_sweep(args) -> int:
@@ -273,23 +272,32 @@ def cmd_sweep(args) -> int:
     return 0 if failed == 0 else 1
 
 
+#: What ``heli demo`` runs: a ``heli run`` command line, parsed by the same parser as the user's own (so the
+#: demo cannot drift from ``run``: README "Quick start").
+DEMO_ARGV = ("run", "sim", "--case", "2", "--controller", "irlc", "--lockstep", "--duration", "30", "--report")
+
+
 def cmd_demo(_args) -> int:
-    return cmd_run(argparse.Namespace(target="sim", case=2, controller="irlc", duration=30.0, lockstep=True,
-                                      composed=False, params=[], sets=[], out=None, report=True, record=None,
-                                      domain=None, preflight=2.0, allow_gaps=False, windows=None, live=None,
-                                      live_host="127.0.0.1"))
+    print(f"heli: demo = heli {' '.join(DEMO_ARGV)}", flush=True)
+    args = parser().parse_args(list(DEMO_ARGV))
+    return args.func(args)
 
 
 def cmd_report(args) -> int:
+    return _report(args.bags, args.out, allow_gaps=args.allow_gaps, windows=args.windows,
+                   export=[k for k in ("csv", "mat") if getattr(args, k)])
+
+
+def _report(bag_names, out, *, allow_gaps: bool, windows, export=()) -> int:
+    """The metrics table and figures of the bags (``heli report``, and ``heli run --report`` after its run)."""
     from .bag_tools import GapsError, report
     from .tables import format_table
 
-    bags = [_bag(b) for b in args.bags]
+    bags = [_bag(b) for b in bag_names]
     first = bags[0]
-    out = Path(args.out) if args.out else (first if first.is_dir() else first.parent) / "report"
-    export = [k for k in ("csv", "mat") if getattr(args, k)]
+    out = Path(out) if out else (first if first.is_dir() else first.parent) / "report"
     try:
-        r = report(bags, out, allow_gaps=args.allow_gaps, windows=args.windows, export=export)
+        r = report(bags, out, allow_gaps=allow_gaps, windows=windows, export=list(export))
     except GapsError as e:
         print(f"heli: report refused: {e}", file=sys.stderr)
         return EXIT_GAPS

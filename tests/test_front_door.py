@@ -1,0 +1,133 @@
+"""The front door: ``heli demo`` end to end from a fresh directory, every command the README and the docs pages
+show accepted by the parser, every verb's --help."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import math
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from conftest import BASE_DOMAIN, HELI, ROOT, assert_metrics_equal
+from doc_commands import commands, expand
+from heli_bringup.cli import main, parser
+
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def _verbs(ap: argparse.ArgumentParser, path=()) -> list[tuple[str, ...]]:
+    """Every verb path of the parser: ("demo",), ("run",), ("run", "sim"), ..."""
+    out = []
+    for action in ap._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                out.append((*path, name))
+                out += _verbs(sub, (*path, name))
+    return out
+
+
+def test_demo_runs_end_to_end_from_a_fresh_directory(tmp_path):
+    """``heli demo`` as a newcomer runs it, in an empty directory: runs/<time>/ made there with the bag, the report
+    and the figures, both paths printed, exit 0; the report's metrics are the batch run's (README "Quick start")."""
+    from heli_control.experiment import Scenario, metrics, run
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2))
+    r = subprocess.run(HELI + ["demo"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    assert (run_dir / "metadata.yaml").is_file() and list(run_dir.glob("*.mcap"))
+    report = run_dir / "report"
+    figures = sorted(p.name for p in report.glob("*.png"))
+    assert figures, list(report.iterdir())
+    assert f"heli: bag in {run_dir}" in r.stdout, r.stdout
+    assert f"wrote {report / 'metrics.json'} and " in r.stdout, r.stdout
+    (written,) = json.loads((report / "metrics.json").read_text())["runs"]
+    m = {k: math.nan if v is None else v for k, v in written["metrics"].items()}  # JSON's null: a NaN metric
+    b = json.loads(json.dumps(metrics(run("irlc", Scenario(case=2, duration=30.0))), default=str))  # as JSON has it
+    assert_metrics_equal(m, b, rel=1e-6, abs_=1e-9)
+
+
+def test_the_demo_is_a_run_command_line_the_parser_takes():
+    """The demo is ``heli run ...`` through the same parser: an option added to ``run`` cannot break it."""
+    from heli_bringup.cli import DEMO_ARGV, cmd_run
+
+    args = parser().parse_args(list(DEMO_ARGV))
+    assert args.func is cmd_run and args.target == "sim" and args.lockstep and args.report
+    assert (args.case, args.controller, args.duration) == (2, "irlc", 30.0)
+
+
+def _values(tmp: Path) -> dict[str, str]:
+    """What each placeholder the pages use stands for (a real temporary path for a file or directory)."""
+    sweep = tmp / "sweep.yaml"
+    sweep.write_text("axes: {uncertainty: [-0.3, 0.3]}\ncontrollers: [pd]\n")
+    bag = tmp / "bag"
+    bag.mkdir(exist_ok=True)
+    return {
+        "DIR": str(tmp / "dir"), "BAG": str(bag), "HW_BAG": str(bag), "SIM_BAG": str(bag), "FILE": str(tmp / "f.json"),
+        "SWEEP.yaml": str(sweep), "S": "5", "N": "2", "R": "2.0", "T": "/heli/joint_states", "C": "pd",
+        "A:B": "5:10", "PORT": "8766", "NODE": "heli_controller", "NAME": "k1", "VALUE": "[12.0,12.0]",
+        "PARAM=VALUE": "k1=[12.0,12.0]", "V": "6.0", "MINUTES": "1", "X": "uncertainty", "Y": "disturbance_amplitude",
+        "HOST": "10.0.0.2", "ADDR": "0.0.0.0", "HOST[,HOST]": "10.0.0.2,10.0.0.3", "NODE[,NODE]": "heli_controller,heli_quantizer",
+    }
+
+
+def _accepted(argv: list[str]) -> str | None:
+    """None if the parser takes ``argv`` (parse only: nothing runs), else its error message."""
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            parser().parse_args(argv)
+    except SystemExit as e:
+        return None if e.code == 0 else err.getvalue().strip().splitlines()[-1]
+    return None
+
+
+def test_every_command_the_pages_show_is_accepted_by_the_parser(tmp_path):
+    """Each ``heli ...`` line of README.md and docs/*.md, each synopsis expanded (optional parts out, then in with
+    each alternative): the parser takes it.  An inline mention of a verb alone (`heli param`) names a verb."""
+    verbs = set(_verbs(parser()))
+    values = _values(tmp_path)
+    refused, checked, lists, blocks = [], 0, 0, 0
+    for page in PAGES:
+        for cmd in commands(page):
+            argvs = expand(cmd, values)
+            if all(not argv for argv in argvs):
+                continue  # `heli ...`: the command itself, no verb
+            checked += 1
+            blocks += not cmd.inline
+            for argv in argvs:
+                lists += 1
+                if cmd.inline and tuple(argv) in verbs:
+                    continue  # a verb named in the text
+                why = _accepted(argv)
+                if why:
+                    refused.append(f"{cmd.where()}\n    heli {' '.join(argv)}\n    {why}")
+    print(f"\n[front door] {checked} command lines checked ({blocks} in code blocks, {checked - blocks} inline; "
+          f"{lists} argument lists) from {', '.join(p.name for p in PAGES)}")
+    assert checked >= 50  # the README shows this many; a page parser that finds none fails here
+    assert not refused, "the parser refuses commands the pages show:\n" + "\n".join(refused)
+
+
+def test_the_page_reader_finds_a_refused_command(tmp_path):
+    """The check can fail: a page with a misspelled option is refused, naming the line."""
+    page = tmp_path / "page.md"
+    page.write_text("Run\n\n```sh\nscripts/heli run sim [--lockstep] --durration 5\n```\n")
+    (cmd,) = commands(page)
+    assert cmd.line == 4
+    argvs = expand(cmd, _values(tmp_path))
+    assert argvs == [["run", "sim", "--durration", "5"], ["run", "sim", "--lockstep", "--durration", "5"]]
+    assert all("unrecognized arguments: --durration" in _accepted(a) for a in argvs)
+
+
+@pytest.mark.parametrize("path", [" ".join(v) for v in _verbs(parser())])
+def test_every_verb_has_help(path, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([*path.split(), "--help"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: heli {path}")
