@@ -43,9 +43,21 @@ def _settled(port: int, topics=("/heli/joint_states", "/heli/reference", "/heli/
 class Client:
     """A Foxglove WebSocket client: what it received, by kind."""
 
-    def __init__(self, port: int):
+    def __init__(self, port: int, rcvbuf: int | None = None):
+        """``rcvbuf``: the socket's receive buffer, set before it connects (so the window it offers stays small)."""
+        sock = None
+        if rcvbuf is not None:
+            import socket
+
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+            sock.settimeout(20)
+            sock.connect(("127.0.0.1", port))
+        # no keepalive pings: a client that stops reading (max_queue frames queued) never sees the pong, and the
+        # library would close the connection after ping_interval + ping_timeout (40 s) -- before a loaded
+        # machine's server fills its outbox (a CI run: "Connection closed by client", no "outbox ... full")
         self._connection = connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=20,
-                                   max_size=None)
+                                   max_size=None, sock=sock, ping_interval=None, close_timeout=2)
         self.ws = self._connection.__enter__()
         self.info = json.loads(self.ws.recv(timeout=20))
         self.channels: dict[str, dict] = {}
@@ -305,13 +317,12 @@ def test_a_node_that_stops_answering_is_left_out_of_the_parameters_until_it_answ
 def test_a_client_that_never_reads_costs_bounded_memory_and_the_others_keep_receiving(live_graph):
     """A client subscribed to every channel that never reads: the SDK's per-client queue (``backlog``
     messages) drops its oldest, so the bridge's memory stays flat while the others keep receiving."""
-    import socket
-
     g, port, _probe, _seen = live_graph
     pid = next(p for p in g.children() if b"heli_msgs_py.live_node" in open(f"/proc/{p}/cmdline", "rb").read())
     watcher = Client(port)
-    silent = Client(port)
-    silent.ws.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    # a small receive buffer from the start: the kernel's buffers fill in a moment, not after megabytes (a CI run
+    # on a loaded machine waited 120 s when the buffer was shrunk after connecting)
+    silent = Client(port, rcvbuf=4096)
     silent.pump(lambda: "/heli/joint_states" in silent.channels)
     silent.send("subscribe", subscriptions=[{"id": i + 1, "channelId": c["id"]}
                                             for i, c in enumerate(silent.channels.values())])
