@@ -189,3 +189,125 @@ def test_sample_clock_finds_the_board_time_and_a_loop_that_fell_behind():
     slow = SampleClock(0.002)  # a board clock 50 ppm slower than ours is followed, not taken for lag
     lags = [slow.update(k, k * 0.002 * (1 + 50e-6))[1] for k in range(200_000)]
     assert max(lags) < 1e-5
+
+
+# -- Quanser's sequences (../shared/aero2-facts.md, "Corrections"), each against the emulator's faithful branch --
+@pytest.fixture(autouse=True)
+def _fresh_emulated_boards():
+    """Each test starts with no emulated board open or left expired by an earlier one (module state)."""
+    from heli_driver import emulated_hil
+
+    emulated_hil._OPEN_BOARDS.clear()
+    emulated_hil._LEFT_EXPIRED.clear()
+    yield
+    emulated_hil._OPEN_BOARDS.clear()
+    emulated_hil._LEFT_EXPIRED.clear()
+
+
+def _armed(**kw) -> Aero2Board:
+    """An open board, sampling, amplifiers on at 5 V with the HIL watchdog running."""
+    b = _board(**kw)
+    b.open()
+    b.start()
+    b.write(np.zeros(2))
+    b.start_watchdog()
+    b.enable(True)
+    b.write([5.0, 5.0])
+    return b
+
+
+def test_open_clears_a_watchdog_a_killed_run_left_expired_then_sets_the_digital_directions():
+    """A board left expired (a killed run; the card not power-cycled) refuses its outputs until cleared: open
+    clears it first, as QUARC's HIL Initialize does, then makes DO 0/1 outputs, then writes 0 V."""
+    b = _armed()
+    b.card.expire_now()
+    b.card.close()  # the process dies here: no clear, no stop
+    again = _board()
+    again.open()
+    names = _names(again)
+    assert names[:3] == ["open", "watchdog_clear", "set_digital_directions"]
+    assert names.index("set_digital_directions") < names.index("write_analog")
+    again.start()
+    again.write([1.0, 1.0])  # the outputs are usable
+    assert again.close() == []
+    previous = _board(left_expired=True)  # the same, left by another process
+    previous.open()
+    previous.write([0.0, 0.0])
+    assert previous.close() == []
+
+
+def test_a_card_without_watchdog_clear_still_opens_and_one_without_a_watchdog_falls_back_to_software():
+    b = _board(watchdog="no_clear")  # -599 at open: ignored, as QUARC does
+    b.open()
+    assert b.hardware_watchdog and b.close() == []
+    b = _board(watchdog="none")
+    b.open()
+    assert not b.hardware_watchdog and "HIL watchdog refused (motors 0 V: error -595" in b.watchdog_problem
+    b.start()
+    b.write(np.zeros(2))
+    b.start_watchdog()  # nothing to start
+    b.enable(True)
+    b.write([1.0, 1.0])
+    assert b.close() == [] and b.card.digital_out.tolist() == [0, 0]
+
+
+def test_recovery_writes_0_V_and_the_amplifiers_low_after_the_clear():
+    """The clear "restores the hardware to its state prior to the watchdog timer expiring" (hil.py): 5 V and the
+    amplifiers on, here.  Recovery must write 0 V and LOW right after it, read back from the card's outputs."""
+    b = _armed()
+    b.card.expire_now()
+    assert b.card.digital_out.tolist() == [0, 0]  # the expiration state
+    with pytest.raises(WatchdogExpired, match="write_analog refused"):
+        b.write([5.0, 5.0])
+    b.recover_watchdog()
+    assert b.card.digital_out.tolist() == [0, 0] and b.card.analog_out.tolist() == [0.0, 0.0]
+    names = _names(b)
+    clear = len(names) - 1 - names[::-1].index("watchdog_clear")
+    assert [(n, a.get("values")) for n, a in b.card.calls[clear + 1:clear + 3]] == [("write_analog", [0.0, 0.0]),
+                                                                                  ("write_digital", [0, 0])]
+    assert not b.amplifiers and b.close() == []
+    nothing = _armed(clear_restores=False)  # the emulator's other branch: a clear that restores nothing
+    nothing.card.expire_now()
+    nothing.card.watchdog_clear()
+    assert nothing.card.digital_out.tolist() == [0, 0]
+    nothing.close()
+
+
+def test_a_refused_led_expiration_state_keeps_the_watchdog_on_the_motors_and_amplifiers():
+    b = _armed(led_expiry_refused=True)
+    assert b.hardware_watchdog and b.watchdog_running and b.watchdog_problem == ""
+    assert any("LED" in n for n in b.notes)
+    b.card.expire_now()
+    assert b.card.analog_out.tolist() == [0.0, 0.0] and b.card.digital_out.tolist() == [0, 0]
+    b.recover_watchdog()
+    assert b.close() == []
+
+
+def test_a_read_refused_after_an_expiry_is_a_watchdog_expiry_not_an_io_error():
+    b = _armed(reads_blocked=True)
+    b.read()
+    b.card.expire_now()
+    with pytest.raises(WatchdogExpired, match="task_read refused"):
+        b.read()
+    b.recover_watchdog()
+    b.read()  # access regained
+    assert b.close() == []
+
+
+def test_the_emulator_uses_quanser_s_error_codes():
+    from heli_driver import emulated_hil
+    from heli_driver.hil_facts import QERR_BOARD_ALREADY_OPEN, QERR_BOARD_NOT_FOUND, hil_error_code
+
+    assert not hasattr(emulated_hil, "QERR_HIL_WATCHDOG_EXPIRED") and not hasattr(emulated_hil, "QERR_NOT_OPEN")
+    card = EmulatedHIL()
+    with pytest.raises(EmulatedHILError) as e:
+        card.open("quanser_aero2_usb", "1")
+    assert hil_error_code(e.value) == QERR_BOARD_NOT_FOUND == 108
+    card.open("quanser_aero2_usb", "0")
+    with pytest.raises(EmulatedHILError) as e:
+        EmulatedHIL().open("quanser_aero2_usb", "0")
+    assert hil_error_code(e.value) == QERR_BOARD_ALREADY_OPEN == 1073
+    card.close()
+    with pytest.raises(EmulatedHILError) as e:
+        EmulatedHIL(watchdog="none").watchdog_stop()
+    assert hil_error_code(e.value) == 596  # QERR_HIL_WATCHDOG_STOP: "stop not supported"

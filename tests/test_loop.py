@@ -129,3 +129,64 @@ def test_a_trip_ends_a_run_with_a_duration_unless_told_to_wait():
         else:
             assert not loop.finished and board.is_open and not board.amplifiers
             loop.stop()
+
+
+def _armed_loop(board, duration=5.0, written=lambda: None):
+    """A loop on ``board`` (opened here) that answers every measurement with 0 V, armed at once."""
+    board.open()
+    log = []
+    holder = {}
+
+    def publish(ns, position, velocity):
+        holder["loop"].command(np.zeros(2), ns, time.monotonic())
+
+    hooks = LoopHooks(publish=publish, may_publish=lambda: True, log=lambda level, text: log.append((level, text)),
+                      disarmed=lambda: None, take_limits=lambda: None, written=written)
+    loop = holder["loop"] = BoardLoop(board, SafetyLimits(), hooks, rate_hz=500.0, command_wait=0.0015,
+                                      duration=duration)
+    loop.request(lambda: loop.arm(True))
+    return loop, log
+
+
+def _until(cond, timeout=20.0):
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        time.sleep(0.01)
+    return cond()
+
+
+def test_a_read_refused_by_an_expired_watchdog_takes_the_trip_path_and_its_exit_code():
+    """The card may refuse the read, not the write, once the watchdog expired ("prevents further access to the
+    hardware"): the same trip as a refused write -- 0 V and the amplifiers LOW after the clear, latched, exit 3 --
+    not the I/O-error exit (4)."""
+    from heli_driver.loop import EXIT_TRIPPED
+
+    board = EmulatedAero2Board(reads_blocked=True)
+    steps = []
+
+    def written():  # the expiry lands right after a write: the next board call is the read
+        steps.append(1)
+        if len(steps) == 50:
+            board.card.expire_now()
+
+    loop, log = _armed_loop(board, written=written)
+    loop.start()
+    assert _until(lambda: loop.finished), log
+    assert loop.exit_code == EXIT_TRIPPED and "HIL watchdog expired" in loop.safety.trip, (loop.exit_code, log)
+    assert "task_read refused" in loop.safety.trip
+    assert board.card.analog_out.tolist() == [0.0, 0.0] and board.card.digital_out.tolist() == [0, 0]
+    assert not board.is_open and board.card.violations == []
+
+
+def test_stop_stops_the_task_and_joins_the_loop_before_the_task_is_deleted():
+    """A loop blocked in a read (a hung board): stop() stops the task, the read returns, the loop's own thread
+    closes the board -- no task_delete or close while another thread is inside task_read (the emulator counts)."""
+    board = EmulatedAero2Board(fault="hung_board", fault_after=0.05)
+    loop, log = _armed_loop(board, duration=0.0)
+    loop.start()
+    assert _until(lambda: board.card._reading and board.card._armed_at is not None
+                  and time.monotonic() - board.card._armed_at > 0.3)
+    loop.stop()
+    assert loop.finished and loop.exit_code == 0, log
+    assert board.card.violations == [] and not board.is_open
+    assert board.card.analog_out.tolist() == [0.0, 0.0] and board.card.digital_out.tolist() == [0, 0]

@@ -12,11 +12,22 @@ plant's mock behind the same interface).  Facts (Quanser Aero 2 user manual, Qua
 - a task reader on HARDWARE_CLOCK_0 with a 1 s buffer, OVERWRITE_ON_OVERFLOW: ``read()``
   blocks until the board's next sample, so the board paces the loop;
 - the HIL watchdog: expiration states 0 V, amplifiers LOW (int32 DigitalState), LED blue at
-  open; ``watchdog_start`` when the amplifiers are first enabled; every ``write`` reloads it.  If the board refuses the watchdog,
-  ``hardware_watchdog`` is False and the driver runs its own (software) dead-man check.
+  open; ``watchdog_start`` when the amplifiers are first enabled; every ``write`` reloads it.  If the board refuses
+  the motors' or the amplifiers' expiration state, ``hardware_watchdog`` is False and the driver runs its own
+  (software) dead-man check; a refused LED state is only noted (``notes``).
 
-Shutdown (:meth:`close`, every exit path): 0 V, amplifiers off, LED red, task stop and
-delete, close — each step attempted even if an earlier one failed.
+The sequences, each written once here, follow Quanser's own (``../shared/aero2-facts.md``, "Corrections"):
+
+- start-up (:meth:`open`), as the HIL Initialize code QUARC generates for ``quanser_aero2_usb``: ``open``, then
+  ``watchdog_clear`` (a board left expired by a killed run refuses its outputs until cleared; -599 "not supported"
+  ignored), then ``set_digital_directions`` for DO 0/1, then the initial outputs (0 V, amplifiers LOW);
+- expiry: the card "prevents further access to the hardware" -- whichever call fails first (a read or a write),
+  :meth:`_guarded` turns it into :class:`WatchdogExpired`, and the loop's one trip path follows;
+- recovery (:meth:`recover_watchdog`): ``watchdog_clear`` "restores the hardware to its state prior to the
+  watchdog timer expiring, if possible" (hil.py), so 0 V and the amplifiers LOW are written right after it;
+- shutdown: :meth:`stop_task` from any thread (a blocked ``task_read`` returns), the reading thread joined, then
+  :meth:`close` on that thread: 0 V, amplifiers off, LED red, task delete, close -- each step attempted even if an
+  earlier one failed (thread-safety of one card across threads is not documented: one thread at a time).
 """
 
 from __future__ import annotations
@@ -30,7 +41,8 @@ __all__ = ["Aero2Board", "BoardError", "WatchdogExpired", "Sample", "QuanserAero
            "SampleClock"]
 
 from .hil_facts import (ALL_ENCODERS, AMPLIFIERS, BOARD_TYPE, CURRENTS, DIGITAL_LOW, ENCODER_COUNTS, ENCODERS,
-                        HARDWARE_CLOCK_0, INFINITE, LEDS, MOTORS, OVERWRITE_ON_OVERFLOW, TACHOMETERS)
+                        HARDWARE_CLOCK_0, INFINITE, LEDS, MOTORS, OVERWRITE_ON_OVERFLOW, QERR_HIL_WATCHDOG_CLEAR,
+                        QERR_HIL_WATCHDOG_STOP, TACHOMETERS, hil_error_code)
 
 #: LED colours (R, G, B); see README, "Running on the Aero 2".
 LED = {"standby": (1.0, 1.0, 0.0), "armed": (0.0, 1.0, 0.0), "holding": (1.0, 0.4, 0.0),
@@ -40,7 +52,8 @@ _INSTALL_HINT = (
     "the Quanser HIL Python API (quanser.hardware) is not installed. It is not on PyPI: on Ubuntu 24.04 "
     "configure Quanser's apt repository (wget https://repo.quanser.com/debian/release/config/configure_repo.sh; "
     "run it) and `sudo apt-get install quanser-sdk python3-quanser-apis`; on Windows install QUARC or the Quanser "
-    "SDK and `pip install` the quanser_api wheels from %QUARC_DIR%\\python. See README, \"Running on the Aero 2\". "
+    "SDK and `pip install` the quanser_api wheels from %QUARC_DIR%\\python (QUARC) or %QSDK_DIR%python (the "
+    "Quanser SDK alone). See README, \"Running on the Aero 2\". "
     "Without hardware use the emulated board (scripts/heli run hardware --emulated).")
 
 
@@ -115,6 +128,7 @@ class Aero2Board:
         self.hardware_watchdog = False
         self.watchdog_running = False
         self.watchdog_problem = ""
+        self.notes: list[str] = []  # what open() found that is not a failure (a refused LED expiration state)
         self.is_open = False
         self.amplifiers = False
         self.task = None
@@ -132,15 +146,31 @@ class Aero2Board:
             text = e.get_error_message() if hasattr(e, "get_error_message") else str(e)
             raise BoardError(f"{what} failed: HIL error {code}: {text}") from e
 
-    def _output(self, what: str, fn, *args) -> None:
-        """An output write; refused by an expired watchdog -> :class:`WatchdogExpired`."""
+    def _guarded(self, what: str, fn, *args):
+        """A read or a write, either of which an expired watchdog may refuse (the card "prevents further access
+        to the hardware"): a refusal while the watchdog has expired is :class:`WatchdogExpired`, whichever call
+        it was, so the loop takes one trip path."""
         try:
-            self._call(what, fn, *args)
+            return self._call(what, fn, *args)
         except BoardError:
-            if self.watchdog_running and self.card.watchdog_is_expired():
-                raise WatchdogExpired("the HIL watchdog had expired: the board put 0 V out and the amplifiers "
-                                      "off") from None
+            expired = False
+            if self.watchdog_running:
+                try:
+                    expired = bool(self.card.watchdog_is_expired())
+                except self.errors:
+                    pass
+            if expired:
+                raise WatchdogExpired(f"the HIL watchdog had expired ({what} refused): the board put 0 V out and "
+                                      f"the amplifiers off") from None
             raise
+
+    def _watchdog_call(self, what: str, fn, unsupported: int) -> None:
+        """A watchdog call whose "not supported" error (``unsupported``) Quanser's own sequence ignores."""
+        try:
+            fn()
+        except self.errors as e:
+            if hil_error_code(e) != unsupported:
+                raise BoardError(f"{what} failed: HIL error {getattr(e, 'error_code', '?')}") from e
 
     # -- open / read / write / close ------------------------------------------------------------
     def open(self) -> None:
@@ -149,17 +179,36 @@ class Aero2Board:
         c = self.card
         self._call(f"open({BOARD_TYPE!r}, {self.identifier!r})", c.open, BOARD_TYPE, self.identifier)
         self.is_open = True
+        # QUARC's HIL Initialize: clear a watchdog a killed run left expired (its outputs are protected until
+        # then), ignoring "not supported"; then the amplifier enables as outputs, then the initial outputs
+        self._watchdog_call("watchdog_clear (at open)", c.watchdog_clear, QERR_HIL_WATCHDOG_CLEAR)
+        self._call("set_digital_directions", c.set_digital_directions, None, 0, AMPLIFIERS, 2)
         self.zero_encoders()
         self._call("write_analog (0 V)", c.write_analog, MOTORS, 2, np.zeros(2, dtype=np.float64))
         self.enable(False)
         self.set_led(LED["standby"])
-        try:
-            c.watchdog_set_analog_expiration_state(MOTORS, 2, np.zeros(2, dtype=np.float64))
-            c.watchdog_set_digital_expiration_state(AMPLIFIERS, 2, np.full(2, DIGITAL_LOW, dtype=np.int32))
-            c.watchdog_set_other_expiration_state(LEDS, 3, np.array(LED["watchdog"], dtype=np.float64))
+        # each expiration state on its own: the motors' and the amplifiers' are the watchdog, the LED's is a nicety
+        # (Quanser's wrapper says no card supports it; QUARC's Aero 2 defaults set it)
+        refused = []
+        for what, call, channels, n, values in (
+                ("motors 0 V", c.watchdog_set_analog_expiration_state, MOTORS, 2, np.zeros(2, dtype=np.float64)),
+                ("amplifiers LOW", c.watchdog_set_digital_expiration_state, AMPLIFIERS, 2,
+                 np.full(2, DIGITAL_LOW, dtype=np.int32)),
+                ("LED blue", c.watchdog_set_other_expiration_state, LEDS, 3,
+                 np.array(LED["watchdog"], dtype=np.float64))):
+            try:
+                call(channels, n, values)
+            except self.errors as e:
+                refused.append((what, getattr(e, "error_code", "?")))
+        essential = [(w, code) for w, code in refused if w != "LED blue"]
+        if essential:
+            self.watchdog_problem = "HIL watchdog refused (" + ", ".join(f"{w}: error {code}" for w, code in
+                                                                       essential) + ")"
+        else:
             self.hardware_watchdog = True
-        except self.errors as e:  # documented as possibly unsupported on the Aero 2 (Quanser's HIL API documentation)
-            self.watchdog_problem = f"HIL watchdog refused (error {getattr(e, 'error_code', '?')})"
+        if any(w == "LED blue" for w, _ in refused):
+            self.notes.append("the board refused the LED's watchdog expiration state: an expiry leaves the LED as "
+                              "it was (the motors' 0 V and the amplifiers' LOW are set)")
         n = int(self.rate_hz)  # one second of samples, as Quanser's Aero2 class
         self.task = self._call("task_create_reader", c.task_create_reader, n, CURRENTS, 2, ENCODERS, 2, None, 0,
                                TACHOMETERS, 2)
@@ -182,16 +231,21 @@ class Aero2Board:
             self.watchdog_problem = f"HIL watchdog refused (error {getattr(e, 'error_code', '?')})"
 
     def recover_watchdog(self) -> None:
-        """After an expiry: stop and clear the watchdog to regain the outputs (they are 0 V, amplifiers
-        off); :meth:`start_watchdog` starts it again at the next arming."""
-        self._call("watchdog_stop", self.card.watchdog_stop)
+        """After an expiry: stop and clear the watchdog to regain the outputs, then write 0 V and the amplifiers
+        LOW -- the clear "restores the hardware to its state prior to the watchdog timer expiring, if possible"
+        (hil.py), which may be the amplifiers on.  :meth:`start_watchdog` starts it again at the next arming."""
+        self._watchdog_call("watchdog_stop", self.card.watchdog_stop, QERR_HIL_WATCHDOG_STOP)
         self._call("watchdog_clear", self.card.watchdog_clear)
         self.watchdog_running = False
+        self._call("write_analog (0 V after the clear)", self.card.write_analog, MOTORS, 2,
+                   np.zeros(2, dtype=np.float64))
+        self._call("write_digital (amplifiers LOW after the clear)", self.card.write_digital, AMPLIFIERS, 2,
+                   np.zeros(2, dtype=np.int8))
         self.amplifiers = False
 
     def read(self) -> Sample:
         """The next sample; blocks until the board's clock produces it."""
-        n = self._call("task_read", self.card.task_read, self.task, 1, self._a, self._e, None, self._o)
+        n = self._guarded("task_read", self.card.task_read, self.task, 1, self._a, self._e, None, self._o)
         if n < 1:
             raise BoardError("task_read returned no sample (the task stopped)")
         counts = self._e.astype(np.int64)
@@ -201,18 +255,18 @@ class Aero2Board:
         """Motor voltages [front/pitch, rear/yaw]; reloads the watchdog (:class:`WatchdogExpired` once it
         expired — the write itself is then refused by the board, which raises first)."""
         self._v[0], self._v[1] = volts[0], volts[1]
-        self._output("write_analog", self.card.write_analog, MOTORS, 2, self._v)
+        self._guarded("write_analog", self.card.write_analog, MOTORS, 2, self._v)
         if self.watchdog_running and not self._call("watchdog_reload", self.card.watchdog_reload):
             raise WatchdogExpired("the HIL watchdog had expired: the board put 0 V out and the amplifiers off")
 
     def enable(self, on: bool) -> None:
         """Amplifiers on or off (digital out 0/1)."""
-        self._output("write_digital", self.card.write_digital, AMPLIFIERS, 2,
+        self._guarded("write_digital", self.card.write_digital, AMPLIFIERS, 2,
                      np.full(2, 1 if on else 0, dtype=np.int8))
         self.amplifiers = on
 
     def set_led(self, rgb) -> None:
-        self._call("write_other (LED)", self.card.write_other, LEDS, 3, np.asarray(rgb, dtype=np.float64))
+        self._guarded("write_other (LED)", self.card.write_other, LEDS, 3, np.asarray(rgb, dtype=np.float64))
 
     def zero_encoders(self) -> None:
         """The current attitude becomes pitch = yaw = 0."""
@@ -220,6 +274,15 @@ class Aero2Board:
 
     def watchdog_expired(self) -> bool:
         return self.watchdog_running and bool(self._call("watchdog_is_expired", self.card.watchdog_is_expired))
+
+    def stop_task(self) -> None:
+        """Stop the sampling task (any thread): a ``task_read`` blocked in the loop returns; the loop's thread
+        then closes the board.  Errors are left to :meth:`close`, which stops it again."""
+        if self.task is not None:
+            try:
+                self.card.task_stop(self.task)
+            except self.errors:
+                pass
 
     def _clear_if_expired(self) -> None:
         if self.card.watchdog_is_expired():

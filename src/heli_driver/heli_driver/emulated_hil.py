@@ -19,11 +19,24 @@ What it emulates (facts: Quanser Aero 2 user manual and HIL API documentation):
   until a sample is there, which paces the caller's loop;
 - the watchdog: expiration states set before ``watchdog_start``; not reloaded within the
   timeout -> analog outputs to their expiration state, digital outputs low, LEDs blue, and
-  every output write raises -QERR_HIL_WATCHDOG_EXPIRED until ``watchdog_clear``;
+  every output write is refused until ``watchdog_clear`` (Quanser documents no code for a call refused while
+  protected: the emulator's own, :data:`EMULATOR_PROTECTED`, is outside Quanser's list).  Where Quanser documents
+  the behaviour, the emulator follows it, each switchable so a test can take both branches:
+  ``clear_restores`` (default on: ``watchdog_clear`` "restores the hardware to its state prior to the watchdog
+  timer expiring, if possible", hil.py -- the amplifiers may come back on), ``reads_blocked`` (``task_read`` is
+  refused while protected too: the card "prevents further access to the hardware"), ``led_expiry_refused`` (the
+  LED's expiration state refused: hil.py says no card supports it), ``watchdog`` = ``"none"`` (every watchdog call
+  "not supported": -599 for the clear, -596 for the stop, -595 for the rest) or ``"no_clear"`` (only the clear
+  unsupported), ``left_expired`` (a previous process left the board expired: the state persists across ``open``,
+  as on a card that was not power-cycled; so does an expired board closed without a clear in this process);
 - faults (``fault``, ``fault_after`` s after the amplifiers are first enabled — armed — on
   the board's clock): ``stuck_encoder``
   (counts and tachometers freeze), ``failing_reads`` (``task_read`` raises),
   ``hung_board`` (``task_read`` never returns while the board is open).
+
+Calls the driver must never make are recorded in ``violations`` (the card's thread-safety is not documented, so
+the driver must not rely on it): a ``task_delete`` or ``close`` while another thread is inside ``task_read``, a call
+on a deleted task, an I/O call on a closed board.
 
 Every buffer must have exactly the C element type the real wrapper reinterprets it as
 (channels uint32, encoder counts int32, digital writes int8, watchdog digital states
@@ -49,22 +62,26 @@ from heli_sim.model import VOLTAGE_LIMIT, make_plant, rk4_step
 from heli_sim.sensor import SENSORS, Sensor, encoder_counts
 
 from .board import Aero2Board
-from .hil_facts import BOARD_TYPE, ENCODER_COUNTS, HARDWARE_CLOCK_0, LEDS, TACHOMETER_BASE
+from .hil_facts import (BOARD_TYPE, ENCODER_COUNTS, HARDWARE_CLOCK_0, LEDS, QERR_BOARD_ALREADY_OPEN,
+                        QERR_BOARD_NOT_FOUND, QERR_DIGITAL_EXPIRATION_STATE_TRISTATE_INVALID, QERR_HIL_WATCHDOG_CLEAR,
+                        QERR_HIL_WATCHDOG_STOP, TACHOMETER_BASE)
 
 __all__ = ["EmulatedHIL", "EmulatedHILError", "EmulatedAero2Board", "FAULTS"]
 
 FAULTS = ("", "stuck_encoder", "failing_reads", "hung_board")
-#: Error codes as the C API returns them (negative).
-QERR_BOARD_NOT_FOUND = -108
-QERR_BOARD_ALREADY_OPEN = -1073
-QERR_HIL_WATCHDOG_EXPIRED = -596
-QERR_BUFFER_OVERFLOW = -111
-QERR_NOT_OPEN = -1
+WATCHDOG_SUPPORT = ("full", "no_clear", "none")
+#: The emulator's own code for a call refused while the watchdog's protection holds (Quanser documents none) and
+#: for a call on a board that is not open (Quanser has no QERR_NOT_OPEN): outside Quanser's list, on purpose.
+EMULATOR_PROTECTED = -100001
+EMULATOR_NOT_OPEN = -100002
+EMULATOR_FAILED_READ = -100003
+_WATCHDOG_UNSUPPORTED = -595  # in Quanser's "watchdog function not supported" range 595-599
 _STEP = 0.002  # longest RK4 step of the emulated plant, s
 _OHMS_EFFECTIVE = 18.0 / 0.54  # current estimate: nominal 0.54 A at 18 V with the rotor at speed (UM Table 2)
 _TACHO = {TACHOMETER_BASE + n: n for n in ENCODER_COUNTS}
 _LEDS = tuple(int(c) for c in LEDS)
 _OPEN_BOARDS: set[str] = set()  # identifiers open in this process (the real driver's semaphore)
+_LEFT_EXPIRED: set[str] = set()  # boards closed while expired and not cleared: still protected at the next open
 
 
 class EmulatedHILError(Exception):
@@ -140,9 +157,18 @@ class EmulatedHIL:
 
     def __init__(self, case: int = 2, disturbance_amplitude: float | None = None, fault: str = "",
                  fault_after: float = 0.0, trace: str | None = None, record_calls: bool = False,
-                 clock=time.monotonic):
+                 clock=time.monotonic, clear_restores: bool = True, reads_blocked: bool = False,
+                 led_expiry_refused: bool = False, watchdog: str = "full", left_expired: bool = False):
         if fault not in FAULTS:
             raise ValueError(f"fault must be one of {FAULTS}, got {fault!r}")
+        if watchdog not in WATCHDOG_SUPPORT:
+            raise ValueError(f"watchdog must be one of {WATCHDOG_SUPPORT}, got {watchdog!r}")
+        self.clear_restores, self.reads_blocked = clear_restores, reads_blocked
+        self.led_expiry_refused, self.watchdog = led_expiry_refused, watchdog
+        self.left_expired = left_expired
+        self.violations: list[str] = []  # calls the driver must never make (module docstring)
+        self._reading = 0  # threads inside task_read
+        self._before_expiry: tuple[np.ndarray, np.ndarray] | None = None  # outputs an expiry replaced
         self.plant = make_plant("aero2", case, disturbance_amplitude)
         self.fault, self.fault_after = fault, fault_after
         self._clock = clock
@@ -190,9 +216,24 @@ class EmulatedHIL:
                 line["reloaded_ns"] = int(reloaded_s * 1e9)
             self._trace.write(json.dumps(line) + "\n")
 
-    def _require_open(self) -> None:
+    def _require_open(self, name: str = "") -> None:
         if self.identifier is None:
-            raise EmulatedHILError(QERR_NOT_OPEN, "the board is not open")
+            if name:
+                self.violations.append(f"{name} on a closed board")
+            raise EmulatedHILError(EMULATOR_NOT_OPEN, "the board is not open")
+
+    def _watchdog_supported(self, name: str) -> None:
+        if self.watchdog == "none" or (self.watchdog == "no_clear" and name == "watchdog_clear"):
+            code = {"watchdog_clear": -QERR_HIL_WATCHDOG_CLEAR, "watchdog_stop": -QERR_HIL_WATCHDOG_STOP}.get(
+                name, _WATCHDOG_UNSUPPORTED)
+            raise EmulatedHILError(code, f"{name} is not supported by this card")
+
+    def expire_now(self) -> None:
+        """The watchdog expires at once (a test's stand-in for a loop that stalled past the timeout)."""
+        with self._lock:
+            if self.wd_timeout > 0 and not self.wd_expired:
+                self.wd_deadline = self._clock()
+                self._now()
 
     def _applied(self) -> tuple[float, float]:
         """The voltages on the motors: the analog outputs, clipped, where the amplifier is enabled (floats:
@@ -232,6 +273,7 @@ class EmulatedHIL:
     def _expire(self) -> None:
         at = self.wd_deadline  # it expired at its deadline, on the board's clock, however late we got here
         self.wd_expired = True
+        self._before_expiry = (self.analog_out.copy(), self.digital_out.copy())
         self.wd_deadline = math.inf
         if self.wd_analog is not None:
             self.analog_out[:] = self.wd_analog
@@ -270,20 +312,23 @@ class EmulatedHIL:
 
     def _outputs_protected(self) -> None:
         if self.wd_expired:
-            raise EmulatedHILError(QERR_HIL_WATCHDOG_EXPIRED,
+            raise EmulatedHILError(EMULATOR_PROTECTED,
                                    "the watchdog has expired: outputs are protected until watchdog_clear()")
 
     # -- the HIL API --------------------------------------------------------------------------
     def open(self, card_type: str, card_identifier: str = "0") -> None:
         self._log("open", card_type=card_type, card_identifier=card_identifier)
         if card_type != BOARD_TYPE or card_identifier != "0":
-            raise EmulatedHILError(QERR_BOARD_NOT_FOUND,
+            raise EmulatedHILError(-QERR_BOARD_NOT_FOUND,
                                    f"no {card_type} board {card_identifier!r} (the emulator has {BOARD_TYPE} '0')")
         if card_identifier in _OPEN_BOARDS:
-            raise EmulatedHILError(QERR_BOARD_ALREADY_OPEN, "the board is already open")
+            raise EmulatedHILError(-QERR_BOARD_ALREADY_OPEN, "the board is already open")
         _OPEN_BOARDS.add(card_identifier)
         self.identifier = card_identifier
         self._t0 = self._clock()
+        if self.left_expired or card_identifier in _LEFT_EXPIRED:  # not power-cycled since it expired
+            self.wd_expired = True
+            self._before_expiry = (np.zeros(2), np.zeros(2, dtype=np.int8))
         self._emit("open")
 
     def close(self) -> None:
@@ -291,7 +336,13 @@ class EmulatedHIL:
         with self._lock:
             if self.identifier is None:
                 return
+            if self._reading:
+                self.violations.append("close while another thread is inside task_read")
             _OPEN_BOARDS.discard(self.identifier)
+            if self.wd_expired:
+                _LEFT_EXPIRED.add(self.identifier)
+            else:
+                _LEFT_EXPIRED.discard(self.identifier)
             self.identifier = None
             self.analog_out[:] = 0.0  # the amplifier is unpowered once the board is closed
             self.digital_out[:] = 0
@@ -303,12 +354,21 @@ class EmulatedHIL:
     def is_valid(self) -> bool:
         return self.identifier is not None
 
+    def set_digital_directions(self, input_channels, num_input_channels, output_channels, num_output_channels):
+        self._log("set_digital_directions", inputs=num_input_channels, outputs=output_channels.dtype.name,
+                  n=num_output_channels)
+        if input_channels is not None or num_input_channels:
+            raise TypeError("the Aero 2 has no digital inputs: pass None, 0")
+        _check("output channels", output_channels, np.uint32, num_output_channels)
+        self._require_open("set_digital_directions")
+        self.directions_set = True
+
     def set_encoder_counts(self, channels, num_channels, buffer) -> None:
         self._log("set_encoder_counts", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels)
         _check("channels", channels, np.uint32, num_channels)
         _check("counts buffer", buffer, np.int32, num_channels)
         with self._lock:
-            self._require_open()
+            self._require_open("set_encoder_counts")
             self._now()
             self._frozen = None
             raw = self._counts().astype(np.int64) + self.offsets
@@ -322,7 +382,7 @@ class EmulatedHIL:
         _check("channels", channels, np.uint32, num_channels)
         _check(f"{name} buffer", buffer, dtype, num_channels)
         with self._lock:
-            self._require_open()
+            self._require_open(name)
             self._now()
             self._outputs_protected()
             for c, v in zip(channels[:num_channels], buffer[:num_channels]):
@@ -375,7 +435,7 @@ class EmulatedHIL:
     def task_start(self, task, clock, frequency, num_samples) -> None:
         self._log("task_start", clock=int(clock), frequency=float(frequency), num_samples=int(num_samples))
         if int(clock) != HARDWARE_CLOCK_0:
-            raise EmulatedHILError(-1, "the Aero 2 lists HARDWARE_CLOCK_0 only")
+            raise EmulatedHILError(EMULATOR_NOT_OPEN, "the Aero 2 lists HARDWARE_CLOCK_0 only")
         with self._lock:
             self._require_open()
             task.period = 1.0 / float(frequency)
@@ -385,6 +445,18 @@ class EmulatedHIL:
             self._emit("task_start")
 
     def task_read(self, task, num_samples, analog_buffer, encoder_buffer, digital_buffer, other_buffer) -> int:
+        with self._lock:
+            if task is not self.task:
+                self.violations.append("task_read on a deleted task")
+                raise EmulatedHILError(EMULATOR_NOT_OPEN, "no such task")
+            self._reading += 1
+        try:
+            return self._task_read(task, num_samples, analog_buffer, encoder_buffer, digital_buffer, other_buffer)
+        finally:
+            with self._lock:
+                self._reading -= 1
+
+    def _task_read(self, task, num_samples, analog_buffer, encoder_buffer, digital_buffer, other_buffer) -> int:
         _check("analog buffer", analog_buffer, np.float64, task.analog.size * num_samples)
         _check("encoder buffer", encoder_buffer, np.int32, task.encoder.size * num_samples)
         _check("other buffer", other_buffer, np.float64, task.other.size * num_samples)
@@ -397,10 +469,15 @@ class EmulatedHIL:
                     time.sleep(0.01)  # hung: never returns a sample
                 return read
             if self._faulty("failing_reads"):
-                raise EmulatedHILError(-1, "emulated read failure")
+                raise EmulatedHILError(EMULATOR_FAILED_READ, "emulated read failure")
             with self._lock:
                 if not task.running or self.identifier is None:
                     return read
+                if self.reads_blocked:
+                    self._now()
+                    if self.wd_expired:
+                        raise EmulatedHILError(EMULATOR_PROTECTED, "the watchdog has expired: the card refuses "
+                                                                   "access until watchdog_clear()")
                 now = self._clock()
                 while task.next_due <= now:  # produce every sample that has come due
                     self._advance(task.next_due - self._t0)
@@ -431,31 +508,40 @@ class EmulatedHIL:
 
     def task_delete(self, task) -> None:
         self._log("task_delete")
-        if self.task is task:
-            self.task = None
+        with self._lock:
+            if self._reading:
+                self.violations.append("task_delete while another thread is inside task_read")
+            if self.task is task:
+                self.task = None
 
     def watchdog_set_analog_expiration_state(self, channels, num_channels, voltages) -> None:
         self._log("watchdog_set_analog_expiration_state", channels=channels.dtype.name, buffer=voltages.dtype.name)
+        self._watchdog_supported("watchdog_set_analog_expiration_state")
         _check("channels", channels, np.uint32, num_channels)
         _check("voltages", voltages, np.float64, num_channels)
         self.wd_analog = voltages[:num_channels].copy()
 
     def watchdog_set_digital_expiration_state(self, channels, num_channels, states) -> None:
         self._log("watchdog_set_digital_expiration_state", channels=channels.dtype.name, buffer=states.dtype.name)
+        self._watchdog_supported("watchdog_set_digital_expiration_state")
         _check("channels", channels, np.uint32, num_channels)
         _check("digital states", states, np.int32, num_channels)
         if np.any(states[:num_channels] == 2):
-            raise EmulatedHILError(-797, "digital outputs may only be set high or low on watchdog expiration")
+            raise EmulatedHILError(-QERR_DIGITAL_EXPIRATION_STATE_TRISTATE_INVALID, "digital outputs may only be set high or low on watchdog expiration")
         self.wd_digital = states[:num_channels].copy()
 
     def watchdog_set_other_expiration_state(self, channels, num_channels, values) -> None:
         self._log("watchdog_set_other_expiration_state", channels=channels.dtype.name, buffer=values.dtype.name)
+        self._watchdog_supported("watchdog_set_other_expiration_state")
+        if self.led_expiry_refused:
+            raise EmulatedHILError(_WATCHDOG_UNSUPPORTED, "other expiration states are not supported by this card")
         _check("channels", channels, np.uint32, num_channels)
         _check("other values", values, np.float64, num_channels)
         self.wd_other = values[:num_channels].copy()
 
     def watchdog_start(self, timeout: float) -> None:
         self._log("watchdog_start", timeout=float(timeout))
+        self._watchdog_supported("watchdog_start")
         with self._lock:
             self._require_open()
             self.wd_timeout = float(timeout)
@@ -474,6 +560,7 @@ class EmulatedHIL:
             time.sleep(min(max(wait, 0.0005), 0.005))
 
     def watchdog_reload(self) -> bool:
+        self._watchdog_supported("watchdog_reload")
         with self._lock:
             self._now()
             if self.wd_expired:
@@ -483,16 +570,27 @@ class EmulatedHIL:
             return True
 
     def watchdog_is_expired(self) -> bool:
+        self._watchdog_supported("watchdog_is_expired")
         with self._lock:
             self._now()
             return self.wd_expired
 
     def watchdog_clear(self) -> None:
+        """Lift the protection; with ``clear_restores`` the outputs go back to what they were before the expiry
+        ("restores the hardware to its state prior to the watchdog timer expiring, if possible", hil.py)."""
         self._log("watchdog_clear")
-        self.wd_expired = False
+        self._watchdog_supported("watchdog_clear")
+        with self._lock:
+            self._require_open("watchdog_clear")
+            if self.wd_expired and self.clear_restores and self._before_expiry is not None:
+                self.analog_out[:], self.digital_out[:] = self._before_expiry
+                self._emit("watchdog_clear")
+            self.wd_expired = False
+            self._before_expiry = None
 
     def watchdog_stop(self) -> None:
         self._log("watchdog_stop")
+        self._watchdog_supported("watchdog_stop")
         self.wd_deadline = math.inf
         self.wd_timeout = 0.0
 

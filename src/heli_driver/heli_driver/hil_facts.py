@@ -21,3 +21,21 @@ HARDWARE_CLOCK_0 = 0  # quanser.hardware.Clock.HARDWARE_CLOCK_0
 OVERWRITE_ON_OVERFLOW = 1  # quanser.hardware.enumerations.BufferOverflowMode
 INFINITE = 0x7FFFFFFF  # HIL.INFINITE
 DIGITAL_LOW = 0  # quanser.hardware.DigitalState.LOW
+
+# -- error codes (Quanser's error_codes.py lists them positive; the C calls return them negated) --------------
+QERR_OUT_OF_MEMORY = 1
+QERR_BOARD_NOT_FOUND = 108
+QERR_BUFFER_OVERFLOW = 111
+QERR_HIL_WRITE_NOT_SUPPORTED = 504
+#: 595-599: a watchdog function this card does not support; 596 is the stop, 599 the clear.
+QERR_WATCHDOG_NOT_SUPPORTED = range(595, 600)
+QERR_HIL_WATCHDOG_STOP = 596
+QERR_HIL_WATCHDOG_CLEAR = 599
+QERR_DIGITAL_EXPIRATION_STATE_TRISTATE_INVALID = 797
+QERR_BOARD_ALREADY_OPEN = 1073
+
+
+def hil_error_code(error) -> int | None:
+    """The positive Quanser code of a HILError (its ``error_code`` is the C call's negative return), or None."""
+    code = getattr(error, "error_code", None)
+    return abs(int(code)) if isinstance(code, int) else None

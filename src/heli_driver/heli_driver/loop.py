@@ -114,13 +114,15 @@ class BoardLoop:
         self._thread.start()
 
     def stop(self, timeout: float = 1.0) -> None:
-        """End the loop (0 V, board closed); closes from this thread if the loop is stuck in a read."""
+        """End the loop: stop the board's task (a blocked read returns), join the loop's thread, which closes the
+        board on its way out (0 V, amplifiers off, task deleted, closed: board.py's shutdown sequence).  Only a
+        loop that does not come back within ``timeout`` (a board that never returns from a read) has its board
+        closed from this thread: 0 V then matters more than the undocumented thread-safety of the card."""
         self._stop.set()
+        self.board.stop_task()
         if self._thread.is_alive():
             self._thread.join(timeout=timeout)
-        if self._thread.is_alive():  # stuck in a read: the loop returns once the task stops
-            self._shutdown_board()
-        elif not self._thread.ident:  # never started
+        if self._thread.is_alive() or not self._thread.ident:  # hung in a read, or never started
             self._shutdown_board()
 
     def request(self, action: Callable[[], None]) -> None:
@@ -176,6 +178,9 @@ class BoardLoop:
             self._loop()
             ended = True
         except BoardError as e:
+            if self._stop.is_set():  # stop() stopped the task under a read: the end asked for
+                ended = True
+                return
             self.board_status = f"error: {e}"
             self.hooks.log("error", f"board failure, outputs off: {e}")
             self.exit_code = EXIT_BOARD
@@ -198,16 +203,13 @@ class BoardLoop:
         self._last_iteration = time.monotonic()  # a board that never answers is caught by supervise()
         clock = SampleClock(self.period)
         while not self._stop.is_set():
-            sample = board.read()
-            now = time.monotonic()
-            sample_time, lag = clock.update(self.samples, now)
-            if lag > self.period:
-                self.overruns += 1  # behind the board: the next sample is due already
-            while lag > self.period and not self._stop.is_set():  # take it (it is in the buffer: no wait)
-                self._skip(sample)
-                sample = board.read()
-                now = time.monotonic()
-                sample_time, lag = clock.update(self.samples, now)
+            try:
+                sample, now, sample_time = self._newest(clock)
+            except WatchdogExpired as e:  # the card refused the read: the same trip as a refused write
+                self._expired(e)
+                if self._ends_on_trip():
+                    return
+                continue
             if self._last_iteration is not None:
                 self._periods.add(now - self._last_iteration)
             self._last_iteration = now
@@ -234,23 +236,51 @@ class BoardLoop:
                     self._written.add(time.monotonic() - sample_time)
                 hooks.written()
             except WatchdogExpired as e:  # the loop was late: the board has put the outputs off
-                board.recover_watchdog()
-                self.safety = safety.latch(self.safety, f"HIL watchdog expired ({e})")
-                hooks.log("error", f"tripped: {self.safety.trip}")
-                self._applied = np.zeros(2)
+                self._expired(e)
+                led = "tripped"
                 out = safety.Output(np.zeros(2), False, "tripped")
             if out.led != led:
                 board.set_led(LED[out.led])
                 led = out.led
-            if out.led == "tripped":
-                hooks.disarmed()
-                if self.end_on_trip:
-                    hooks.log("error", f"the run ends: tripped ({self.safety.trip})")
-                    self.exit_code = EXIT_TRIPPED
-                    return
+            if out.led == "tripped" and self._ends_on_trip():
+                return
             if self.duration > 0.0 and self._armed_time >= self.duration - 1e-9:
                 hooks.log("info", f"finished {self.duration:g} s of armed time")
                 return
+
+    def _newest(self, clock: SampleClock):
+        """The next sample, or behind the board the newest one in its buffer: ``(sample, read at, taken at)``."""
+        sample = self.board.read()
+        now = time.monotonic()
+        sample_time, lag = clock.update(self.samples, now)
+        if lag > self.period:
+            self.overruns += 1  # behind the board: the next sample is due already
+        while lag > self.period and not self._stop.is_set():  # take it (it is in the buffer: no wait)
+            self._skip(sample)
+            sample = self.board.read()
+            now = time.monotonic()
+            sample_time, lag = clock.update(self.samples, now)
+        return sample, now, sample_time
+
+    def _expired(self, e: WatchdogExpired) -> None:
+        """The one path of a watchdog expiry, whichever board call met it: regain the outputs (0 V and the
+        amplifiers LOW written after the clear: board.recover_watchdog), latch the trip, LED tripped."""
+        try:
+            self.board.recover_watchdog()
+        finally:  # even if the clear failed: latched, and the node told (the close then tries 0 V again)
+            self.safety = safety.latch(self.safety, f"HIL watchdog expired ({e})")
+            self.hooks.log("error", f"tripped: {self.safety.trip}")
+            self._applied = np.zeros(2)
+        self.board.set_led(LED["tripped"])
+
+    def _ends_on_trip(self) -> bool:
+        """After a trip: tell the node (disarmed); a run with a duration ends here (exit 3)."""
+        self.hooks.disarmed()
+        if self.end_on_trip:
+            self.hooks.log("error", f"the run ends: tripped ({self.safety.trip})")
+            self.exit_code = EXIT_TRIPPED
+            return True
+        return False
 
     def _skip(self, sample) -> None:
         """Pass over ``sample`` for a newer one: its time passes (armed: as a sample without a fresh command),
