@@ -27,6 +27,8 @@ heli_driver:
     emulated_fault: ""
     emulated_fault_after: 0.0
     emulated_trace: ""
+    emulated_disturbance: -1.0 # rad/s^2 (negative: the aero2 preset's); the checklist's rehearsal sets 0
+    emulated_hand: ""          # a scripted hand on the body, T=PITCH,YAW;T=release (the checklist's rehearsal)
     remote_nodes: ""           # read-only: the graph's nodes on the other host (run --only sets it)
     expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only: the driver will not arm, and trips, while any other node publishes there
 heli_controller:

@@ -8,7 +8,8 @@ this node wires it to the topics, the parameters (limits, ``armed``), the servic
 
 Measurements are published only while armed (and once ``wait_for_subscribers`` nodes
 listen and a quantizer publishes): a disarmed or tripped helicopter teaches the
-controller nothing.
+controller nothing.  A person's view of the rig is /heli/rig/joint_states (``RIG_STATE_TOPIC``): the
+attitude at 50 Hz in every state, so the encoders can be checked by hand while disarmed.
 
 Exit paths: end of ``duration`` (armed time), Ctrl-C, SIGTERM, the orchestrator's stop,
 a board error or a bug in the loop — each ends in ``Aero2Board.close()``: 0 V, amplifiers
@@ -33,15 +34,15 @@ from std_srvs.srv import SetBool, Trigger
 from heli_msgs_py.guard import PublisherGuard, expected_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS, fill_joint_state,
-                                    make_joint_state)
+from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, RIG_STATE_HZ, RIG_STATE_TOPIC,
+                                    TOPICS, fill_joint_state, make_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import StartupError, main_for
 
 from . import safety
 from .board import BoardError, QuanserAero2Board
-from .emulated_hil import FAULTS, EmulatedAero2Board
+from .emulated_hil import FAULTS, EmulatedAero2Board, parse_hand_script
 from .loop import BoardLoop, LoopHooks
 
 __all__ = ["DriverNode", "driver_specs", "main"]
@@ -91,10 +92,23 @@ def driver_specs() -> list[ParamSpec]:
                   hi=1e6, read_only=True),
         ParamSpec("emulated_trace", "", "emulated board: append every output change to this file (JSON lines)",
                   read_only=True),
+        ParamSpec("emulated_disturbance", -1.0, "emulated board: the disturbance's amplitude, rad/s^2 (negative: "
+                  "the aero2 preset's)", lo=-1.0, hi=10.0, read_only=True),
+        ParamSpec("emulated_hand", "", "emulated board: a person's hand on the body, T=PITCH,YAW;T=release;... "
+                  "(s from open, rad): rehearses checking the encoders by hand", read_only=True,
+                  validate=_hand_script_error),
         ParamSpec("remote_nodes", "", "the graph's nodes another orchestrator runs, maybe on another host "
                   "(run --only; comma-separated): named in a command-loss trip", read_only=True),
         expected_spec("driver"),
     ]
+
+
+def _hand_script_error(text: str) -> str:
+    try:
+        parse_hand_script(text)
+    except ValueError as e:
+        return str(e)
+    return ""
 
 
 def _limits(v: dict) -> safety.SafetyLimits:
@@ -140,7 +154,9 @@ class DriverNode(Node):
         emulation = {}
         if p["board"] == "emulated":
             emulation = {"case": p["emulated_case"], "fault": p["emulated_fault"],
-                         "fault_after": p["emulated_fault_after"], "trace": p["emulated_trace"] or None}
+                         "fault_after": p["emulated_fault_after"], "trace": p["emulated_trace"] or None,
+                         "disturbance_amplitude": None if p["emulated_disturbance"] < 0 else p["emulated_disturbance"],
+                         "hand": p["emulated_hand"]}
         board = None
         try:
             board = make(p["board_identifier"], p["rate_hz"], p["hil_watchdog_timeout"], **emulation)
@@ -149,15 +165,21 @@ class DriverNode(Node):
             failed = board.close() if board is not None else []
             raise StartupError(f"heli_driver: cannot start the Aero 2 board: {e}"
                                + (f" (and while closing: {failed})" if failed else "")) from None
+        self._rig_js = make_joint_state()
+        self._pub_rig = self.create_publisher(JointState, RIG_STATE_TOPIC, LOOP_WRITER_QOS)
         hooks = LoopHooks(publish=self._publish, may_publish=self._may_publish, log=self._log,
                           disarmed=self._disarmed, take_limits=self.live.take,
-                          written=bus.send_deferred if bus is not None else (lambda: None))
+                          written=bus.send_deferred if bus is not None else (lambda: None),
+                          rig_state=self._publish_rig)
         self.loop = BoardLoop(board, self.live.snapshot, hooks, rate_hz=p["rate_hz"], command_wait=p["command_wait"],
                               duration=p["duration"], stall_timeout=p["hil_watchdog_timeout"],
                               velocity_source=p["velocity_source"], realtime_priority=p["realtime_priority"],
                               end_on_trip=not p["wait_for_reset"], lock_memory=p["lock_memory"],
                               cpus=tuple(c for c in p["cpu_affinity"] if c >= 0),
-                              command_source=command_source(p["remote_nodes"]))
+                              command_source=command_source(p["remote_nodes"]),
+                              rig_every=round(p["rate_hz"] / RIG_STATE_HZ))
+        for note in board.notes:
+            self.get_logger().warning(note)
         self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], LOOP_WRITER_QOS, self.health.published,
                                      bus)
         self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
@@ -197,6 +219,10 @@ class DriverNode(Node):
         self._pub_js.publish(fill_joint_state(self._js, ns, position, velocity))  # counts it
         if self._bus is not None:  # composed: controller and quantizer answer now, on this thread
             self._bus.drain()
+
+    def _publish_rig(self, position, velocity) -> None:
+        """The attitude for a person (RIG_STATE_TOPIC), stamped with this node's clock: not a loop message."""
+        self._pub_rig.publish(fill_joint_state(self._rig_js, self.get_clock().now().nanoseconds, position, velocity))
 
     def _may_publish(self) -> bool:
         return (self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1

@@ -34,6 +34,12 @@ What it emulates (facts: Quanser Aero 2 user manual and HIL API documentation):
   (counts and tachometers freeze), ``failing_reads`` (``task_read`` raises),
   ``hung_board`` (``task_read`` never returns while the board is open).
 
+A person at the rig (the rig check, the first-run checklist): ``hand_to(pitch, yaw)`` holds the body at an
+attitude (the model's angles follow the hand, rates zero) until ``release()``; ``hand`` is the same as a script
+of timed holds from ``open`` (:func:`parse_hand_script`: ``"1.0=0.2,0;2.5=0,0.4;4=release"``).  ``wiring``
+emulates a miswired rig (:data:`WIRINGS`): swapped encoder cables, an inverted pitch motor, an inverted yaw
+encoder -- what the rig check must catch and name.
+
 Calls the driver must never make are recorded in ``violations`` (the card's thread-safety is not documented, so
 the driver must not rely on it): a ``task_delete`` or ``close`` while another thread is inside ``task_read``, a call
 on a deleted task, an I/O call on a closed board.
@@ -66,9 +72,11 @@ from .hil_facts import (BOARD_TYPE, ENCODER_COUNTS, HARDWARE_CLOCK_0, LEDS, QERR
                         QERR_BOARD_NOT_FOUND, QERR_DIGITAL_EXPIRATION_STATE_TRISTATE_INVALID, QERR_HIL_WATCHDOG_CLEAR,
                         QERR_HIL_WATCHDOG_STOP, TACHOMETER_BASE)
 
-__all__ = ["EmulatedHIL", "EmulatedHILError", "EmulatedAero2Board", "FAULTS"]
+__all__ = ["EmulatedHIL", "EmulatedHILError", "EmulatedAero2Board", "FAULTS", "WIRINGS", "parse_hand_script"]
 
 FAULTS = ("", "stuck_encoder", "failing_reads", "hung_board")
+#: Ways to wire an Aero 2 wrongly that a rig check must find (the module docstring).
+WIRINGS = ("correct", "swapped_encoders", "inverted_pitch_motor", "inverted_yaw_encoder")
 WATCHDOG_SUPPORT = ("full", "no_clear", "none")
 #: The emulator's own code for a call refused while the watchdog's protection holds (Quanser documents none) and
 #: for a call on a board that is not open (Quanser has no QERR_NOT_OPEN): outside Quanser's list, on purpose.
@@ -82,6 +90,24 @@ _TACHO = {TACHOMETER_BASE + n: n for n in ENCODER_COUNTS}
 _LEDS = tuple(int(c) for c in LEDS)
 _OPEN_BOARDS: set[str] = set()  # identifiers open in this process (the real driver's semaphore)
 _LEFT_EXPIRED: set[str] = set()  # boards closed while expired and not cleared: still protected at the next open
+
+
+def parse_hand_script(text: str) -> list[tuple[float, tuple[float, float] | None]]:
+    """``"T=PITCH,YAW;T=release;..."`` (s from open, rad) as ``[(t, (pitch, yaw) or None)]``, in time order."""
+    steps = []
+    for part in (p.strip() for p in text.split(";")):
+        if not part:
+            continue
+        t, sep, what = part.partition("=")
+        try:
+            at = float(t)
+            hold = None if what.strip() == "release" else tuple(float(v) for v in what.split(","))
+        except ValueError:
+            hold = ()
+        if not sep or hold == () or (hold is not None and len(hold) != 2) or not at >= 0.0:
+            raise ValueError(f"a hand script is T=PITCH,YAW or T=release, ';'-separated (s, rad); got {part!r}")
+        steps.append((at, hold))
+    return sorted(steps, key=lambda s: s[0])
 
 
 class EmulatedHILError(Exception):
@@ -158,9 +184,15 @@ class EmulatedHIL:
     def __init__(self, case: int = 2, disturbance_amplitude: float | None = None, fault: str = "",
                  fault_after: float = 0.0, trace: str | None = None, record_calls: bool = False,
                  clock=time.monotonic, clear_restores: bool = True, reads_blocked: bool = False,
-                 led_expiry_refused: bool = False, watchdog: str = "full", left_expired: bool = False):
+                 led_expiry_refused: bool = False, watchdog: str = "full", left_expired: bool = False,
+                 wiring: str = "correct", hand: str = ""):
         if fault not in FAULTS:
             raise ValueError(f"fault must be one of {FAULTS}, got {fault!r}")
+        if wiring not in WIRINGS:
+            raise ValueError(f"wiring must be one of {WIRINGS}, got {wiring!r}")
+        self.wiring = wiring
+        self._hand: tuple[float, float] | None = None  # the attitude a person holds the body at
+        self._hand_script = parse_hand_script(hand)
         if watchdog not in WATCHDOG_SUPPORT:
             raise ValueError(f"watchdog must be one of {WATCHDOG_SUPPORT}, got {watchdog!r}")
         self.clear_restores, self.reads_blocked = clear_restores, reads_blocked
@@ -228,6 +260,27 @@ class EmulatedHIL:
                 name, _WATCHDOG_UNSUPPORTED)
             raise EmulatedHILError(code, f"{name} is not supported by this card")
 
+    def hand_to(self, pitch: float, yaw: float) -> None:
+        """A person holds the body at (pitch, yaw), rad, until :meth:`release`."""
+        with self._lock:
+            if self.identifier is not None:
+                self._now()
+            self._hand = (float(pitch), float(yaw))
+            self.x[:] = [self._hand[0], self._hand[1], 0.0, 0.0]
+
+    def release(self) -> None:
+        with self._lock:
+            if self.identifier is not None:
+                self._now()
+            self._hand = None
+
+    def _follow_script(self, now: float) -> None:
+        while self._hand_script and self._hand_script[0][0] <= now:
+            _t, hold = self._hand_script.pop(0)
+            self._hand = hold
+            if hold is not None:
+                self.x[:] = [hold[0], hold[1], 0.0, 0.0]
+
     def expire_now(self) -> None:
         """The watchdog expires at once (a test's stand-in for a loop that stalled past the timeout)."""
         with self._lock:
@@ -239,7 +292,8 @@ class EmulatedHIL:
         """The voltages on the motors: the analog outputs, clipped, where the amplifier is enabled (floats:
         the model's RK4 steps call this every step, and numpy's calls on 2-vectors cost more than the step)."""
         a, d = self.analog_out, self.digital_out
-        return (min(max(float(a[0]), -VOLTAGE_LIMIT), VOLTAGE_LIMIT) if d[0] else 0.0,
+        front = min(max(float(a[0]), -VOLTAGE_LIMIT), VOLTAGE_LIMIT) if d[0] else 0.0
+        return (-front if self.wiring == "inverted_pitch_motor" else front,
                 min(max(float(a[1]), -VOLTAGE_LIMIT), VOLTAGE_LIMIT) if d[1] else 0.0)
 
     def _plant_time(self) -> float:
@@ -248,7 +302,15 @@ class EmulatedHIL:
         return self.t_model - self._t_run if self._t_run is not None else -math.inf
 
     def _advance(self, until: float) -> None:
-        """Integrate the model to wall time ``until`` (s since open) with the applied voltages held."""
+        """Integrate the model to wall time ``until`` (s since open) with the applied voltages held (a hand on
+        the body holds its angles: only time passes)."""
+        self._follow_script(until)
+        if self._hand is not None:
+            self.x[:] = [self._hand[0], self._hand[1], 0.0, 0.0]
+            self.t_model = max(self.t_model, until)
+            if self.wd_deadline < self._t0 + self.t_model:
+                self._expire()
+            return
         while self.t_model < until - 1e-9:
             h = min(_STEP, until - self.t_model)
             if self.wd_deadline < self._t0 + self.t_model + h:  # the watchdog fires inside this step
@@ -287,13 +349,21 @@ class EmulatedHIL:
         """Encoders 0-3 (the motors' shafts are not modelled: 0); ``pitch_yaw``: the sensor's raw counts."""
         if pitch_yaw is None:
             pitch_yaw = [encoder_counts(float(self.x[i]), ENCODER_COUNTS[2 + i]) for i in range(2)]
-        raw = np.array([0, 0, *pitch_yaw], dtype=np.int64)
+        raw = np.array([0, 0, *self._wired(pitch_yaw)], dtype=np.int64)
         counts = (raw - self.offsets).astype(np.int32)
         if self._faulty("stuck_encoder"):
             if self._frozen is None:
                 self._frozen = counts.copy()
             return self._frozen.copy()
         return counts
+
+    def _wired(self, pitch_yaw):
+        """The pitch and yaw encoders' counts (or rates) as channels 2 and 3 see them on this rig's wiring."""
+        if self.wiring == "swapped_encoders":
+            return [pitch_yaw[1], pitch_yaw[0]]
+        if self.wiring == "inverted_yaw_encoder":
+            return [pitch_yaw[0], -pitch_yaw[1]]
+        return list(pitch_yaw)
 
     def _faulty(self, kind: str) -> bool:
         return (self.fault == kind and self.task is not None and self.task.running and self._armed_at is not None
@@ -302,7 +372,7 @@ class EmulatedHIL:
     def _sample(self, analog_ch, encoder_ch, other_ch):
         pitch_yaw, tach_pitch_yaw = self._sensor.read(self.t_model, self.x)
         counts = self._counts(pitch_yaw)
-        rates = [0.0, 0.0, *tach_pitch_yaw]  # counts/s
+        rates = [0.0, 0.0, *self._wired(tach_pitch_yaw)]  # counts/s
         tach = {ch: (0.0 if self._faulty("stuck_encoder") else rates[i]) for ch, i in _TACHO.items()}
         current = np.array(self._applied()) / _OHMS_EFFECTIVE
         a = np.array([current[int(c)] for c in analog_ch], dtype=np.float64)

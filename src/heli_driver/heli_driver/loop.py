@@ -54,6 +54,8 @@ class LoopHooks:
     disarmed: Callable[[], None]  # the loop disarmed itself (a refusal or a trip): update ``armed``
     take_limits: Callable[[], safety.SafetyLimits | None]  # a new limits snapshot, once, or None
     written: Callable[[], None] = lambda: None  # the step's output is on the board (the rest of its work may go)
+    #: every ``rig_every``-th sample, armed or not: (position, velocity) for a person watching the rig
+    rig_state: Callable[[np.ndarray, np.ndarray], None] = lambda position, velocity: None
 
 
 class BoardLoop:
@@ -62,8 +64,10 @@ class BoardLoop:
     def __init__(self, board: Aero2Board, limits: safety.SafetyLimits, hooks: LoopHooks, *, rate_hz: float,
                  command_wait: float, duration: float = 0.0, stall_timeout: float = 0.1,
                  velocity_source: str = "tachometer", realtime_priority: int = 0, end_on_trip: bool = True,
-                 lock_memory: bool = False, cpus: tuple[int, ...] = (), command_source: str = ""):
+                 lock_memory: bool = False, cpus: tuple[int, ...] = (), command_source: str = "",
+                 rig_every: int = 10):
         self.board = board
+        self.rig_every = max(int(rig_every), 1)
         self.limits = limits
         self.hooks = hooks
         self.period = 1.0 / rate_hz
@@ -221,6 +225,8 @@ class BoardLoop:
             if new is not None:
                 self.limits = new
             velocity = sample.velocity if self._velocity is None else self._velocity(sample.position, self.period)
+            if self.samples % self.rig_every == 0:
+                hooks.rig_state(sample.position, velocity)
             measured = self.safety.armed and not self.safety.trip and hooks.may_publish()
             if measured:
                 self._measure(sample, velocity, sample_time)
@@ -385,7 +391,14 @@ class BoardLoop:
                   "command_watchdog_expiries": self.safety.holding_events, "command_faults": self.safety.faults,
                   "hil_watchdog": "on" if self.board.hardware_watchdog else "software",
                   "applied_V_p": float(self._applied[0]), "applied_V_y": float(self._applied[1]),
-                  "sim_time": self._armed_time, "steps": self.fresh + self.stale - self.skipped}  # measurements published
+                  "sim_time": self._armed_time, "steps": self.fresh + self.stale - self.skipped,  # published
+                  "voltage_limit_V": self.limits.voltage_limit}
+        s = self.last_sample
+        if s is not None:  # the attitude and currents now, armed or not (heli status, the rig check)
+            values.update({"pitch_rad": float(s.position[0]), "yaw_rad": float(s.position[1]),
+                           "current_A_0": float(s.current[0]), "current_A_1": float(s.current[1])})
+        for i, note in enumerate(self.board.notes):
+            values[f"note_{i}"] = note
         values.update(self._periods.summary_ms("period"))
         values.update(self._latency.summary_ms("latency"))
         # the deadline budget (from the sample): published, answered (every answer, late ones too), written

@@ -29,6 +29,7 @@ __all__ = [
     "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "LIVE_QOS", "message_class", "stamp_ns",
     "stamp_from_ns", "make_joint_state", "fill_joint_state", "leading_stamp", "take_all",
     "read_joint_state", "NODE_NAMES", "LOOP_PUBLISHERS", "expected_text", "parse_expected", "GUARDED_TOPICS",
+    "RIG_STATE_TOPIC", "RIG_STATE_HZ",
 ]
 
 #: Default topic names (remappable with --ros-args -r).
@@ -44,6 +45,13 @@ TOPICS = {
     "recorder_progress": "/heli/recorder/progress",
     "parameters_applied": "/heli/controller/parameters_applied",
 }
+
+#: The driver's attitude whatever its state -- disarmed (the body moved by hand), armed or tripped -- at
+#: ``RIG_STATE_HZ``, stamped with the driver's clock: for a person checking the encoders (README "Running on the
+#: Aero 2"), never for the controller (its loop topic is /heli/joint_states).  Not in TOPICS: not recorded, no
+#: loop publisher, no count.
+RIG_STATE_TOPIC = "/heli/rig/joint_states"
+RIG_STATE_HZ = 50.0
 
 #: The message type of each topic (what the recorder writes into the bag's schemas).
 TOPIC_TYPES = {

@@ -35,6 +35,8 @@ class ParamSpec:
     read_only: bool = False
     choices: tuple = ()
     length: int | None = None  # required array length
+    #: a further rule: the value -> "" (accepted) or why it is refused (e.g. a script's syntax)
+    validate: Any = None
 
     def check(self, value) -> Any:
         """The value in Python form (tuples for arrays), or :class:`ParamError`."""
@@ -46,6 +48,9 @@ class ParamSpec:
                 self._check_scalar(v)
             return tuple(float(v) if isinstance(self.default[0], float) else int(v) for v in items)
         self._check_scalar(value)
+        why = self.validate(value) if self.validate is not None else ""
+        if why:
+            raise ParamError(f"{self.name}: {why}")
         return value
 
     def allowed(self) -> str:
