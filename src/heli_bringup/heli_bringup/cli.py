@@ -29,7 +29,7 @@ from heli_msgs_py import dds
 from heli_sim.model import PRESETS, VOLTAGE_LIMIT
 from heli_sim.sensor import SENSORS
 
-from .graphs import GRAPHS, LIVE, RECORDER
+from .graphs import GRAPHS, HOLD_SETS, LIVE, RECORDER
 
 #: Exit code of a refused command line, a bad file or a missing service.
 EXIT_USAGE = 2
@@ -188,12 +188,16 @@ def cmd_run(args) -> int:
     if args.report and not record:
         record = str(new_run_dir())
     hardware = args.target == "hardware"
+    sets = list(args.sets)
+    if hardware and args.hold:  # the first arming on a new rig: before the user's own --set, which may override it
+        sets = [*HOLD_SETS, *sets]
     opt = RunOptions(case=args.case, controller=args.controller, duration=args.duration,
                      lockstep=not hardware and args.lockstep,
                      # hardware: composed by default, but a split graph (--only) runs each node in its own process
                      composed=args.composed or (hardware and not args.separate and not args.only),
-                     params=args.params, sets=args.sets, record=record, hardware=hardware,
-                     emulated=hardware and args.emulated, arm=hardware and (args.arm or args.emulated),
+                     params=args.params, sets=sets, record=record, hardware=hardware,
+                     emulated=hardware and args.emulated,
+                     arm=hardware and not args.no_arm and (args.arm or args.emulated),
                      wait_for_reset=hardware and args.wait_for_reset, rt=hardware and args.rt,
                      domain=args.domain, preflight=args.preflight, live=args.live, live_host=args.live_host,
                      only=args.only, discovery=args.discovery, peers=args.peers)
@@ -204,9 +208,11 @@ def cmd_run(args) -> int:
         return EXIT_USAGE
     mode = "lockstep" if opt.lockstep else "real time"
     what = (f"hardware graph ({'emulated Aero 2' if opt.emulated else 'Quanser Aero 2'}"
-            f"{', armed once the graph is up' if opt.arm else ', disarmed: arm with heli arm'})" if hardware
-            else "sim graph")
-    print(f"heli: {what}, case {opt.case}, {opt.controller}, {opt.duration:g} s, {mode}"
+            f"{', armed once the graph is up' if opt.arm else ', disarmed: arm with heli arm'}"
+            f"{', holding at 0 (--hold)' if args.hold else ''})" if hardware else "sim graph")
+    case = f", case {opt.case}" if not hardware or opt.emulated else ""  # a case is the model's, not a rig's
+    length = f"{opt.duration:g} s" if opt.duration > 0 else "until stopped"
+    print(f"heli: {what}{case}, {opt.controller}, {length}, {mode}"
           f"{', composed' if opt.composed else ''}" + (f", recording to {record}" if record else ""), flush=True)
     if elsewhere:
         print(f"heli: this side runs {', '.join(here) or 'no loop node'}; the other side (another host, or another "
@@ -542,6 +548,84 @@ def cmd_nodes(args) -> int:
     return 0
 
 
+#: What ``heli status`` shows of each node without --all (the rest: --all).
+STATUS_KEYS = {"heli_driver": ("board", "hil_watchdog", "armed", "trip", "pitch_rad", "yaw_rad", "voltage_limit_V",
+                               "current_A_0", "current_A_1"),
+               "heli_controller": ("controller", "voltage_limit", "steps", "rejected_total"),
+               "heli_quantizer": ("limit", "rejected_total"), "heli_sim": ("sim_time", "steps"),
+               "heli_recorder": ("recorded", "safe_until", "io_error")}
+_LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+
+
+def _status_lines(statuses, every: bool) -> list[str]:
+    lines = []
+    for st in statuses:
+        keys = st.values if every else [k for k in STATUS_KEYS.get(st.name, ()) if k in st.values]
+        keys = [k for k in keys if k != "host"] + [k for k in st.values if k.startswith("note_") and k not in keys]
+        lines.append(f"{st.name:16s} {_LEVELS.get(st.level, st.level):5s} {st.message}")
+        lines += [f"    {k:22s} {_short(st.values[k])}" for k in keys]
+    return lines
+
+
+def _short(text: str) -> str:
+    try:
+        v = float(text)
+    except ValueError:
+        return text
+    return text if v.is_integer() and "." not in text else f"{v:+.4f}"
+
+
+def cmd_status(args) -> int:
+    """Each node's latest /diagnostics, as ``ros2 topic echo /diagnostics`` would show it, without the CLI."""
+    from .services import StatusWatcher
+
+    with StatusWatcher(domain=args.domain) as w:
+        while True:
+            statuses = w.wait(args.timeout)
+            if not statuses:
+                print("heli: no node reported on /diagnostics (is a graph running, in this ROS_DOMAIN_ID?)",
+                      file=sys.stderr)
+                return 1
+            print("\n".join(_status_lines(statuses, args.all)), flush=True)
+            if not args.watch:
+                return 0
+            try:
+                time.sleep(args.watch)
+            except KeyboardInterrupt:
+                return 0
+            print(flush=True)
+
+
+def cmd_rig_check(args) -> int:
+    """The guided first contact with the rig (heli_driver.rig_check), its report in runs/rig-check-<time>/."""
+    from heli_driver.board import BoardError, QuanserAero2Board
+    from heli_driver.emulated_hil import EmulatedAero2Board
+    from heli_driver.rig_check import ConsolePerson, RigCheck, ScriptedPerson, write_report
+
+    from .paths import new_run_dir
+
+    try:
+        if args.emulated:  # a scripted person moves the emulated body; no disturbance: a person holds still
+            board = EmulatedAero2Board(args.identifier, wiring=args.wiring, disturbance_amplitude=0.0)
+            person = ScriptedPerson(board.card)
+        else:
+            board = QuanserAero2Board(args.identifier)
+            person = ConsolePerson()
+    except BoardError as e:
+        print(f"heli: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"heli: rig check of the {'emulated' if args.emulated else 'Quanser'} Aero 2 (board "
+          f"{args.identifier!r}{', wiring ' + args.wiring if args.emulated else ''}); the graph must not be running",
+          flush=True)
+    if args.emulated:
+        person.say = lambda text: print(text, flush=True)
+    report = RigCheck(board, person, pulses=not args.no_pulses).run()
+    out = Path(args.out) if args.out else new_run_dir("rig-check-")
+    js, txt = write_report(report, out)
+    print(f"heli: rig check {report['result'].upper()}; wrote {js} and {txt.name}", flush=True)
+    return 0 if report["result"] == "pass" else 1
+
+
 def cmd_driver(args) -> int:
     from .services import ServiceClient
 
@@ -641,7 +725,7 @@ def parser() -> argparse.ArgumentParser:
                        help="look this long for another graph in the domain before starting; refuse if one is "
                             "there (0: do not look)")
         p.set_defaults(func=cmd_run, lockstep=False, composed=False, separate=False, emulated=False, arm=False,
-                       wait_for_reset=False, rt=False)
+                       no_arm=False, hold=False, wait_for_reset=False, rt=False)
     sim.add_argument("--duration", type=duration, default=30.0, help="seconds of plant time")
     mode = sim.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="the plant waits for each command (deterministic)")
@@ -659,7 +743,14 @@ def parser() -> argparse.ArgumentParser:
                     help="seconds of armed time, then stop (0: until Ctrl-C)")
     hw.add_argument("--emulated", action="store_true",
                     help="the emulated Aero 2 board (heli_sim's model; runs anywhere; armed once the graph is up)")
-    hw.add_argument("--arm", action="store_true", help="arm the driver once the graph is up (otherwise: heli arm)")
+    arming = hw.add_mutually_exclusive_group()
+    arming.add_argument("--arm", action="store_true", help="arm the driver once the graph is up (otherwise: heli arm)")
+    arming.add_argument("--no-arm", action="store_true",
+                        help="never arm on its own, --emulated too (the first-run checklist: check the encoders by "
+                             "hand while disarmed, then heli arm)")
+    hw.add_argument("--hold", action="store_true",
+                    help="the first arming on a new rig: hold pitch = yaw = 0 (reference amplitude 0) instead of "
+                         "following the reference; README 'First-run checklist'")
     hw.add_argument("--rt", action="store_true",
                     help="real-time settings for the board loop: SCHED_FIFO priority 50, memory locked (a refused "
                          "setting: one line saying which limit to raise, and the run goes on)")
@@ -731,6 +822,28 @@ def parser() -> argparse.ArgumentParser:
         elif name == "set":
             q.add_argument("name")
             q.add_argument("value", help="YAML, as ros2 param set takes it: 0.05, true, \"[12.0, 12.0]\"")
+
+    stp = _sub(sub, "status", help="each node's latest /diagnostics: the driver's board, watchdog, armed or tripped, "
+                                   "attitude and limits (no ros2 CLI needed)")
+    stp.add_argument("--watch", type=seconds, default=0.0, metavar="S", help="repeat every S seconds (Ctrl-C ends)")
+    stp.add_argument("--all", action="store_true", help="every value each node reports")
+    stp.add_argument("--timeout", type=seconds, default=2.0, help="seconds to listen (nodes report once a second)")
+    stp.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of the graph (default: the environment's)")
+    stp.set_defaults(func=cmd_status)
+
+    from heli_driver.emulated_hil import WIRINGS
+
+    rig = _sub(sub, "rig", help="the Aero 2 itself, before any closed loop: rig check")
+    rgs = rig.add_subparsers(dest="rig_cmd", required=True, metavar="ACTION")
+    rc = _sub(rgs, "check", help="the guided first contact (once per rig, after every re-cabling): board, LED, "
+                                 "encoders by hand, amplifiers at 0 V, a 2 V rotor pulse each on confirmation; a "
+                                 "dated report")
+    rc.add_argument("--emulated", action="store_true", help="the emulated board, a scripted person's hands")
+    rc.add_argument("--wiring", choices=WIRINGS, default="correct", help="with --emulated: a miswired rig to catch")
+    rc.add_argument("--no-pulses", action="store_true", help="stop before the rotor pulses (no motor turns)")
+    rc.add_argument("--identifier", default="0", help="HIL board identifier (\"0\": the first Aero 2)")
+    rc.add_argument("--out", help="report directory (default: runs/rig-check-<time>/)")
+    rc.set_defaults(func=cmd_rig_check)
 
     nd = _sub(sub, "nodes", help="the nodes this host sees in the domain, and the host each runs on (two PCs: run it "
                                  "on both)")

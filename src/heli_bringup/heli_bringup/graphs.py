@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from heli_msgs_py.interface import NODE_NAMES, expected_text
 
 __all__ = ["NodeDef", "SIM_GRAPH", "HARDWARE_GRAPH", "GRAPHS", "COMPOSED_MODULES", "RECORDER", "LIVE", "ARM_SETTLE",
-           "node_names", "expected_publishers"]
+           "HOLD_SETS", "node_names", "expected_publishers"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,9 @@ RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_msgs_py.recorder_node", (), (),
 LIVE = NodeDef(NODE_NAMES["live"], "heli_msgs_py.live_node", (), (), "heli_msgs_py.live_node:live_specs")
 #: Seconds between "graph up" and arming the driver (run hardware --arm / --emulated).
 ARM_SETTLE = 1.0
+#: The first arming on a new rig (run hardware --hold): regulation to pitch = yaw = 0, no reference to follow;
+#: the full reference is a second, explicit step (heli param set heli_controller reference_amplitude ...).
+HOLD_SETS = ("heli_controller.reference_amplitude=[0.0,0.0]",)
 
 
 def node_names(graph) -> tuple[str, ...]:

@@ -28,6 +28,7 @@ from heli_driver.loop import EXIT_TRIPPED
 from heli_msgs_py import dds
 from heli_msgs_py.interface import NODE_NAMES, parse_expected
 from heli_msgs_py.recorder_node import EXIT_IO, READER_NODE
+from heli_msgs_py.runner import EXIT_STARTUP
 
 from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, LIVE, RECORDER, expected_publishers, node_names
 from .paths import config_dir
@@ -752,6 +753,9 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
             print(f"heli: the run ends: the driver tripped ({trip}); 0 V, amplifiers off "
                   f"(--wait-for-reset keeps a tripped run waiting for heli reset)", file=sys.stderr)
             code = EXIT_TRIPPED_RUN
+        elif failed is not None and failed[1] == EXIT_STARTUP:  # its one-line reason is above (the SDK, a value)
+            print(f"heli: node {failed[0]} could not start (its error above); stopping the graph", file=sys.stderr)
+            code = EXIT_STARTUP
         elif failed is not None:
             print(f"heli: node {failed[0]} exited with code {failed[1]}; stopping the graph", file=sys.stderr)
             code = 1

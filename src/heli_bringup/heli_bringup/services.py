@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 from heli_msgs_py import dds
 
-__all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES", "graph_nodes"]
+__all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES", "graph_nodes", "NodeStatus",
+           "StatusWatcher"]
 
 #: ``heli <verb>`` -> (driver service, type, request data); the driver is heli_driver.driver_node.
 DRIVER_SERVICES = {
@@ -226,3 +227,55 @@ def graph_nodes(seconds: float, domain: int | None = None) -> list[tuple[str, st
         names = sorted({ns.rstrip("/") + "/" + n if ns != "/" else n for n, ns in c.node.get_node_names_and_namespaces()
                         if n != me})
     return [(n, hosts.get(n, "")) for n in names]
+
+
+@dataclass
+class NodeStatus:
+    """A node's latest /diagnostics status: ``level`` 0 OK, 1 WARN, 2 ERROR, 3 STALE (DiagnosticStatus)."""
+
+    name: str
+    level: int
+    message: str
+    values: dict[str, str]
+    heard: float  # time.monotonic() when it came
+
+
+class StatusWatcher:
+    """Every node's latest /diagnostics status in the domain (``heli status``); use as a context manager."""
+
+    def __init__(self, domain: int | None = None):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+
+        self.latest: dict[str, NodeStatus] = {}
+        self._client = ServiceClient(domain=domain)
+        self._client.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
+
+    def __enter__(self) -> "StatusWatcher":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._client.__exit__(*exc)
+
+    def _on_diag(self, msg) -> None:
+        now = time.monotonic()
+        for st in msg.status:
+            level = st.level if isinstance(st.level, int) else int.from_bytes(st.level, "little")
+            self.latest[st.name] = NodeStatus(st.name, level, st.message, {kv.key: kv.value for kv in st.values}, now)
+
+    def discovered(self) -> set[str]:
+        me = self._client.node.get_name()
+        return {n for n, _ns in self._client.node.get_node_names_and_namespaces() if n != me}
+
+    def wait(self, seconds: float) -> list[NodeStatus]:
+        """Listen ``seconds``, then up to ``seconds`` more for a graph node seen but not yet heard (nodes report
+        once a second); the statuses heard, in the graph's order (NODE_NAMES), others after."""
+        from heli_msgs_py.interface import NODE_NAMES
+
+        self._client.spin(seconds)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and (self.discovered() & set(NODE_NAMES.values())) - set(self.latest):
+            self._client.spin(0.1)
+        order = {n: i for i, n in enumerate(NODE_NAMES.values())}
+        return sorted(self.latest.values(), key=lambda st: (order.get(st.name, len(order)), st.name))

@@ -32,7 +32,10 @@ from rclpy.signals import SignalHandlerOptions
 from . import dds
 from .params import ParamError
 
-__all__ = ["run_nodes", "main_for", "StartupError"]
+__all__ = ["run_nodes", "main_for", "StartupError", "EXIT_STARTUP"]
+
+#: Exit code of a node that could not start (a bad start-up value, the board or its SDK missing).
+EXIT_STARTUP = 2
 
 
 #: s the way out waits, in all, for the readers to acknowledge the nodes' last messages (_wait_acked):
@@ -55,7 +58,8 @@ def _wait_acked(nodes, budget: float = ACK_WAIT) -> None:
 
 
 class StartupError(RuntimeError):
-    """A node cannot start (bad configuration, hardware missing): reported in one line, exit code 2."""
+    """A node cannot start (bad configuration, hardware missing): reported in one line, exit code 2
+    (``EXIT_STARTUP``)."""
 
 
 def _executor(kind: str):
@@ -110,7 +114,7 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
         pass
     except (StartupError, ParamError, InvalidParameterTypeException, InvalidParameterValueException) as e:
         print(f"error: {e}", file=sys.stderr, flush=True)  # a bad start-up value or missing hardware
-        code = 2
+        code = EXIT_STARTUP
     finally:
         for n in nodes:
             if getattr(n, "health", None) is not None:
