@@ -3,7 +3,7 @@
 #   HELI_REQS: the requirements file this command needs (default requirements.txt)
 set -euo pipefail
 HELI_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-HELI_VENV="$HELI_ROOT/.venv"
+HELI_VENV="${HELI_VENV:-$HELI_ROOT/.venv}"  # overridable (the bootstrap tests use their own)
 HELI_REQS="${HELI_REQS:-requirements.txt}"
 PYTHON="${PYTHON:-python3}"
 
@@ -21,10 +21,34 @@ HELI_SYSTEM_ROS=0
 if [ "${ROS_DISTRO:-}" = "jazzy" ] && "$PYTHON" -c 'import rclpy' >/dev/null 2>&1; then
     HELI_SYSTEM_ROS=1
 fi
+# Quanser's HIL SDK (python3-quanser-apis) is never on PyPI: the venv sees it only through the system site packages.
+HELI_SYSTEM_SDK=0
+if "$PYTHON" -c 'import quanser.hardware' >/dev/null 2>&1; then
+    HELI_SYSTEM_SDK=1
+fi
+HELI_SYSTEM_SITE=0
+if [ "$HELI_SYSTEM_ROS" = 1 ] || [ "$HELI_SYSTEM_SDK" = 1 ]; then
+    HELI_SYSTEM_SITE=1
+fi
+
+# A venv made before ROS was sourced or the SDK installed cannot see them (--system-site-packages is chosen only
+# when the venv is created): say so, and recreate it when asked (HELI_RECREATE=1).
+if [ -x "$HELI_VENV/bin/python" ] && [ "$HELI_SYSTEM_SITE" = 1 ] \
+        && ! grep -q '^include-system-site-packages *= *true' "$HELI_VENV/pyvenv.cfg" 2>/dev/null; then
+    if [ "${HELI_RECREATE:-0}" = 1 ]; then
+        echo "heli: recreating $HELI_VENV with the system site packages (HELI_RECREATE=1)" >&2
+        rm -rf "$HELI_VENV"
+    else
+        what="the sourced ROS 2 Jazzy"
+        [ "$HELI_SYSTEM_SDK" = 1 ] && what="Quanser's HIL SDK (quanser.hardware)"
+        echo "heli: $HELI_VENV was made without the system site packages, so it cannot see $what;" \
+             "recreate it: HELI_RECREATE=1 $0 ..." >&2
+    fi
+fi
 
 _heli_stamp() {
     {
-        echo "system_ros=$HELI_SYSTEM_ROS python=$("$PYTHON" -V 2>&1)"
+        echo "system_ros=$HELI_SYSTEM_ROS system_sdk=$HELI_SYSTEM_SDK python=$("$PYTHON" -V 2>&1)"
         cat "$HELI_ROOT/requirements.txt" "$HELI_ROOT/$HELI_REQS"
         cat "$HELI_ROOT"/src/*/setup.py
     } | sha256sum | cut -d' ' -f1
@@ -35,7 +59,7 @@ HELI_STAMP_FILE="$HELI_VENV/.heli-stamp-$(basename "$HELI_REQS" .txt)"
 if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)" != "$HELI_STAMP_WANT" ]; then
     echo "heli: setting up $HELI_VENV from $HELI_REQS (first run or requirements changed; takes a minute)..." >&2
     if [ ! -x "$HELI_VENV/bin/python" ]; then
-        if [ "$HELI_SYSTEM_ROS" = 1 ]; then
+        if [ "$HELI_SYSTEM_SITE" = 1 ]; then
             "$PYTHON" -m venv --system-site-packages "$HELI_VENV"
         else
             "$PYTHON" -m venv "$HELI_VENV"

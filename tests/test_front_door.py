@@ -131,3 +131,47 @@ def test_every_verb_has_help(path, capsys):
         main([*path.split(), "--help"])
     assert e.value.code == 0
     assert capsys.readouterr().out.startswith(f"usage: heli {path}")
+
+
+# -- the bootstrap: a venv that cannot see the SDK installed after it was made ---------------------------------
+_FAKE_PYTHON = r'''#!/usr/bin/env bash
+# A stand-in for the system python: the SDK "installed" (import quanser.hardware works), no ROS sourced.
+case "$*" in
+  *"import quanser.hardware"*) exit 0 ;;
+  *"import rclpy"*) exit 1 ;;
+  "-V") echo "Python 3.11.0" ;;
+  "-m venv --system-site-packages "*)
+      d="${@: -1}"; mkdir -p "$d/bin"; printf '#!/usr/bin/env bash\nexit 0\n' > "$d/bin/python"
+      chmod +x "$d/bin/python"; echo "include-system-site-packages = true" > "$d/pyvenv.cfg" ;;
+  "-m venv "*)
+      d="${@: -1}"; mkdir -p "$d/bin"; printf '#!/usr/bin/env bash\nexit 0\n' > "$d/bin/python"
+      chmod +x "$d/bin/python"; echo "include-system-site-packages = false" > "$d/pyvenv.cfg" ;;
+  *) exit 0 ;;
+esac
+'''
+
+
+def _bootstrap(tmp_path, **env):
+    fake = tmp_path / "python3"
+    fake.write_text(_FAKE_PYTHON)
+    fake.chmod(0o755)
+    run_env = {**os.environ, "PYTHON": str(fake), "HELI_VENV": str(tmp_path / "venv"), **env}
+    run_env.pop("ROS_DISTRO", None)
+    return subprocess.run(["bash", "-c", f"source {ROOT / 'scripts' / 'bootstrap.sh'}"], env=run_env,
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_the_bootstrap_says_how_to_recreate_a_venv_that_cannot_see_the_sdk(tmp_path):
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    (venv / "bin" / "python").write_text("#!/usr/bin/env bash\nexit 0\n")
+    (venv / "bin" / "python").chmod(0o755)
+    (venv / "pyvenv.cfg").write_text("include-system-site-packages = false\n")  # made before the SDK came
+    r = _bootstrap(tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "cannot see Quanser's HIL SDK (quanser.hardware)" in r.stderr and "HELI_RECREATE=1" in r.stderr, r.stderr
+    r = _bootstrap(tmp_path, HELI_RECREATE="1")
+    assert r.returncode == 0 and "recreating" in r.stderr, r.stderr
+    assert "include-system-site-packages = true" in (venv / "pyvenv.cfg").read_text()
+    r = _bootstrap(tmp_path)  # now it sees it: nothing to say
+    assert "cannot see" not in r.stderr, r.stderr
