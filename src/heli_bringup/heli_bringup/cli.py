@@ -580,20 +580,20 @@ def cmd_status(args) -> int:
     from .services import StatusWatcher
 
     with StatusWatcher(domain=args.domain) as w:
-        while True:
-            statuses = w.wait(args.timeout)
-            if not statuses:
-                print("heli: no node reported on /diagnostics (is a graph running, in this ROS_DOMAIN_ID?)",
-                      file=sys.stderr)
-                return 1
-            print("\n".join(_status_lines(statuses, args.all)), flush=True)
-            if not args.watch:
-                return 0
-            try:
+        try:
+            while True:
+                statuses = w.wait(args.timeout)
+                if not statuses:
+                    print("heli: no node reported on /diagnostics (is a graph running, in this ROS_DOMAIN_ID?)",
+                          file=sys.stderr)
+                    return 1
+                print("\n".join(_status_lines(statuses, args.all)), flush=True)
+                if not args.watch:
+                    return 0
                 time.sleep(args.watch)
-            except KeyboardInterrupt:
-                return 0
-            print(flush=True)
+                print(flush=True)
+        except KeyboardInterrupt:  # --watch ends with Ctrl-C, quietly, wherever it was
+            return 0
 
 
 def cmd_rig_check(args) -> int:

@@ -268,14 +268,31 @@ class StatusWatcher:
         me = self._client.node.get_name()
         return {n for n, _ns in self._client.node.get_node_names_and_namespaces() if n != me}
 
+    def missing(self) -> set[str]:
+        """The graph's nodes not heard yet: discovered ones, and once any loop node is there, the rest of the loop
+        (the controller, the quantizer and a plant: the sim or the driver)."""
+        from heli_msgs_py.interface import NODE_NAMES
+
+        heard = set(self.latest)
+        names = heard | self.discovered()
+        plants = {NODE_NAMES["sim"], NODE_NAMES["driver"]}
+        loop = {NODE_NAMES["controller"], NODE_NAMES["quantizer"]}
+        out = (names & set(NODE_NAMES.values())) - heard
+        if names & (loop | plants):
+            out |= loop - heard
+            if not heard & plants:
+                out |= (names & plants) or {"a plant"}
+        return out
+
     def wait(self, seconds: float) -> list[NodeStatus]:
-        """Listen ``seconds``, then up to ``seconds`` more for a graph node seen but not yet heard (nodes report
-        once a second); the statuses heard, in the graph's order (NODE_NAMES), others after."""
+        """Listen ``seconds``, then up to ``seconds`` more for the graph's nodes not yet heard (:meth:`missing`;
+        nodes report once a second, a new participant is discovered in a moment or two); the statuses heard, in
+        the graph's order (NODE_NAMES), others after."""
         from heli_msgs_py.interface import NODE_NAMES
 
         self._client.spin(seconds)
         end = time.monotonic() + seconds
-        while time.monotonic() < end and (self.discovered() & set(NODE_NAMES.values())) - set(self.latest):
+        while time.monotonic() < end and self.missing():
             self._client.spin(0.1)
         order = {n: i for i, n in enumerate(NODE_NAMES.values())}
         return sorted(self.latest.values(), key=lambda st: (order.get(st.name, len(order)), st.name))
