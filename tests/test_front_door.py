@@ -12,6 +12,7 @@ import os
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import BASE_DOMAIN, HELI, ROOT, assert_metrics_equal
@@ -50,6 +51,9 @@ def test_demo_runs_end_to_end_from_a_fresh_directory(tmp_path):
     (written,) = json.loads((report / "metrics.json").read_text())["runs"]
     m = {k: math.nan if v is None else v for k, v in written["metrics"].items()}  # JSON's null: a NaN metric
     b = json.loads(json.dumps(metrics(run("irlc", Scenario(case=2, duration=30.0))), default=str))  # as JSON has it
+    # the windows' ends: the last stamp in s (30 000 000 000 ns * 1e-9 is 30.000000000000004, as every node computes
+    # it) against the batch's 30.0
+    assert np.allclose(m.pop("windows"), b.pop("windows"), rtol=0, atol=1e-12)
     assert_metrics_equal(m, b, rel=1e-6, abs_=1e-9)
 
 

@@ -239,7 +239,7 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
     ctrl = controller_from_params(cfg.controller, cfg.params, PRESETS[cfg.preset])
     # the steps the controller answered (a step whose command the quantizer dropped is one it learned from)
     stamps, ys, recorded_u, refs = answered_steps(bag)
-    t = stamps / 1e9
+    t = stamps * 1e-9
     n = len(t)
     u = np.zeros((n, 2))
     ref_err = 0.0

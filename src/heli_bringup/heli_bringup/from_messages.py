@@ -108,7 +108,7 @@ def _trajectory(collected, controller, scenario, kc) -> tuple[Trajectory, dict[s
     js, ref, cmd, quant, state, labels = _by_stamp(collected)
     stamps = sorted(set(js) & set(ref) & set(cmd) & set(quant))
     n = len(stamps)
-    t = np.array(stamps, dtype=float) / 1e9  # correctly rounded: 30 s is 30.0 (a product with 1e-9 is not)
+    t = np.array(stamps, dtype=float) * 1e-9
     h = np.array([quant[s] for s in stamps]).reshape(n, 2)
     changes = tuple(int(np.count_nonzero(np.diff(h[:, i]))) + int(n > 0 and h[0, i] != 0.0) for i in range(2))
     if not labels:
