@@ -102,3 +102,15 @@ def test_heli_rig_check_emulated_writes_the_dated_report(tmp_path, capsys):
     doc = json.loads((tmp_path / "report.json").read_text())
     assert doc["result"] == "fail" and doc["when"][:4].isdigit() and (tmp_path / "report.txt").is_file()
     assert [s["name"] for s in doc["steps"]] == list(STEPS)
+
+
+def test_the_console_person_asks_and_shows_the_angles_on_one_line():
+    from heli_driver.rig_check import ConsolePerson
+
+    lines, asked = [], []
+    p = ConsolePerson(ask=lambda q: asked.append(q) or "y", out=lambda *a, **k: lines.append((a, k)), live=True)
+    p.show("pitch +0.100 rad")
+    p.show("pitch +0.200 rad")
+    assert p.confirm("Go on?") and asked == ["Go on? [y/N] "]
+    assert lines[0][0][0].startswith("\r") and lines[0][1]["end"] == "" and lines[2][0] == ("",)
+    assert not ConsolePerson(ask=lambda q: "", out=lambda *a, **k: None).confirm("Go on?")  # the default is no

@@ -68,26 +68,38 @@ class ConsolePerson:
 
     patience = 60.0  # s to wait for a hand motion
 
-    def __init__(self, ask=input, out=print):
+    def __init__(self, ask=input, out=print, live: bool | None = None):
+        import sys
+
         self._ask, self._out = ask, out
+        self._live = sys.stdout.isatty() if live is None else live  # a terminal: one line, rewritten
+        self._showing = False
 
     def say(self, text: str) -> None:
+        if self._showing:
+            self._out("")
+            self._showing = False
         self._out(text)
 
     def show(self, text: str) -> None:
-        self._out("    " + text)
+        if self._live:
+            self._out("\r    " + text, end="", flush=True)
+            self._showing = True
+        else:
+            self._out("    " + text)
 
     def confirm(self, question: str) -> bool:
+        self.say("")
         return self._ask(f"{question} [y/N] ").strip().lower() in ("y", "yes")
 
     def saw(self, question: str) -> bool:
         return self.confirm(question)
 
     def do(self, step: str, instruction: str) -> None:
-        self._out(f"  -> {instruction}")
+        self.say(f"  -> {instruction}")
 
     def done(self, step: str) -> None:
-        pass
+        self.say("  -> thank you: now put the body back where it started and let go")
 
 
 class ScriptedPerson:
@@ -253,7 +265,7 @@ class RigCheck:
         s = self._watch(0.3)  # held: the reading settles
         d = s.position - start
         self.person.done(step)
-        self._watch(1.0, until=lambda s: np.max(np.abs(s.position - start)) < LEVEL)
+        self._watch(self.person.patience, until=lambda s: np.max(np.abs(s.position - start)) < LEVEL)
         found = f"pitch {d[0]:+.3f} rad, yaw {d[1]:+.3f} rad"
         expected = f"{_AXES[axis]} rises by more than {needed} rad, {_AXES[other]} moves less than half as much"
         if np.max(np.abs(d)) <= needed * 0.5:
@@ -276,6 +288,8 @@ class RigCheck:
         s = self._watch(0.3)
         turn = s.position[1] - start[1]
         self.person.done("yaw full turn")
+        self._watch(self.person.patience, until=lambda s: abs(s.position[0] - start[0]) < LEVEL and (
+            abs(s.position[1] - start[1]) < LEVEL or abs(s.position[1] - start[1] - 2 * math.pi) < LEVEL))
         counts = ENCODER_COUNTS[3]
         ok = abs(turn / (2 * math.pi) - 1.0) < TURN_TOLERANCE
         return self._add("yaw full turn", ok, f"yaw {turn:+.3f} rad", f"2 pi = 6.283 rad within {TURN_TOLERANCE:.0%}",
