@@ -50,11 +50,12 @@ def _values(status: str) -> dict[str, str]:
 
 
 def _with_driver(status, tries: int = 5) -> str:
-    """``heli status`` until it shows the driver (a person runs it again: right after "graph up", or on a loaded
-    machine, the driver's first report can take longer than the command listens)."""
+    """``heli status`` (``(exit code, output)``) until it shows the driver: a person runs it again when, right after
+    "graph up" or on a loaded machine, the driver's report (or any) takes longer than the command listens."""
+    out = ""
     for _ in range(tries):
-        out = status()
-        if "heli_driver" in out:
+        code, out = status()
+        if code == 0 and "heli_driver" in out:
             return out
     raise AssertionError(f"heli status never showed the driver:\n{out}")
 
@@ -65,9 +66,11 @@ def test_the_first_run_checklist_works_as_written_on_the_emulated_board(tmp_path
                                       ["limit", "6"], ["arm"], ["param", "set"], ["disarm"]], steps
     env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2))
 
-    def heli(argv, timeout=120):
+    def heli(argv, timeout=120, any_code=False):
         r = subprocess.run(HELI + argv + REHEARSAL.get(tuple(argv[:2]), []), cwd=tmp_path, env=env,
                            capture_output=True, text=True, timeout=timeout)
+        if any_code:
+            return r.returncode, r.stdout + r.stderr
         assert r.returncode == 0, f"heli {' '.join(argv)}: exit {r.returncode}\n{r.stdout}\n{r.stderr}"
         return r.stdout
 
@@ -87,7 +90,7 @@ def test_the_first_run_checklist_works_as_written_on_the_emulated_board(tmp_path
             time.sleep(0.1)
         up = time.monotonic()  # the board opened before this: the hand's times count from earlier
 
-        first = _values(_with_driver(lambda: heli(status)))
+        first = _values(_with_driver(lambda: heli(status, any_code=True)))
         assert (first["board"], first["hil_watchdog"], first["armed"]) == ("open", "on", "False"), first
 
         # 4: the body moved by hand while disarmed: the signs read on the rig topic's values, through status
@@ -114,11 +117,11 @@ def test_the_first_run_checklist_works_as_written_on_the_emulated_board(tmp_path
         heli(limit)
         assert "armed" in heli(arm)
         time.sleep(5.0)
-        held = _values(_with_driver(lambda: heli(status)))
+        held = _values(_with_driver(lambda: heli(status, any_code=True)))
         assert (held["armed"], held["trip"], held["voltage_limit_V"]) == ("True", "-", "6"), held
         heli(ramp)
         time.sleep(5.0)
-        ramped = _values(_with_driver(lambda: heli(status)))
+        ramped = _values(_with_driver(lambda: heli(status, any_code=True)))
         assert (ramped["armed"], ramped["trip"]) == ("True", "-"), ramped
         heli(disarm)
     finally:

@@ -190,3 +190,26 @@ def test_stop_stops_the_task_and_joins_the_loop_before_the_task_is_deleted():
     assert loop.finished and loop.exit_code == 0, log
     assert board.card.violations == [] and not board.is_open
     assert board.card.analog_out.tolist() == [0.0, 0.0] and board.card.digital_out.tolist() == [0, 0]
+
+
+def test_passing_over_samples_never_runs_past_the_armed_duration():
+    """A step late by 60 ms (30 samples) two samples before the end of a 0.2 s run: the loop passes over samples
+    only up to the duration, so the run is exactly 100 samples (a fresh-clone run on a loaded machine counted
+    steps + skipped = 6003 for a 12 s run: skips at the end were never checked against the duration)."""
+    late = []
+
+    def answer(ns, q):
+        if not late and ns >= 97 * 2_000_000:
+            late.append(ns)
+            time.sleep(0.06)
+        return np.zeros(2)
+
+    loop, board, log, published = _loop(answer, duration=0.2)
+    loop.request(lambda: loop.arm(True))
+    loop.start()
+    end = time.monotonic() + 30
+    while not loop.finished and time.monotonic() < end:
+        time.sleep(0.01)
+    assert loop.finished and loop.exit_code == 0 and late
+    assert len(published) + loop.skipped == 100, (len(published), loop.skipped)
+    assert loop.skipped >= 1 and ("info", "finished 0.2 s of armed time") in log

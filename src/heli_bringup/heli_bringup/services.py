@@ -275,6 +275,8 @@ class StatusWatcher:
 
         heard = set(self.latest)
         names = heard | self.discovered()
+        if not names:
+            return {"any node"}  # nothing discovered yet (a loaded machine: discovery takes a moment)
         plants = {NODE_NAMES["sim"], NODE_NAMES["driver"]}
         loop = {NODE_NAMES["controller"], NODE_NAMES["quantizer"]}
         out = (names & set(NODE_NAMES.values())) - heard

@@ -214,6 +214,9 @@ class BoardLoop:
                 if self._ends_on_trip():
                     return
                 continue
+            if self._armed_done():  # the armed time ran out while passing over samples: no step beyond it
+                hooks.log("info", f"finished {self.duration:g} s of armed time")
+                return
             if self._last_iteration is not None:
                 self._periods.add(now - self._last_iteration)
             self._last_iteration = now
@@ -250,9 +253,13 @@ class BoardLoop:
                 led = out.led
             if out.led == "tripped" and self._ends_on_trip():
                 return
-            if self.duration > 0.0 and self._armed_time >= self.duration - 1e-9:
+            if self._armed_done():
                 hooks.log("info", f"finished {self.duration:g} s of armed time")
                 return
+
+    def _armed_done(self) -> bool:
+        """A run with a duration has had its armed time (a skipped sample counts: it passed armed)."""
+        return self.duration > 0.0 and self._armed_time >= self.duration - 1e-9
 
     def _newest(self, clock: SampleClock):
         """The next sample, or behind the board the newest one in its buffer: ``(sample, read at, taken at)``."""
@@ -261,7 +268,7 @@ class BoardLoop:
         sample_time, lag = clock.update(self.samples, now)
         if lag > self.period:
             self.overruns += 1  # behind the board: the next sample is due already
-        while lag > self.period and not self._stop.is_set():  # take it (it is in the buffer: no wait)
+        while lag > self.period and not self._stop.is_set() and not self._armed_done():  # in the buffer: no wait
             self._skip(sample)
             sample = self.board.read()
             now = time.monotonic()
