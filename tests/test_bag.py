@@ -449,7 +449,9 @@ def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path
     stamps = sorted({read_joint_state(deserialize_message(d, JointState))[0]
                      for d in messages_from_bag(bag)["joint_states"]})
     steps = np.diff(stamps)
-    assert len(stamps) > 1000 and np.all(steps == 2_000_000), "a step is missing between first and last"
+    # more than one flush's worth (the recorder flushes each second: ~500 steps; a fresh-clone run on a loaded
+    # machine had exactly 1000 when killed at 3.5 s), and none missing between the first and the last
+    assert len(stamps) > 500 and np.all(steps == 2_000_000), "a step is missing between first and last"
     last_wall = max(p for _t, _l, p, _d in iter_messages(bag))
     lost = (killed_at - last_wall) * 1e-9
     print(f"recorder SIGKILL: {len(stamps)} consecutive steps recovered, the last {lost:.2f} s lost")

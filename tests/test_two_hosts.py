@@ -18,7 +18,7 @@ from conftest import BASE_DOMAIN
 from heli_bringup.cli import main
 from heli_msgs_py import dds
 from rosutil import Proc
-from test_driver import _trace, _wait
+from test_driver import _last_status, _trace, _wait
 
 #: This process's environment as a user's shell has it (without the LOCALHOST transport conftest gave it).
 SUBNET_ENV = dict(dds.own_settings_removed(os.environ), ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
@@ -151,15 +151,40 @@ def _stop(*procs: Proc) -> None:
 def test_the_split_hardware_graph_tracks_like_one_host_and_records_every_message(hosts, tmp_path):
     """The emulated hardware graph, driver on one host and controller + quantizer + recorder on the other:
     the constraints hold, RMS |z1| within 1.5 x the same graph on one host, and the bag has every message."""
-    from heli_bringup.bag_tools import report
     from heli_control.experiment import window_tag
     from heli_msgs_py.counts import counts_of_bag
 
-    one = tmp_path / "one_host"
+    for attempt in (1, 2):
+        one, two = tmp_path / f"one_host_{attempt}", tmp_path / f"two_hosts_{attempt}"
+        m1, m2, r = _split_run(hosts, one, two, tmp_path / f"report_{attempt}")
+        stale = [float(_last_status(bag, "heli_driver")["stale_fraction"]) for bag in (one, two)]
+        # a measurement, not the test: on this 2-core machine a separate real-time graph's stale fraction ranges
+        # from 5 to 97 % from run to run (issue 14), and past half the emulated body leaves its constraints
+        # whichever host the controller is on; such a pair is measured once more, and the second is judged
+        # whatever it shows
+        if attempt == 1 and max(stale) > 0.5:
+            print(f"stale fractions {stale}: the machine did not keep up; measuring again")
+            continue
+        break
+    assert not r.gaps, r.gaps
+    assert m1["constraint_held"] and m2["constraint_held"], (stale, m1, m2)
+    tag = window_tag(*m2["windows"][0])
+    for axis in ("pitch", "yaw"):
+        key = f"rms_z1_{axis}_{tag}"
+        print(f"{key}: one host {m1[key]:.5f}, two hosts {m2[key]:.5f}")
+        assert m2[key] <= 1.5 * m1[key], (key, m1[key], m2[key], stale)
+    counts = counts_of_bag(two)
+    assert "/diagnostics heli_driver" in counts and "/heli/joint_states" in counts, counts
+    assert all(sent == got for sent, got in counts.values()), counts
+
+
+def _split_run(hosts, one, two, out):
+    """The emulated hardware graph 10 s on one host (``one``), then split across the two (``two``): the report."""
+    from heli_bringup.bag_tools import report
+
     ref = Proc([sys.executable, "-m", "heli_bringup", "run", "hardware", "--emulated", "--separate", "--duration",
                 "10", "--record", str(one), "--domain", str(BASE_DOMAIN + 1)])
     assert ref.proc.wait(120) == 0, ref.output()[-3000:]
-    two = tmp_path / "two_hosts"
     ctl = drv = None
     try:
         ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", "--record", str(two), domain=BASE_DOMAIN)
@@ -169,22 +194,13 @@ def test_the_split_hardware_graph_tracks_like_one_host_and_records_every_message
         assert ctl.proc.wait(60) == 0, ctl.output()[-3000:]
     finally:
         _stop(drv, ctl)
-    out = ctl.output()
-    assert "heli_driver (the other side) finished; stopping this side" in out, out[-3000:]
-    assert "recorded every published message" in out, out[-3000:]
+    out_text = ctl.output()
+    assert "heli_driver (the other side) finished; stopping this side" in out_text, out_text[-3000:]
+    assert "recorded every published message" in out_text, out_text[-3000:]
     assert "discovery SUBNET (UDP)" in drv.output() and "this side runs heli_driver" in drv.output()
-    r = report([one, two], tmp_path / "report")
-    assert not r.gaps, r.gaps
+    r = report([one, two], out)
     m1, m2 = r.metrics
-    assert m1["constraint_held"] and m2["constraint_held"], (m1, m2)
-    tag = window_tag(*m2["windows"][0])
-    for axis in ("pitch", "yaw"):
-        key = f"rms_z1_{axis}_{tag}"
-        print(f"{key}: one host {m1[key]:.5f}, two hosts {m2[key]:.5f}")
-        assert m2[key] <= 1.5 * m1[key], (key, m1[key], m2[key])
-    counts = counts_of_bag(two)
-    assert "/diagnostics heli_driver" in counts and "/heli/joint_states" in counts, counts
-    assert all(sent == got for sent, got in counts.values()), counts
+    return m1, m2, r
 
 
 def test_the_link_down_for_300_ms_gives_zero_volts_then_a_latched_trip_naming_it(hosts, tmp_path):
