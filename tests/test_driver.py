@@ -447,11 +447,21 @@ def test_composed_hardware_a_stalled_process_meets_the_boards_watchdog(tmp_path)
         os.kill(p.proc.pid, signal.SIGCONT)
         _wait(lambda: any(e["event"] == "watchdog_expired" for e in _trace(trace)), 30,
               lambda: "the HIL watchdog\n" + p.output()[-3000:], period=0.1)
+        # resumed, the driver meets the refused write: a latched trip naming the watchdog, not carrying on
+        _wait(lambda: "tripped: HIL watchdog expired" in p.output(), 30, lambda: p.output()[-3000:], period=0.1)
     finally:
         p.stop()
-    e = next(x for x in _trace(trace) if x["event"] == "watchdog_expired")
+    events = _trace(trace)
+    i = next(i for i, x in enumerate(events) if x["event"] == "watchdog_expired")
+    e = events[i]
     assert abs((e["board_ns"] - e["reloaded_ns"]) * 1e-9 - 0.1) < 1e-6
     assert e["analog"] == [0.0, 0.0] and e["digital"] == [0, 0]
+    # the recovery: the clear restored the outputs from before the expiry (the emulator, as hil.py says), and the
+    # driver wrote 0 V and the amplifiers LOW right after it
+    c = next(j for j in range(i, len(events)) if events[j]["event"] == "watchdog_clear")
+    after = [(x["event"], x["analog"], x["digital"]) for x in events[c + 1:c + 3]]
+    assert after[0][:2] == ("write_analog", [0.0, 0.0]) and after[1][0] == "write_digital" and after[1][2] == [0, 0], \
+        events[c:c + 3]
 
 
 def test_the_board_loop_thread_never_writes_a_log_line_itself():
