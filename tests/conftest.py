@@ -4,6 +4,8 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 #: The heli command, as the installed console entry point runs it (same interpreter as the tests).
 HELI = [sys.executable, "-m", "heli_bringup"]
@@ -38,3 +40,16 @@ def assert_metrics_equal(m: dict, b: dict, rel: float, abs_: float) -> None:
             assert (math.isnan(v) and math.isnan(m[k])) or m[k] == pytest.approx(v, rel=rel, abs=abs_), k
         else:
             assert m[k] == v, k
+
+
+
+@pytest.fixture
+def fresh_emulated_boards():
+    """No emulated board open or left expired by an earlier test (heli_driver.emulated_hil's module state)."""
+    from heli_driver import emulated_hil
+
+    emulated_hil._OPEN_BOARDS.clear()
+    emulated_hil._LEFT_EXPIRED.clear()
+    yield
+    emulated_hil._OPEN_BOARDS.clear()
+    emulated_hil._LEFT_EXPIRED.clear()

@@ -8,6 +8,8 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.usefixtures("fresh_emulated_boards")
+
 from heli_driver.board import Aero2Board, BoardError, QuanserAero2Board, WatchdogExpired
 from heli_driver.emulated_hil import EmulatedAero2Board, EmulatedHIL, EmulatedHILError
 from heli_driver.hil_facts import ALL_ENCODERS
@@ -121,14 +123,20 @@ def test_board_paces_the_loop():
     assert elapsed > 0.18  # 100 samples at 500 Hz: never faster than the board's clock (load can only slow it)
 
 
-def test_hil_watchdog_expiry_turns_outputs_off_and_protects_them():
-    b = _board()
+def _armed(**kw) -> Aero2Board:
+    """An open board, sampling, amplifiers on at 5 V with the HIL watchdog running."""
+    b = _board(**kw)
     b.open()
     b.start()
     b.write(np.zeros(2))
     b.start_watchdog()
     b.enable(True)
     b.write([5.0, 5.0])
+    return b
+
+
+def test_hil_watchdog_expiry_turns_outputs_off_and_protects_them():
+    b = _armed()
     assert b.card.analog_out.tolist() == [5.0, 5.0]
     time.sleep(0.15)  # no reload for longer than the 0.1 s timeout
     assert b.card.wd_expired
@@ -192,30 +200,6 @@ def test_sample_clock_finds_the_board_time_and_a_loop_that_fell_behind():
 
 
 # -- Quanser's sequences (../shared/aero2-facts.md, "Corrections"), each against the emulator's faithful branch --
-@pytest.fixture(autouse=True)
-def _fresh_emulated_boards():
-    """Each test starts with no emulated board open or left expired by an earlier one (module state)."""
-    from heli_driver import emulated_hil
-
-    emulated_hil._OPEN_BOARDS.clear()
-    emulated_hil._LEFT_EXPIRED.clear()
-    yield
-    emulated_hil._OPEN_BOARDS.clear()
-    emulated_hil._LEFT_EXPIRED.clear()
-
-
-def _armed(**kw) -> Aero2Board:
-    """An open board, sampling, amplifiers on at 5 V with the HIL watchdog running."""
-    b = _board(**kw)
-    b.open()
-    b.start()
-    b.write(np.zeros(2))
-    b.start_watchdog()
-    b.enable(True)
-    b.write([5.0, 5.0])
-    return b
-
-
 def test_open_clears_a_watchdog_a_killed_run_left_expired_then_sets_the_digital_directions():
     """A board left expired (a killed run; the card not power-cycled) refuses its outputs until cleared: open
     clears it first, as QUARC's HIL Initialize does, then makes DO 0/1 outputs, then writes 0 V."""

@@ -7,17 +7,11 @@ import json
 
 import pytest
 
-from heli_driver import emulated_hil
 from heli_driver.emulated_hil import EmulatedAero2Board
 from heli_driver.rig_check import PULSE_V, SCHEMA, STEPS, RigCheck, ScriptedPerson, write_report
 
 
-@pytest.fixture(autouse=True)
-def _fresh_emulated_boards():
-    emulated_hil._OPEN_BOARDS.clear()
-    emulated_hil._LEFT_EXPIRED.clear()
-    yield
-    emulated_hil._OPEN_BOARDS.clear()
+pytestmark = pytest.mark.usefixtures("fresh_emulated_boards")
 
 
 #: The HIL watchdog's timeout in these tests: a loaded test machine can hold the check's thread past the rig's

@@ -431,7 +431,6 @@ class EmulatedHIL:
             raise TypeError("the Aero 2 has no digital inputs: pass None, 0")
         _check("output channels", output_channels, np.uint32, num_output_channels)
         self._require_open("set_digital_directions")
-        self.directions_set = True
 
     def set_encoder_counts(self, channels, num_channels, buffer) -> None:
         self._log("set_encoder_counts", channels=channels.dtype.name, buffer=buffer.dtype.name, n=num_channels)
