@@ -7,7 +7,9 @@ heli_controller:
     reference_amplitude: [0.3490658503988659, 0.2617993877991494]
     reference_frequency: 1.0
     reference_ramp: 0.0
-    max_step_gap: 0.1          # s: a longer gap between measurements restarts the controller
+    max_step_gap: 0.1          # s: a longer gap between measurements is a stall: resume bumplessly (docs/algorithm.md)
+    resume_ramp: 2.0           # s: after a stall the reference rejoins x_d from the measured pose over this long
+    max_measurement_age: 0.0   # s: real time only -- a backlog this much later than the stream's best is not answered
     measurement_limits: [3.141592653589793, 3.141592653589793, 50.0, 50.0]  # |pitch|, |yaw| rad; rates rad/s: beyond -> out_of_range
     k1: [10.0, 10.0]
     k2: [8.0, 8.0]

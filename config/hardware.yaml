@@ -10,6 +10,10 @@ heli_driver:
     voltage_limit: 18.0        # V, each motor (amplifier: 18 V recommended, 24 V maximum)
     command_timeout: 0.02      # s without a fresh command -> 0 V (at most 0.05)
     command_loss_trip: 0.0     # s without commands after they flowed: latched trip (0: never; run --only sets 0.2)
+    brake_time: 5.0            # s: without fresh commands the rotors brake the motion this long, then 0 V (0: 0 V at once)
+    brake_gain: 10.0           # 1/s: the braking deceleration per rad/s
+    brake_deadband: 0.02       # rad/s left alone (a tachometer offset brakes nothing)
+    brake_model: "aero2"       # the nominal B the brake's volts come from
     pitch_limit: 0.5           # rad: trip (latched) beyond; the controller's constraint Kc is 0.368
     yaw_limit: 0.45            # rad: trip beyond; Kc is 0.281
     current_limit: 1.8         # A per motor (amplifier peak 2 A, continuous 0.5 A)
@@ -23,6 +27,8 @@ heli_driver:
     cpu_affinity: [-1]         # CPUs of the board loop thread (-1: any)
     realtime_priority: 0       # SCHED_FIFO priority of the board loop, 1-99 (0: normal scheduling; --rt: 50; README)
     wait_for_subscribers: 1
+    loop_reader: "best_effort" # read-only: in real time a lost sample is not waited for (a reliable reader that lost
+                               # samples in a stall hears nothing newer until they are repaired: 1.3 s measured)
     emulated_case: 2
     emulated_fault: ""
     emulated_fault_after: 0.0
@@ -38,9 +44,12 @@ heli_controller:
     angle_filter_bandwidth: 6.0  # rad/s: the encoders' counts would turn into volts (docs/algorithm.md "Sensing")
     velocity_filter_tau: 0.1     # s: the software tachometer is quantized and late at low speed ...
     velocity_model_aid: true     # ... so the rate filter predicts with the nominal model, and lags not
+    max_measurement_age: 0.05    # s: no driver applies an answer this late (command_timeout <= 0.05): skip a backlog
+    loop_reader: "best_effort"   # read-only: see heli_driver's
     voltage_limit: 18.0
     expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"
 heli_quantizer:
   ros__parameters:
     limit: 18.0                # keep equal to heli_controller.voltage_limit
+    loop_reader: "best_effort" # read-only: see heli_driver's
     expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"

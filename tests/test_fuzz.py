@@ -196,7 +196,7 @@ def test_a_jump_without_the_time_to_match_restarts_the_controller_after_three_me
         for k in range(3):
             send(re_arm + k * T)
         assert ctrl.restarts == 1 and answered[-1] == re_arm + 2 * T and re_arm not in answered
-        assert refs[-1] == [0.0, 0.0]  # the reference starts again at t = 0 (sin 0)
+        assert refs[-1] == [0.01, 0.0]  # the reference from t = 0, from rest where the body is (Rejoin)
         assert ctrl.ctrl.kappa == 1.0  # fresh estimates (kappa_0)
         send(re_arm + 3 * T)
         assert answered[-1] == re_arm + 3 * T and ctrl.restarts == 1

@@ -172,3 +172,81 @@ def test_arming_an_armed_driver_changes_nothing():
     s = dataclasses.replace(s, fresh=True)
     again, refusal = safety.arm(s, True)
     assert not refusal and again == s
+
+
+def _b(lim=LIM, theta=0.0):
+    from heli_sim.model import PRESETS, nominal_terms
+
+    return nominal_terms(np.array([theta, 0.0, 0.0, 0.0]), PRESETS[lim.brake_model])[1]
+
+
+def test_the_brake_decelerates_each_axis_by_gain_times_its_motion_beyond_the_deadband():
+    v = np.array([0.04, -0.03])
+    u = safety.brake((0.1, 0.0), v, LIM)
+    assert np.max(np.abs(u)) < LIM.voltage_limit  # (the Aero 2's rotors: about 0.02 rad/s^2 per volt)
+    accel = _b() @ u  # what the nominal rotors do with these volts
+    assert np.allclose(accel, -LIM.brake_gain * (np.abs(v) - LIM.brake_deadband) * np.sign(v))
+    assert np.all(safety.brake((0.0, 0.0), (0.015, -0.02), LIM) == 0.0)  # within the deadband: nothing
+    assert np.all(safety.brake((0.0, 0.0), (math.nan, 0.3), LIM) == 0.0)  # a broken rate brakes nothing
+    fast = safety.brake((0.0, 0.0), (3.0, 2.0), LIM)  # more than the limit allows: scaled, direction kept
+    assert math.isclose(float(np.max(np.abs(fast))), LIM.voltage_limit)
+    slow = safety.brake((0.0, 0.0), (3.0, 2.0), dataclasses.replace(LIM, voltage_limit=1e6))
+    assert np.allclose(fast / np.linalg.norm(fast), slow / np.linalg.norm(slow))
+
+
+@given(st.tuples(st.floats(-0.6, 0.6), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
+       st.floats(min_value=0.5, max_value=24.0))
+def test_the_brake_only_takes_motion_out_and_stays_within_the_limit(state, limit):
+    """The nominal rotors' power on the body under the brake, v . (B u), is never positive: it drives the
+    body toward no pose, it only slows it."""
+    theta, v0, v1 = state
+    lim = dataclasses.replace(LIM, voltage_limit=limit)
+    u = safety.brake((theta, 0.0), (v0, v1), lim)
+    assert np.all(np.abs(u) <= limit * (1 + 1e-12))
+    assert float(np.dot((v0, v1), _b(lim, theta) @ u)) <= 1e-12
+
+
+def test_the_command_watchdog_brakes_for_brake_time_then_holds_0_V():
+    """Commands stop: the controlled stop (the brake's volts against the measured motion) from
+    command_timeout on, 0 V once brake_time has passed since the last command's sample, the
+    command again once fresh ones come."""
+    lim = dataclasses.replace(LIM, brake_time=1.0)
+    v, pos = np.array([0.2, -0.1]), np.array([0.1, 0.0])
+
+    def at(s, now, last, vel=v):
+        return safety.step(s, now, np.full(2, 6.0), last, pos, ZERO, (0, 0), ZERO, lim, 0.002, velocity=vel)
+
+    s, _ = safety.arm(SafetyState(), True)
+    s, out = at(s, 1.000, 0.999)
+    assert out.volts[0] == 6.0
+    s, out = at(s, 1.030, 0.999)
+    assert out.led == "holding" and out.amplifiers and s.braking and "braking" in out.event
+    assert np.allclose(out.volts, safety.brake(pos, v, lim))
+    s, out = at(s, 2.017, 0.999)  # 1.018 s after the sample: still braking
+    assert s.braking and not out.event and np.any(out.volts != 0)
+    s, out = at(s, 2.021, 0.999)  # past command_timeout + brake_time: 0 V
+    assert not s.braking and np.all(out.volts == 0) and "holding 0 V" in out.event and out.amplifiers
+    s, out = at(s, 2.5, 0.999)
+    assert np.all(out.volts == 0) and not out.event and s.holding_events == 1
+    s, out = at(s, 2.6, 2.599)
+    assert out.volts[0] == 6.0 and "resumed" in out.event and not s.braking
+
+
+@pytest.mark.parametrize("case", ["brake_time 0", "no rate", "never streamed"])
+def test_the_command_watchdog_holds_0_V_at_once_without_a_controlled_stop(case):
+    """brake_time 0 (stop category 0), no measured rate, or no command since arming: 0 V, no brake."""
+    lim = dataclasses.replace(LIM, brake_time=0.0) if case == "brake_time 0" else LIM
+    vel = None if case == "no rate" else np.array([0.3, 0.3])
+    s, _ = safety.arm(SafetyState(), True)
+    if case != "never streamed":
+        s, _ = safety.step(s, 1.0, np.full(2, 6.0), 0.999, ZERO, ZERO, (0, 0), ZERO, lim, 0.002, velocity=vel)
+    s, out = safety.step(s, 1.05, np.full(2, 6.0), 0.999 if case != "never streamed" else None, ZERO, ZERO, (0, 0),
+                         ZERO, lim, 0.002, velocity=vel)
+    assert out.led == "holding" and np.all(out.volts == 0) and not s.braking
+
+
+def test_brake_limits_are_checked():
+    for bad in (dict(brake_time=-1.0), dict(brake_time=11.0), dict(brake_gain=0.0), dict(brake_deadband=-0.1),
+                dict(brake_model="nope")):
+        with pytest.raises(ValueError, match="brake"):
+            SafetyLimits(**bad).validate()

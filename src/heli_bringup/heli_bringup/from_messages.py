@@ -25,7 +25,7 @@ from heli_control.quantizer import DELTA, MODE, U_MIN
 from heli_control.reference import SineReference
 
 __all__ = ["trajectory_from_messages", "messages_from_bag", "answered_steps", "scenario_from_parameters", "trajectory_from_bag",
-           "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS"]
+           "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS", "loop_stamps"]
 
 #: The topics a trajectory is made of (keys of heli_msgs_py.interface.TOPICS).
 LOOP_KEYS = ("joint_states", "reference", "voltage_command", "voltage_quantized", "controller_state")
@@ -102,6 +102,16 @@ def answered_steps(bag) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, n
     n = len(stamps)
     return (np.array(stamps, dtype=np.int64), np.array([js[s] for s in stamps]).reshape(n, 4),
             np.array([cmd[s] for s in stamps]).reshape(n, 2), ref)
+
+
+def loop_stamps(bag) -> dict[str, np.ndarray]:
+    """The stamps each loop topic of a bag carries (ns, sorted), by TOPICS key: who answered which step."""
+    try:
+        js, ref, cmd, quant, state, _labels = _by_stamp(messages_from_bag(bag))
+    except InvalidMessage as e:
+        raise BagError(f"a recorded loop message is not one this graph writes: {e}") from None
+    keys = ("joint_states", "reference", "voltage_command", "voltage_quantized", "controller_state")
+    return {k: np.array(sorted(v), dtype=np.int64) for k, v in zip(keys, (js, ref, cmd, quant, state))}
 
 
 def _trajectory(collected, controller, scenario, kc) -> tuple[Trajectory, dict[str, set[int]]]:

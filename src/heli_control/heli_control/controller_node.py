@@ -17,21 +17,22 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.guard import PublisherGuard, expected_spec
+from heli_msgs_py.guard import PublisherGuard, expected_spec, loop_reader_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import (APPLIED, COMMAND, CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, TOPICS, ArrayLayout,
+from heli_msgs_py.interface import (APPLIED, COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS,
+                                    ArrayLayout,
                                     InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
-from heli_msgs_py.stamps import BELIEVED, REPEAT, SWITCHED, StampGate
+from heli_msgs_py.stamps import BELIEVED, REPEAT, SWITCHED, Lateness, StampGate
 from heli_sim.model import PRESETS
 
 from .controllers import BASELINE_OVERRIDES, CONTROLLERS, controller_from_params, internal_labels, make_params
 from .irlc import CHOICES, PARAM_DOCS, READ_ONLY, IRLCParams, param_range
 from .pd import PDParams
-from .reference import SineReference
+from .reference import Rejoin, SineReference
 
 __all__ = ["ControllerNode", "controller_specs", "main"]
 
@@ -48,8 +49,17 @@ def controller_specs() -> list[ParamSpec]:
         ParamSpec("reference_frequency", 1.0, "x_d frequency, rad/s", lo=0.0, hi=20.0),
         ParamSpec("reference_ramp", 0.0, "x_d ramp-in time, s (0: none)", lo=0.0, hi=60.0),
         expected_spec(),
-        ParamSpec("max_step_gap", 0.1, "a longer gap between measurements (a re-armed driver) restarts the "
-                  "controller: fresh estimates, reference from t = 0, s", lo=0.001, hi=1e6),
+        loop_reader_spec(),
+        ParamSpec("max_step_gap", 0.1, "a longer gap between measurements is a stall: the controller resumes "
+                  "bumplessly (resume_ramp); a re-armed driver's stamps restart it (fresh estimates, reference "
+                  "from t = 0), s", lo=0.001, hi=1e6),
+        ParamSpec("max_resume_gap", 10.0, "a stall longer than this (a re-arm after a pause) restarts the "
+                  "controller instead of resuming it, s", lo=0.001, hi=1e6),
+        ParamSpec("resume_ramp", 2.0, "after a stall the reference starts at rest at the measured pose and fades "
+                  "into x_d over this long, s (0: at once; docs/algorithm.md \"After a stall\")", lo=0.0, hi=60.0),
+        ParamSpec("max_measurement_age", 0.0, "real time: a measurement arriving this much later than the "
+                  "stream's best is a stale backlog, not answered, s (0: answer every one, as lockstep needs)",
+                  lo=0.0, hi=10.0),
         ParamSpec("measurement_limits", (math.pi, math.pi, 50.0, 50.0), "measurements beyond these are rejected "
                   "(out_of_range) before anything else: |pitch|, |yaw| (rad), |pitch rate|, |yaw rate| (rad/s)",
                   lo=0.01, hi=1e3, length=4),
@@ -74,6 +84,9 @@ class Config:
     reference: SineReference
     max_step_gap_ns: int = 100_000_000
     limits: tuple[float, float, float, float] = (math.pi, math.pi, 50.0, 50.0)
+    resume_ramp: float = 2.0
+    max_age: float = 0.0
+    max_resume_gap_ns: int = 10_000_000_000
 
 
 def build_config(v: dict) -> Config:
@@ -86,7 +99,8 @@ def build_config(v: dict) -> Config:
         IRLCParams(**{f.name: v[f.name] for f in fields(IRLCParams)}).validate()
     ref = SineReference(amplitude=tuple(v["reference_amplitude"]), frequency=v["reference_frequency"],
                         ramp=v["reference_ramp"])
-    return Config(name, v["preset"], params, ref, int(v["max_step_gap"] * 1e9), tuple(v["measurement_limits"]))
+    return Config(name, v["preset"], params, ref, int(v["max_step_gap"] * 1e9), tuple(v["measurement_limits"]),
+                  v["resume_ramp"], v["max_measurement_age"], int(v["max_resume_gap"] * 1e9))
 
 
 class ControllerNode(Node):
@@ -99,8 +113,17 @@ class ControllerNode(Node):
         self._apply(self.live.snapshot, new_instance=True)
         self._last_ns: int | None = None
         self.gate = StampGate(self.cfg.max_step_gap_ns)
+        self.lateness = Lateness()
         self._t0_ns = 0  # stamp of the first measurement since the (re)start: the reference's t = 0
+        self._rejoin: Rejoin | None = None  # the way back to x_d after a stall
+        self._lag = 0.0  # s the reference's time runs behind the stamps' (the stalls' pauses)
+        self._ref_t = 0.0  # the reference's time at the last step
         self.restarts = 0
+        self.resumes = 0  # stalls resumed from (a gap longer than max_step_gap)
+        self.late = 0  # measurements not answered: a backlog older than max_measurement_age
+        self._closed_ns: int | None = None  # the newest measurement stamp the quantizer's answers carried
+        self.open_steps = 0  # steps while the loop was open (no quantized answer within max_step_gap)
+        self._opened_at: float | None = None  # t of the last open-loop step
         self.steps = 0
         self.duplicates = 0
         self.nonfinite = 0  # steps whose command was not finite: 0 V sent, learned state kept
@@ -116,7 +139,10 @@ class ControllerNode(Node):
         self._applied = APPLIED.make()
         self._pub_applied = self.create_publisher(Float64MultiArray, TOPICS["parameters_applied"], LOOP_WRITER_QOS)
         self._match = MatchHold(self, (self._pub_cmd, self._pub_ref, self._pub_state))
-        loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, CONTROL_QOS, bus)
+        reader = LOOP_READERS[self.live.values["loop_reader"]]
+        loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, reader, bus)
+        # the loop's other end: which measurements the quantizer answered (a stalled quantizer opens the loop)
+        loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_quantized, reader, bus)
         # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
         # housekeeping then runs on this node's timer, not in the loop
         self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))
@@ -138,11 +164,30 @@ class ControllerNode(Node):
         if abs(pos[0]) > lim[0] or abs(pos[1]) > lim[1] or abs(vel[0]) > lim[2] or abs(vel[1]) > lim[3]:
             raise InvalidMessage("out_of_range", f"{list(pos)} rad, {list(vel)} rad/s beyond measurement_limits "
                                                  f"{list(lim)}")
-        verdict = self.gate.classify(ns, time.monotonic())
+        now = time.monotonic()
+        verdict = self.gate.classify(ns, now)
         if verdict not in (BELIEVED, REPEAT, SWITCHED):
             raise InvalidMessage("stamp_unconfirmed", f"stamp {ns} ns does not continue the measurements "
                                                       f"(last {self.gate.last_ns} ns): not believed on its own")
-        return ns, pos, vel, verdict
+        late = self.lateness(ns * 1e-9, now) if verdict == BELIEVED else 0.0
+        return ns, pos, vel, verdict, late
+
+    def _on_quantized(self, msg: Float64MultiArray) -> None:
+        """Which measurement the quantizer answered last; an answer ahead of the measurements this node
+        answered (a stray, or the old stream's after a restart) closes nothing."""
+        ns = self.health.parse(TOPICS["voltage_quantized"], self._answer_stamp, msg)
+        if ns is not None and self._last_ns is not None and ns <= self._last_ns and (
+                self._closed_ns is None or ns > self._closed_ns):
+            self._closed_ns = ns
+
+    @staticmethod
+    def _answer_stamp(msg: Float64MultiArray) -> int:
+        return QUANTIZED.read(msg)[1]
+
+    def _loop_open(self, ns: int) -> bool:
+        """No quantized answer for the measurements of the last max_step_gap (the quantizer or its link stalled):
+        the commands reach nobody, so nothing is learned and the reference waits (every step is a resume)."""
+        return self._closed_ns is not None and ns - self._closed_ns > self.cfg.max_step_gap_ns
 
     def _on_joint_state(self, msg: JointState) -> None:
         if not self._match.ready():  # the first answer waits for every reader of it (MatchHold)
@@ -150,7 +195,10 @@ class ControllerNode(Node):
         parsed = self.health.parse(TOPICS["joint_states"], self._read, msg)
         if parsed is None:
             return
-        ns, pos, vel, verdict = parsed
+        ns, pos, vel, verdict, late = parsed
+        if 0.0 < self.cfg.max_age < late:  # a backlog after this node stalled: its answer is worth nothing
+            self.late += 1
+            return
         if verdict == REPEAT:  # a resent measurement: answer it again, learn nothing
             self.duplicates += 1
             self._pub_cmd.publish(self._cmd)
@@ -163,20 +211,37 @@ class ControllerNode(Node):
             self._pub_applied.publish(APPLIED.fill(self._applied, [self.live.accepted], ns))
             self.health.published[TOPICS["parameters_applied"]] += 1
         if verdict == SWITCHED and (self.gate.jumped < 0 or self.gate.jumped > self.cfg.max_step_gap_ns):
-            self.get_logger().warning(f"the measurements' stamps moved by {self.gate.jumped * 1e-9:+.3f} s (a "
-                                      f"re-armed driver or a restarted plant): controller restarted (fresh "
-                                      f"estimates, reference from t = 0)")
-            self._apply(self.cfg, new_instance=True)
-            self._last_ns = None
-            self.restarts += 1
+            self._restart(f"the measurements' stamps moved by {self.gate.jumped * 1e-9:+.3f} s (a re-armed driver "
+                          f"or a restarted plant)")
         elif verdict == SWITCHED:
             self._last_ns = self.gate.switched_from
+        elif self._last_ns is not None and ns - self._last_ns > self.cfg.max_resume_gap_ns:
+            self._restart(f"{(ns - self._last_ns) * 1e-9:.3f} s without measurements (more than max_resume_gap)")
         if self._last_ns is None:
             self._t0_ns = ns
+            if self.restarts:  # from rest where the body is into the trajectory from t = 0 (not at the first start)
+                self._ref_t = 0.0
+                self._resume(0.0, "", pos, quiet=True)
         t = (ns - self._t0_ns) * 1e-9
         dt = 0.0 if self._last_ns is None else (ns - self._last_ns) * 1e-9
         self._last_ns = ns
-        ref = self.cfg.reference(t)
+        if dt * 1e9 > self.cfg.max_step_gap_ns:  # a stall (this node, the driver or the link): resume bumplessly
+            self._resume(t, f"no measurement for {dt:.3f} s", pos)
+            dt = 0.0  # nothing integrated across the gap: the filters restart from this measurement
+        elif self._loop_open(ns):  # the commands go nowhere: hold the pose, learn nothing, until answers return
+            self._resume(t, f"no quantized answer for {(ns - self._closed_ns) * 1e-9:.3f} s", pos,
+                         quiet=self._rejoin is not None and self._rejoin.start == self._opened_at)
+            self._opened_at = t
+            self.open_steps += 1
+            dt = 0.0
+        if self._rejoin is not None:
+            ref = self._rejoin(t, self.cfg.reference)
+            self._ref_t = self._rejoin.tau(t)
+            if self._rejoin.done(t):
+                self._lag, self._rejoin = self._rejoin.lag, None
+        else:
+            self._ref_t = t - self._lag
+            ref = self.cfg.reference(self._ref_t)
         y = np.array([pos[0], pos[1], vel[0], vel[1]])
         u = self.ctrl.update(t, dt, y, ref)
         if not (math.isfinite(u[0]) and math.isfinite(u[1])):  # never publish it: 0 V, the plant's safe input
@@ -190,12 +255,39 @@ class ControllerNode(Node):
         self._z1_abs = (abs(internals[0]), abs(internals[1]))
         self.health.answered()
 
+    def _restart(self, why: str) -> None:
+        """A fresh controller (fresh estimates and weights) with the reference from t = 0, rejoined from the
+        measured pose (the next step)."""
+        self.get_logger().warning(f"{why}: controller restarted (fresh estimates, the reference from t = 0 "
+                                  f"from the measured pose)")
+        self._apply(self.cfg, new_instance=True)
+        self._last_ns = self._closed_ns = None
+        self._rejoin, self._lag = None, 0.0
+        self.lateness.reset()
+        self.restarts += 1
+
+    def _resume(self, t: float, why: str, pos, quiet: bool = False) -> None:
+        """After a stall (``why``): the learned weights and estimates are kept (the plant they describe did not
+        change), and the reference resumes from where it paused, from rest at the measured pose
+        (reference.Rejoin).  ``quiet``: the same open loop as the last step (logged and counted once)."""
+        ramp = self.cfg.resume_ramp
+        tau0 = self._ref_t
+        xd = self.cfg.reference(tau0).xd
+        self._rejoin = Rejoin(t, tau0, (float(pos[0] - xd[0]), float(pos[1] - xd[1])), ramp)
+        if quiet:
+            return
+        self.resumes += 1
+        self.get_logger().warning(f"{why} (a stall): resuming at t = {t:.3f} s, learned weights kept, filters "
+                                  f"restarted, the reference from x_d({tau0:.3f} s) over {ramp:g} s")
+
     def _diagnostics(self) -> None:
         self.guard.check()
         nonfinite = self.nonfinite + getattr(self.ctrl, "nonfinite", 0)  # the node's and the core's
         self.health.publish({**self.guard.diagnostics(), "controller": self.cfg.controller, "steps": self.steps,
                              "duplicates": self.duplicates,
-                             "held_for_readers": self._match.held, "restarts": self.restarts, "nonfinite_steps": nonfinite,
+                             "held_for_readers": self._match.held, "restarts": self.restarts,
+                             "resumes": self.resumes, "late_not_answered": self.late, "open_loop_steps": self.open_steps,
+                             "nonfinite_steps": nonfinite,
                              "abs_z1_pitch": self._z1_abs[0],
                              "abs_z1_yaw": self._z1_abs[1]})
 

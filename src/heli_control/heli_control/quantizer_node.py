@@ -7,10 +7,10 @@ import math
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.guard import PublisherGuard, expected_spec
+from heli_msgs_py.guard import PublisherGuard, expected_spec, loop_reader_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import COMMAND, CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS
+from heli_msgs_py.interface import COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
@@ -29,6 +29,7 @@ def quantizer_specs() -> list[ParamSpec]:
         ParamSpec("mode", MODE, "reading of (6) for sampled inputs: relay | literal",
                   choices=MODES, read_only=True),
         expected_spec(),
+        loop_reader_spec(),
         ParamSpec("limit", VOLTAGE_LIMIT, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6, hi=math.inf),
     ]
 
@@ -50,7 +51,8 @@ class QuantizerNode(Node):
         self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], LOOP_WRITER_QOS,
                                   self.health.published, bus)
         self._match = MatchHold(self, (self._pub,))
-        loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command, CONTROL_QOS, bus)
+        loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command,
+                          LOOP_READERS[self.live.values["loop_reader"]], bus)
         # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
         # housekeeping then runs on this node's timer, not in the loop
         self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Reference", "SineReference"]
+__all__ = ["Reference", "SineReference", "Rejoin"]
 
 
 @dataclass(frozen=True)
@@ -44,3 +44,48 @@ class SineReference:
             p, v, acc = s, w * c, -w * w * s
         return Reference(xd=np.array((a0 * p, a1 * p)), xd_dot=np.array((a0 * v, a1 * v)),
                          xd_ddot=np.array((a0 * acc, a1 * acc)))
+
+
+@dataclass(frozen=True)
+class Rejoin:
+    """The bumpless way back after a stall (docs/algorithm.md, "After a stall"): the reference pauses where
+    it was when the loop broke and resumes from rest.  From ``start`` its own time ``tau`` advances at the
+    rate ``S(s)``, ``s = (t - start) / duration``, from ``tau0`` (the reference's time at the last step
+    before the gap), ``S`` the quintic smoothstep ``10 s^3 - 15 s^4 + 6 s^5``; the measured pose's
+    ``offset`` from ``x_d(tau0)`` (what the body moved under the driver's controlled stop) fades with
+    ``1 - S``: ``x_r = x_d(tau) + (1 - S) offset``.  So ``x_r`` starts still where the body is, its
+    acceleration stays near the trajectory's own (a rig with weak rotors cannot chase a trajectory
+    that ran on), and after ``duration`` the reference runs ``lag`` s behind the stamps' clock."""
+
+    start: float
+    tau0: float
+    offset: tuple[float, float]
+    duration: float
+
+    @property
+    def lag(self) -> float:
+        """Stamp time less reference time once rejoined (the pause plus half the ramp)."""
+        return self.start - self.tau0 + 0.5 * self.duration
+
+    def done(self, t: float) -> bool:
+        return t >= self.start + self.duration
+
+    def tau(self, t: float) -> float:
+        if self.done(t):
+            return t - self.lag
+        s = max(t - self.start, 0.0) / self.duration
+        return self.tau0 + self.duration * s ** 4 * (2.5 + s * (-3.0 + s))  # the integral of S
+
+    def __call__(self, t: float, reference) -> Reference:
+        """``x_r`` at ``t`` from ``reference`` (a function of its own time, e.g. :class:`SineReference`)."""
+        ref = reference(self.tau(t))
+        if self.done(t):
+            return ref
+        T = self.duration
+        s = max(t - self.start, 0.0) / T
+        r = s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+        r1 = 30.0 * s * s * (1.0 - s) * (1.0 - s) / T
+        r2 = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (T * T)
+        off = np.asarray(self.offset, dtype=float)
+        return Reference(xd=ref.xd + (1.0 - r) * off, xd_dot=r * ref.xd_dot - r1 * off,
+                         xd_ddot=r1 * ref.xd_dot + r * r * ref.xd_ddot - r2 * off)

@@ -31,14 +31,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from heli_msgs_py.guard import PublisherGuard, expected_spec
+from heli_msgs_py.guard import PublisherGuard, expected_spec, loop_reader_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, RIG_STATE_HZ, RIG_STATE_TOPIC,
+from heli_msgs_py.interface import (LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, RIG_STATE_HZ, RIG_STATE_TOPIC,
                                     TOPICS, fill_joint_state, make_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import StartupError, main_for
+from heli_sim.model import PRESETS
 
 from . import safety
 from .board import BoardError, QuanserAero2Board
@@ -59,8 +60,17 @@ def driver_specs() -> list[ParamSpec]:
                   lo=0.01, hi=1.0, read_only=True),
         ParamSpec("voltage_limit", d.voltage_limit, "clamp on each motor voltage, V (18 V recommended)", lo=0.1,
                   hi=safety.MAX_VOLTAGE),
-        ParamSpec("command_timeout", d.command_timeout, "0 V when no fresh command for this long, s", lo=0.002,
-                  hi=safety.MAX_COMMAND_TIMEOUT),
+        ParamSpec("command_timeout", d.command_timeout, "no fresh command for this long: the controlled stop "
+                  "(brake_time), then 0 V, s", lo=0.002, hi=safety.MAX_COMMAND_TIMEOUT),
+        ParamSpec("brake_time", d.brake_time, "the command watchdog's controlled stop: brake the body's motion for "
+                  "this long after the last fresh command, then 0 V, s (0: 0 V at once)", lo=0.0,
+                  hi=safety.MAX_BRAKE_TIME),
+        ParamSpec("brake_gain", d.brake_gain, "the controlled stop's deceleration per rad/s of motion, 1/s",
+                  lo=0.1, hi=100.0),
+        ParamSpec("brake_deadband", d.brake_deadband, "motion the controlled stop leaves alone, rad/s", lo=0.0,
+                  hi=1.0),
+        ParamSpec("brake_model", d.brake_model, "the preset whose nominal B turns the braking deceleration into "
+                  "volts", choices=tuple(PRESETS)),
         ParamSpec("command_loss_trip", d.command_loss_trip, "trip (latched) when commands that were flowing since "
                   "arming stop for this long, s (0: never, the watchdog's 0 V holds until they resume; a graph split "
                   "across hosts, run --only, sets 0.2)", lo=0.0, hi=safety.MAX_COMMAND_LOSS),
@@ -100,6 +110,7 @@ def driver_specs() -> list[ParamSpec]:
         ParamSpec("remote_nodes", "", "the graph's nodes another orchestrator runs, maybe on another host "
                   "(run --only; comma-separated): named in a command-loss trip", read_only=True),
         expected_spec("driver"),
+        loop_reader_spec(),
     ]
 
 
@@ -115,7 +126,9 @@ def _limits(v: dict) -> safety.SafetyLimits:
     return safety.SafetyLimits(voltage_limit=v["voltage_limit"], command_timeout=v["command_timeout"],
                                pitch_limit=v["pitch_limit"], yaw_limit=v["yaw_limit"],
                                current_limit=v["current_limit"], stuck_volts=v["stuck_volts"],
-                               stuck_time=v["stuck_time"], command_loss_trip=v["command_loss_trip"]).validate()
+                               stuck_time=v["stuck_time"], command_loss_trip=v["command_loss_trip"],
+                               brake_time=v["brake_time"], brake_gain=v["brake_gain"],
+                               brake_deadband=v["brake_deadband"], brake_model=v["brake_model"]).validate()
 
 
 def command_source(remote_nodes: str) -> str:
@@ -183,7 +196,7 @@ class DriverNode(Node):
         self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], LOOP_WRITER_QOS, self.health.published,
                                      bus)
         self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
-                                      CONTROL_QOS, bus)
+                                      LOOP_READERS[p["loop_reader"]], bus)
         # the first measurement waits for every reader the graph knows to match (a recorder on another host
         # matched the writer after the driver had armed and lost its first 0.29 s)
         self._match = MatchHold(self, (self._pub_js,))

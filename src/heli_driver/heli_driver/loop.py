@@ -8,7 +8,7 @@ thread, the only user of the board:
     and answering every buffered one keeps the loop behind for as long as the backlog lasts
     publish the measurement (through the node's callback), wait up to ``command_wait`` after the
     sample for the command answering it
-    safety.step(...)  ->  amplifiers, 0 V or the clamped command, LED
+    safety.step(...)  ->  amplifiers, 0 V, the controlled stop's brake or the clamped command, LED
     write (reloads the HIL watchdog)
 
 The node (``driver_node.py``) wires it to topics, parameters and services: it hands in commands
@@ -236,7 +236,7 @@ class BoardLoop:
             h, _ns, arrived = self._cmd
             self.safety, out = safety.step(self.safety, time.monotonic(), h, arrived, sample.position,
                                            sample.current, sample.counts, self._applied, self.limits,
-                                           hold=self.period, source=self.command_source)
+                                           hold=self.period, source=self.command_source, velocity=velocity)
             if out.event:
                 hooks.log("error" if out.led == "tripped" else "info", out.event)
             try:

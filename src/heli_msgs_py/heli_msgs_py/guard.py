@@ -71,6 +71,16 @@ class PublisherGuard:
         return {"foreign_publishers": self.describe() or "-", "foreign_publishers_seen": len(self.seen)}
 
 
+def loop_reader_spec():
+    """The ``loop_reader`` parameter of a loop node: its loop subscriptions' QoS (interface.LOOP_READERS)."""
+    from .interface import LOOP_READERS
+    from .params import ParamSpec
+
+    return ParamSpec("loop_reader", "reliable", "QoS of the loop subscriptions: reliable (lockstep needs every "
+                     "message) or best_effort (real time on a rig: no wait for lost samples after a stall)",
+                     choices=tuple(LOOP_READERS), read_only=True)
+
+
 def expected_spec(plant: str = "sim"):
     """The ``expected_publishers`` parameter of a loop node; by default the loop of LOOP_PUBLISHERS
     with ``plant`` (a key of NODE_NAMES: sim or driver) publishing the measurements."""

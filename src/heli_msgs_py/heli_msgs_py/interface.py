@@ -26,7 +26,7 @@ from . import JOINT_NAMES
 
 __all__ = [
     "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
-    "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "LIVE_QOS", "message_class", "stamp_ns",
+    "ArrayLayout", "REALTIME_LOOP_QOS", "LOOP_READERS", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "LIVE_QOS", "message_class", "stamp_ns",
     "stamp_from_ns", "make_joint_state", "fill_joint_state", "leading_stamp", "take_all",
     "read_joint_state", "NODE_NAMES", "LOOP_PUBLISHERS", "expected_text", "parse_expected", "GUARDED_TOPICS",
     "RIG_STATE_TOPIC", "RIG_STATE_HZ",
@@ -105,6 +105,15 @@ def parse_expected(text: str) -> dict[str, str]:
 #: history because a late measurement is worth nothing to a controller.
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+#: The loop's readers in real time on a rig (``loop_reader: best_effort``, config/hardware.yaml): a reliable
+#: reader that lost samples while its process stalled delivers nothing newer until the writer repairs the
+#: gap (measured: 1.3 s of silence after a 1 s SIGSTOP of the controller); in real time a late sample is
+#: worth nothing (no driver applies an answer older than its command_timeout), so best effort takes what
+#: arrives.  Matched with the keep-all reliable writers as it is (lockstep keeps CONTROL_QOS).
+REALTIME_LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                               durability=DurabilityPolicy.VOLATILE)
+#: A loop node's ``loop_reader`` parameter: its readers' QoS.
+LOOP_READERS = {"reliable": CONTROL_QOS, "best_effort": REALTIME_LOOP_QOS}
 #: The loop's writers: keep-all, so that a reader which falls behind (the recorder, reading keep-all)
 #: gets every sample late instead of losing the oldest (rclpy-graph-facts: only keep-all on both sides
 #: lost nothing).  Readers with a keep-last history (the loop nodes, ros2 topic echo) do not hold

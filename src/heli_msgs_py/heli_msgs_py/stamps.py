@@ -23,7 +23,7 @@ a plant that really jumped without the time to match is followed after ``confirm
 
 from __future__ import annotations
 
-__all__ = ["StampGate", "BELIEVED", "REPEAT", "UNCONFIRMED", "SWITCHED"]
+__all__ = ["StampGate", "Lateness", "BELIEVED", "REPEAT", "UNCONFIRMED", "SWITCHED"]
 
 BELIEVED, REPEAT, UNCONFIRMED, SWITCHED = "believed", "repeat", "unconfirmed", "switched"
 
@@ -90,3 +90,27 @@ class StampGate:
             self.last_ns, self.step_ns, self._cand_ns, self._cand_count, self._lead = ns, None, None, 0, lead
             return SWITCHED
         return UNCONFIRMED
+
+
+class Lateness:
+    """How much later than the stream's best a real-time measurement arrives (s): ``stamp - arrival`` is a
+    constant less the delivery time, so its running maximum less the value now is the extra delay -- a
+    backlog delivered after the reader stalled arrives seconds late.  The maximum forgets ``drift`` s per
+    s of arrival time, so a board clock slower than the host's (ppm) never makes a stream late by itself."""
+
+    def __init__(self, drift: float = 1e-3):
+        self.drift = drift
+        self._best: float | None = None
+        self._at = 0.0
+
+    def reset(self) -> None:
+        self._best = None
+
+    def __call__(self, stamp_s: float, now: float) -> float:
+        lead = stamp_s - now
+        if self._best is None:
+            self._best, self._at = lead, now
+            return 0.0
+        self._best = max(lead, self._best - self.drift * max(now - self._at, 0.0))
+        self._at = now
+        return self._best - lead
