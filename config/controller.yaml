@@ -8,7 +8,8 @@ heli_controller:
     reference_frequency: 1.0
     reference_ramp: 0.0
     max_step_gap: 0.1          # s: a longer gap between measurements is a stall: resume bumplessly (docs/algorithm.md)
-    resume_ramp: 2.0           # s: after a stall the reference rejoins x_d from the measured pose over this long
+    max_resume_gap: 10.0       # s: a longer gap (a re-arm after a pause) restarts the controller instead
+    resume_ramp: 2.0           # s: after a stall the reference resumes from rest at the measured pose over this long
     max_measurement_age: 0.0   # s: real time only -- a backlog this much later than the stream's best is not answered
     measurement_limits: [3.141592653589793, 3.141592653589793, 50.0, 50.0]  # |pitch|, |yaw| rad; rates rad/s: beyond -> out_of_range
     k1: [10.0, 10.0]
@@ -45,4 +46,5 @@ heli_controller:
     angle_filter_bandwidth: 0.0  # rad/s: complementary filter on the encoder angle (0: off; docs/algorithm.md "Sensing")
     velocity_filter_tau: 0.0     # s: low-pass on the measured rate (0: off)
     velocity_model_aid: false    # the rate filter predicts with the nominal model (off: the paper's measurement)
+    loop_reader: "reliable"  # read-only: the loop subscriptions' QoS (config/hardware.yaml: best_effort)
     expected_publishers: "/heli/joint_states=heli_sim,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"  # read-only

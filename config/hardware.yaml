@@ -52,4 +52,5 @@ heli_quantizer:
   ros__parameters:
     limit: 18.0                # keep equal to heli_controller.voltage_limit
     loop_reader: "best_effort" # read-only: see heli_driver's
+    max_command_age: 0.05      # s: as heli_controller's max_measurement_age
     expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"

@@ -97,18 +97,20 @@ def _last_status(bag, node: str) -> dict[str, str]:
     return last
 
 
-def _emulated_graph(trace) -> Graph:
+def _emulated_graph(trace, *sets: str) -> Graph:
     """The emulated hardware graph in separate processes (60 s), tracing the board's outputs to ``trace``.  The attitude trips at
     their widest: these tests are about the watchdogs and exits, and on a loaded machine late commands can
     swing the emulated body past the default 0.5 rad (a trip would end the run before the test's event)."""
     return Graph("--emulated", "--separate", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}",
-                 "heli_driver.pitch_limit=1.2", "heli_driver.yaw_limit=3.2", target="hardware",
+                 "heli_driver.pitch_limit=1.2", "heli_driver.yaw_limit=3.2", *sets, target="hardware",
                  domain=BASE_DOMAIN + 2)
 
 
 def test_sigkill_of_the_controller_gives_zero_volts_within_timeout_plus_a_period(tmp_path):
+    """brake_time 0 (stop category 0), so that 0 V marks the watchdog's onset in the trace (with the controlled
+    stop the brake's volts follow instead: test_composed_hardware_a_silent_controller_meets_the_controlled_stop)."""
     trace = tmp_path / "trace.jsonl"
-    g = _emulated_graph(trace)
+    g = _emulated_graph(trace, "heli_driver.brake_time=0.0")
     try:
         g.wait_for("heli: graph up", timeout=60)
         _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1500,
@@ -359,15 +361,17 @@ def test_a_trip_ends_a_run_with_a_duration_and_faults_count_from_arming(tmp_path
     assert events[-1]["digital"] == [0, 0] and events[-1]["analog"] == [0.0, 0.0]
 
 
-def _composed_fault(mode: str, tmp_path, after: int = 1000) -> tuple[Proc, object]:
+def _composed_fault(mode: str, tmp_path, after: int = 1000, **driver) -> tuple[Proc, object]:
     """The composed hardware graph, armed at start, whose controller fails after ``after`` steps (1000: 2 s
-    of armed time; tests/composed_fault.py); returns the process and the board's trace file."""
+    of armed time; tests/composed_fault.py); returns the process and the board's trace file.  ``driver``:
+    more heli_driver parameters."""
     import yaml
 
     trace = tmp_path / "trace.jsonl"
     overrides = tmp_path / "overrides.yaml"
     overrides.write_text(yaml.safe_dump({"heli_driver": {"ros__parameters": {
-        "board": "emulated", "armed": True, "emulated_trace": str(trace), "pitch_limit": 1.2, "yaw_limit": 3.2}}}))
+        "board": "emulated", "armed": True, "emulated_trace": str(trace), "pitch_limit": 1.2, "yaw_limit": 3.2,
+        **driver}}}))
     files = [ROOT / "config" / f for f in ("controller.yaml", "quantizer.yaml", "hardware.yaml")] + [overrides]
     args = [a for f in files for a in ("--params-file", str(f))]
     return Proc([sys.executable, str(ROOT / "tests" / "composed_fault.py"), mode, str(after), "--ros-args", *args],
@@ -407,28 +411,47 @@ def test_composed_hardware_an_exception_in_the_controller_gives_zero_volts_and_a
     assert last["write_digital"]["digital"] == [0, 0]
 
 
-def test_composed_hardware_a_silent_controller_meets_the_command_watchdog(tmp_path):
-    """A controller that stops answering: the command watchdog holds 0 V within command_timeout (20 ms =
-    10 samples) of the last answered measurement, counted on the board's clock."""
-    p, trace = _composed_fault("silent", tmp_path)
+def _silent(tmp_path, brake_time: float):
+    """The composed graph whose controller goes silent after 1000 answers: the board's output writes, the
+    armed sample and the last sample the controller answered (board samples)."""
+    p, trace = _composed_fault("silent", tmp_path, brake_time=brake_time)
     try:
         _wait(lambda: "command watchdog" in p.output(), 60, lambda: "the command watchdog\n" + p.output()[-3000:])
-        time.sleep(0.3)
+        time.sleep(0.3 + brake_time)
         events = _trace(trace)
     finally:
         p.stop()
-    # the trace has a line per output change: after the last voltage, the 0 V onset, and nothing else
     writes = [e for e in events if e["event"] == "write_analog"]
-    last_volts = max(i for i, e in enumerate(writes) if e["analog"] != [0.0, 0.0])
-    assert last_volts + 1 < len(writes) and all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:])
     armed = next(e["sample"] for e in events if e["event"] == "write_digital" and e["digital"] == [1, 1])
     # the last measurement the controller answered (its 1000th; stamps count board samples from the first
     # armed one, so samples a late loop passed over are in it): armed samples up to it carry commands
     last = re.search(r"faulty controller: silent after the measurement stamped (\d+) ns", p.output())
     assert last, p.output()[-3000:]
-    answered = int(last.group(1)) // 2_000_000 + 1
+    return writes, armed, int(last.group(1)) // 2_000_000 + 1, p.output()
+
+
+def test_composed_hardware_a_silent_controller_meets_the_command_watchdog(tmp_path):
+    """A controller that stops answering, brake_time 0 (stop category 0): the command watchdog holds 0 V within
+    command_timeout (20 ms = 10 samples) of the last answered measurement, counted on the board's clock."""
+    writes, armed, answered, _out = _silent(tmp_path, 0.0)
+    # the trace has a line per output change: after the last voltage, the 0 V onset, and nothing else
+    last_volts = max(i for i, e in enumerate(writes) if e["analog"] != [0.0, 0.0])
+    assert last_volts + 1 < len(writes) and all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:])
     zero_from = writes[last_volts + 1]["sample"] - armed
     assert zero_from <= answered + 12, (zero_from, answered)  # command_timeout (10 samples) + the write's own
+
+
+def test_composed_hardware_a_silent_controller_meets_the_controlled_stop(tmp_path):
+    """The same with brake_time 0.5 s (stop category 1): from command_timeout on, the driver's brake against the
+    body's motion (the body tracks the reference at 1000 steps, so it moves), until the motion is within the
+    brake's deadband or command_timeout + brake_time (260 samples) after the last answered measurement have
+    passed; then 0 V, and nothing else."""
+    writes, armed, answered, out = _silent(tmp_path, 0.5)
+    assert "braking the motion" in out and "braked 0.5 s, holding 0 V" in out, out[-3000:]
+    last_volts = max(i for i, e in enumerate(writes) if e["analog"] != [0.0, 0.0])
+    assert all(e["analog"] == [0.0, 0.0] for e in writes[last_volts + 1:])
+    stop = writes[last_volts + 1]["sample"] - armed
+    assert answered + 30 <= stop <= answered + 262, (stop, answered)  # braked on past the 20 ms, never past 0.52 s
 
 
 def test_composed_hardware_a_stalled_process_meets_the_boards_watchdog(tmp_path):

@@ -4,7 +4,7 @@
     heli batch [options]           batch reproduction of Section IV (no ROS)
     heli run sim|hardware ...      the simulated graph, or the Aero 2 graph (--emulated: the emulated board)
     heli report | rerun | replay BAG, heli bag info | recover BAG
-    heli bench [--quick] [--json FILE] | --soak MINUTES   measurements against the performance targets
+    heli bench [--quick] [--json FILE] | --soak MINUTES | --faults   measurements against the performance targets
     heli param list|get|set|dump NODE ...; heli arm | disarm | reset | zero-encoders
 
 Thin verbs: each parses its arguments, calls the library (orchestrate, batch, bag_tools, bench,
@@ -467,6 +467,11 @@ def cmd_bench(args) -> int:
     if args.soak is not None:
         res = soak(args.soak)
         print(soak_table(res))
+    elif args.faults:
+        from .stalls import fault_rows, fault_table
+
+        res = fault_rows()
+        print(fault_table(res))
     else:
         res = run_bench(quick=args.quick)
         res["targets"] = {k: {"value": v, "met": m} for k, (v, m) in verdicts(res).items()}
@@ -803,6 +808,9 @@ def parser() -> argparse.ArgumentParser:
     bn.add_argument("--json", metavar="FILE", help="also write every figure to FILE")
     bn.add_argument("--soak", type=minutes, metavar="MINUTES", help="instead: the composed emulated hardware "
                     "graph with the recorder for MINUTES (freshness per minute, RSS, bag size, losses)")
+    bn.add_argument("--faults", action="store_true", help="instead: stalls of 0.2, 1 and 3 s of each loop process "
+                    "of the emulated separate hardware graph (tripped? RMS |z1| after the resume against a run "
+                    "without a stall)")
     bn.set_defaults(func=cmd_bench)
 
     pa = _sub(sub, "param", help="a running node's parameters (like ros2 param), through its standard services")

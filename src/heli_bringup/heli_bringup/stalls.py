@@ -29,7 +29,7 @@ from .graphs import HARDWARE_GRAPH
 from .procs import stop_process
 
 __all__ = ["STALLED", "STALLS", "WINDOW_AFTER", "WINDOW_S", "stall_run", "fault_rows", "fault_table", "window_rms",
-           "stall_start", "same_phase", "compare"]
+           "stall_start", "compare"]
 
 #: The loop processes a stall can hit, and the stall lengths of the bench's fault rows (s).
 STALLED = tuple(n.name for n in HARDWARE_GRAPH)
@@ -93,43 +93,15 @@ def window_rms(stamps_ns: np.ndarray, z1: np.ndarray, start: float, length: floa
     return tuple(float(v) for v in np.sqrt(np.mean(z1[sel] ** 2, axis=0)))
 
 
-def _tracking(bag: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The answered steps' stamps, ``z1`` (measured angles minus the reference the controller published) and
-    that reference."""
+def _tracking(bag: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The answered steps' stamps and ``z1`` (measured angles minus the reference the controller published)."""
     from .from_messages import answered_steps
 
     stamps, y, _u, ref = answered_steps(bag)
     keep = np.array([s in ref for s in stamps], dtype=bool)
     stamps, y = stamps[keep], y[keep]
     xd = np.array([ref[s] for s in stamps]).reshape(len(stamps), 2)
-    return stamps, y[:, :2] - xd, xd
-
-
-def same_phase(stamps_ns: np.ndarray, xd: np.ndarray, at: float, other_ns: np.ndarray, other_xd: np.ndarray,
-               after: float, length: float = WINDOW_S) -> float | None:
-    """The time in another run, at or after ``after`` (s) and with ``length`` s of it left, where its reference
-    is where this run's is at ``at``: the same angles and the same direction of motion (after a stall the
-    controller's reference runs behind the stamps' clock -- it paused -- so the unstalled run's windows with the
-    same stamps are at another phase of the trajectory, and of its demands on the rotors)."""
-    def state(ts, x, t):
-        i = int(np.searchsorted(ts, t * 1e9))
-        j = min(i + 10, len(ts) - 1)
-        if i >= len(ts) or j == i:
-            return None
-        return np.concatenate([x[i], (x[j] - x[i]) / ((ts[j] - ts[i]) * 1e-9)])
-    want = state(stamps_ns, xd, at)
-    if want is None:
-        return None
-    t_other = other_ns * 1e-9
-    best, best_t = math.inf, None
-    for t in np.arange(after, t_other[-1] - length, 0.01):
-        got = state(other_ns, other_xd, t)
-        if got is None:
-            continue
-        d = float(np.sum((got[:2] - want[:2]) ** 2) + np.sum((got[2:] - want[2:]) ** 2))  # rad, rad/s at 1 rad/s
-        if d < best:
-            best, best_t = d, float(t)
-    return best_t
+    return stamps, y[:, :2] - xd
 
 
 def stall_run(node: str | None, stall_s: float, at: float = 6.0, duration: float = 14.0,
@@ -178,9 +150,10 @@ def stall_run(node: str | None, stall_s: float, at: float = 6.0, duration: float
         reader.join(10.0)
         trips = [m.group(1) for m in map(_TRIP.search, lines) if m]
         out = {"node": node, "stall_s": stall_s if node else 0.0, "at_s": at, "exit_code": code,
-               "tripped": trips[0] if trips else "", "stale_pct": _stale(lines)}
+               "tripped": trips[0] if trips else "", "stale_pct": _stale(lines),
+               "stalled": stopped is not None}  # False: the run ended (a start-up trip) before the stall
         try:
-            stamps, z1, xd = _tracking(bag)
+            stamps, z1 = _tracking(bag)
         except Exception as e:  # noqa: BLE001 -- no bag is a figure too: the run failed before it recorded
             out["error"] = f"{type(e).__name__}: {e}"
             return out
@@ -196,7 +169,7 @@ def stall_run(node: str | None, stall_s: float, at: float = 6.0, duration: float
         out["answered_until_s"] = float(stamps[-1]) * 1e-9 if len(stamps) else 0.0
         out["tail"] = lines[-5:]
         if track:
-            out["track"] = (stamps, z1, xd)
+            out["track"] = (stamps, z1)
         return out
 
 
@@ -234,26 +207,19 @@ def fault_rows(stalls=STALLS, nodes=STALLED, duration: float = 14.0, at: float =
     return res
 
 
-#: s the unstalled run lasts beyond the stalled ones: room for a window at the same phase of the reference.
-UNSTALLED_EXTRA = 7.0
+#: s the unstalled run lasts beyond the longest stalled one (its windows must all be there).
+UNSTALLED_EXTRA = 1.0
 
 
 def compare(r: dict, unstalled) -> None:
-    """Add to a stalled run ``r`` (with its ``track``) the unstalled run's RMS |z1| over the same stamps
-    (``unstalled_rms_z1``) and over the window at the same phase of the reference, with the disturbance on
-    (``same_phase_rms_z1``, from ``same_phase_s``; the judged comparison)."""
-    mine = r.pop("track", None)
-    if unstalled is None or mine is None or "window_s" not in r:
+    """Add to a stalled run ``r`` (with its ``track``) the unstalled run's RMS |z1| over the same window
+    (``unstalled_rms_z1``) and the larger of the two axes' ratios (``ratio``)."""
+    r.pop("track", None)
+    if unstalled is None or "window_s" not in r:
         return
-    begin = r["window_s"][0]
-    r["unstalled_rms_z1"] = list(window_rms(unstalled[0], unstalled[1], begin, WINDOW_S))
-    t = same_phase(mine[0], mine[2], begin, unstalled[0], unstalled[2], after=DISTURBED_FROM)
-    r["same_phase_s"] = t
-    r["same_phase_rms_z1"] = list(window_rms(unstalled[0], unstalled[1], t, WINDOW_S)) if t is not None else None
-
-
-#: s of armed time from which the emulated board's disturbance acts (heli_sim.model.Disturbance's onset).
-DISTURBED_FROM = 10.0
+    base = window_rms(unstalled[0], unstalled[1], r["window_s"][0], WINDOW_S)
+    r["unstalled_rms_z1"] = list(base)
+    r["ratio"] = max(r["rms_z1"][i] / base[i] if base[i] > 0 else math.nan for i in range(2))
 
 
 def fault_table(res: dict) -> str:
@@ -264,9 +230,7 @@ def fault_table(res: dict) -> str:
              f"{'stalled':<16s} {'for s':>5s} {'tripped':<44s} {'RMS |z1|':>22s} {'x unstalled':>12s} {'stale %':>8s}"]
     for r in res.values():
         rms = r.get("rms_z1", [math.nan, math.nan])
-        b = r.get("same_phase_rms_z1") or base.get("rms_z1", [math.nan, math.nan])
-        ratio = max(rms[i] / b[i] if b[i] > 0 else math.nan for i in range(2))
         trip = (r["tripped"] or "no")[:44]
         lines.append(f"{(r['node'] or 'none'):<16s} {r['stall_s']:5.1f} {trip:<44s} "
-                     f"{rms[0]:10.5f} / {rms[1]:8.5f} {ratio:12.2f} {r['stale_pct']:8.2f}")
+                     f"{rms[0]:10.5f} / {rms[1]:8.5f} {r.get('ratio', math.nan):12.2f} {r['stale_pct']:8.2f}")
     return "\n".join(lines)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -14,6 +15,7 @@ from heli_msgs_py.interface import COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
+from heli_msgs_py.stamps import Lateness
 
 from heli_sim.model import VOLTAGE_LIMIT
 
@@ -30,6 +32,8 @@ def quantizer_specs() -> list[ParamSpec]:
                   choices=MODES, read_only=True),
         expected_spec(),
         loop_reader_spec(),
+        ParamSpec("max_command_age", 0.0, "real time: a command arriving this much later than the stream's best is "
+                  "a stale backlog, not answered, s (0: answer every one, as lockstep needs)", lo=0.0, hi=10.0),
         ParamSpec("limit", VOLTAGE_LIMIT, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6, hi=math.inf),
     ]
 
@@ -47,6 +51,8 @@ class QuantizerNode(Node):
         self.health = Health(self)
         self.guard = PublisherGuard(self, "quantizer", self.live.values["expected_publishers"])
         self.steps = 0
+        self.late = 0  # commands not answered: a backlog older than max_command_age (after this node stalled)
+        self._lateness = Lateness()
         self._out = QUANTIZED.make()
         self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], LOOP_WRITER_QOS,
                                   self.health.published, bus)
@@ -64,6 +70,10 @@ class QuantizerNode(Node):
         if parsed is None:
             return
         u, ns = parsed
+        max_age = self.live.values["max_command_age"]
+        if max_age > 0.0 and self._lateness(ns * 1e-9, time.monotonic()) > max_age:
+            self.late += 1  # no driver applies it: answering the backlog would only delay the fresh ones
+            return
         new = self.live.take()  # a new delta/u_min starts a fresh quantizer at this step
         if new is not None:
             self.quantizer = new
@@ -79,7 +89,7 @@ class QuantizerNode(Node):
         q = self.quantizer
         self.guard.check()
         self.health.publish({**self.guard.diagnostics(), "steps": self.steps, "held_for_readers": self._match.held,
-                             "delta": q.delta, "u_min": q.u_min,
+                             "late_not_answered": self.late, "delta": q.delta, "u_min": q.u_min,
                              "output_changes_pitch": q.changes[0], "output_changes_yaw": q.changes[1]})
 
     def on_shutdown(self) -> None:

@@ -110,7 +110,7 @@ def driver_specs() -> list[ParamSpec]:
         ParamSpec("remote_nodes", "", "the graph's nodes another orchestrator runs, maybe on another host "
                   "(run --only; comma-separated): named in a command-loss trip", read_only=True),
         expected_spec("driver"),
-        loop_reader_spec(),
+        loop_reader_spec("best_effort"),
     ]
 
 

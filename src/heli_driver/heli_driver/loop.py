@@ -268,6 +268,9 @@ class BoardLoop:
         sample_time, lag = clock.update(self.samples, now)
         if lag > self.period:
             self.overruns += 1  # behind the board: the next sample is due already
+            if lag > self.board.watchdog_timeout and self.board.watchdog_expired():  # named before any other trip
+                raise WatchdogExpired(f"the HIL watchdog had expired (the loop was {lag:.3f} s late): the board put "
+                                      f"0 V out and the amplifiers off")
         while lag > self.period and not self._stop.is_set() and not self._armed_done():  # in the buffer: no wait
             self._skip(sample)
             sample = self.board.read()

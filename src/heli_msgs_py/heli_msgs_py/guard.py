@@ -71,12 +71,13 @@ class PublisherGuard:
         return {"foreign_publishers": self.describe() or "-", "foreign_publishers_seen": len(self.seen)}
 
 
-def loop_reader_spec():
-    """The ``loop_reader`` parameter of a loop node: its loop subscriptions' QoS (interface.LOOP_READERS)."""
+def loop_reader_spec(default: str = "reliable"):
+    """The ``loop_reader`` parameter of a loop node: its loop subscriptions' QoS (interface.LOOP_READERS); the
+    driver, which runs in real time only, defaults to best_effort."""
     from .interface import LOOP_READERS
     from .params import ParamSpec
 
-    return ParamSpec("loop_reader", "reliable", "QoS of the loop subscriptions: reliable (lockstep needs every "
+    return ParamSpec("loop_reader", default, "QoS of the loop subscriptions: reliable (lockstep needs every "
                      "message) or best_effort (real time on a rig: no wait for lost samples after a stall)",
                      choices=tuple(LOOP_READERS), read_only=True)
 
