@@ -27,11 +27,13 @@ def _numeric(f, t, h=1e-6):
 
 
 @given(st.floats(0.0, 30.0), st.floats(0.0, 30.0), st.floats(0.1, 5.0),
-       st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2)), st.floats(0.01, 0.99))
-def test_the_rejoin_starts_at_rest_at_the_pose_and_ends_on_the_paused_trajectory(start, tau0, duration, offset, s):
-    j = Rejoin(start, tau0, offset, duration)
+       st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2)), st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)),
+       st.floats(0.01, 0.99))
+def test_the_rejoin_starts_at_the_bodys_state_and_ends_on_the_paused_trajectory(start, tau0, duration, offset,
+                                                                                velocity, s):
+    j = Rejoin(start, tau0, offset, duration, velocity)
     first = j(start, REF)
-    assert np.allclose(first.xd, REF(tau0).xd + np.asarray(offset)) and np.allclose(first.xd_dot, 0.0)
+    assert np.allclose(first.xd, REF(tau0).xd + np.asarray(offset)) and np.allclose(first.xd_dot, velocity)
     t = start + s * duration
     here = j(t, REF)  # its derivatives are those of its position (what the controller's alpha_1 uses)
     assert np.allclose(_numeric(lambda x: j(x, REF).xd, t), here.xd_dot, atol=1e-5)
@@ -39,6 +41,9 @@ def test_the_rejoin_starts_at_rest_at_the_pose_and_ends_on_the_paused_trajectory
     end = start + duration
     assert j.done(end) and math.isclose(j.tau(end), end - j.lag, abs_tol=1e-9)
     assert math.isclose(j.lag, start - tau0 + duration / 2)
+    near_end = j(end - 1e-9, REF)  # the body's state has faded out: the trajectory, without a jump
+    assert np.allclose(near_end.xd, REF(end - 1e-9 - j.lag).xd, atol=1e-7)
+    assert np.allclose(near_end.xd_dot, REF(end - 1e-9 - j.lag).xd_dot, atol=1e-6)
     later = j(end + 1.0, REF)  # then the trajectory itself, lag s behind the stamps' clock
     assert np.allclose(later.xd, REF(end + 1.0 - j.lag).xd)
 

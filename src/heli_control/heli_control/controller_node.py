@@ -221,15 +221,15 @@ class ControllerNode(Node):
             self._t0_ns = ns
             if self.restarts:  # from rest where the body is into the trajectory from t = 0 (not at the first start)
                 self._ref_t = 0.0
-                self._resume(0.0, "", pos, quiet=True)
+                self._resume(0.0, "", pos, vel, quiet=True)
         t = (ns - self._t0_ns) * 1e-9
         dt = 0.0 if self._last_ns is None else (ns - self._last_ns) * 1e-9
         self._last_ns = ns
         if dt * 1e9 > self.cfg.max_step_gap_ns:  # a stall (this node, the driver or the link): resume bumplessly
-            self._resume(t, f"no measurement for {dt:.3f} s", pos)
+            self._resume(t, f"no measurement for {dt:.3f} s", pos, vel)
             dt = 0.0  # nothing integrated across the gap: the filters restart from this measurement
         elif self._loop_open(ns):  # the commands go nowhere: hold the pose, learn nothing, until answers return
-            self._resume(t, f"no quantized answer for {(ns - self._closed_ns) * 1e-9:.3f} s", pos,
+            self._resume(t, f"no quantized answer for {(ns - self._closed_ns) * 1e-9:.3f} s", pos, vel,
                          quiet=self._rejoin is not None and self._rejoin.start == self._opened_at)
             self._opened_at = t
             self.open_steps += 1
@@ -266,14 +266,15 @@ class ControllerNode(Node):
         self.lateness.reset()
         self.restarts += 1
 
-    def _resume(self, t: float, why: str, pos, quiet: bool = False) -> None:
+    def _resume(self, t: float, why: str, pos, vel, quiet: bool = False) -> None:
         """After a stall (``why``): the learned weights and estimates are kept (the plant they describe did not
-        change), and the reference resumes from where it paused, from rest at the measured pose
+        change), and the reference resumes from where it paused, from the measured pose and rate
         (reference.Rejoin).  ``quiet``: the same open loop as the last step (logged and counted once)."""
         ramp = self.cfg.resume_ramp
         tau0 = self._ref_t
         xd = self.cfg.reference(tau0).xd
-        self._rejoin = Rejoin(t, tau0, (float(pos[0] - xd[0]), float(pos[1] - xd[1])), ramp)
+        self._rejoin = Rejoin(t, tau0, (float(pos[0] - xd[0]), float(pos[1] - xd[1])), ramp,
+                              (float(vel[0]), float(vel[1])))
         if quiet:
             return
         self.resumes += 1

@@ -49,18 +49,21 @@ class SineReference:
 @dataclass(frozen=True)
 class Rejoin:
     """The bumpless way back after a stall (docs/algorithm.md, "After a stall"): the reference pauses where
-    it was when the loop broke and resumes from rest.  From ``start`` its own time ``tau`` advances at the
-    rate ``S(s)``, ``s = (t - start) / duration``, from ``tau0`` (the reference's time at the last step
-    before the gap), ``S`` the quintic smoothstep ``10 s^3 - 15 s^4 + 6 s^5``; the measured pose's
-    ``offset`` from ``x_d(tau0)`` (what the body moved under the driver's controlled stop) fades with
-    ``1 - S``: ``x_r = x_d(tau) + (1 - S) offset``.  So ``x_r`` starts still where the body is, its
-    acceleration stays near the trajectory's own (a rig with weak rotors cannot chase a trajectory
-    that ran on), and after ``duration`` the reference runs ``lag`` s behind the stamps' clock."""
+    it was when the loop broke and resumes from the body's state.  From ``start`` its own time ``tau``
+    advances at the rate ``S(s)``, ``s = (t - start) / duration``, from ``tau0`` (the reference's time at the
+    last step before the gap), ``S`` the quintic smoothstep ``10 s^3 - 15 s^4 + 6 s^5``; the measured pose's
+    ``offset`` from ``x_d(tau0)`` fades with ``1 - S`` and the measured ``velocity`` with
+    ``b(s) = s (1 - s)^3`` (``b(0) = 0``, ``b'(0) = 1``, ``b = b' = b'' = 0`` at ``s = 1``):
+    ``x_r = x_d(tau) + (1 - S) offset + duration b(s) velocity``.  So ``x_r`` starts where the body is, as
+    fast as it moves (a braked body: at rest), its acceleration stays near the trajectory's own (a rig with
+    weak rotors cannot chase a trajectory that ran on), and after ``duration`` the reference runs ``lag`` s
+    behind the stamps' clock."""
 
     start: float
     tau0: float
     offset: tuple[float, float]
     duration: float
+    velocity: tuple[float, float] = (0.0, 0.0)
 
     @property
     def lag(self) -> float:
@@ -86,6 +89,7 @@ class Rejoin:
         r = s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
         r1 = 30.0 * s * s * (1.0 - s) * (1.0 - s) / T
         r2 = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (T * T)
-        off = np.asarray(self.offset, dtype=float)
-        return Reference(xd=ref.xd + (1.0 - r) * off, xd_dot=r * ref.xd_dot - r1 * off,
-                         xd_ddot=r1 * ref.xd_dot + r * r * ref.xd_ddot - r2 * off)
+        off, vel = np.asarray(self.offset, dtype=float), np.asarray(self.velocity, dtype=float)
+        b, b1, b2 = s * (1.0 - s) ** 3, (1.0 - s) ** 2 * (1.0 - 4.0 * s), 6.0 * (1.0 - s) * (2.0 * s - 1.0) / T
+        return Reference(xd=ref.xd + (1.0 - r) * off + T * b * vel, xd_dot=r * ref.xd_dot - r1 * off + b1 * vel,
+                         xd_ddot=r1 * ref.xd_dot + r * r * ref.xd_ddot - r2 * off + b2 * vel)
