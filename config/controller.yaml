@@ -9,7 +9,7 @@ heli_controller:
     reference_ramp: 0.0
     max_step_gap: 0.1          # s: a longer gap between measurements is a stall: resume bumplessly (docs/algorithm.md)
     max_resume_gap: 10.0       # s: a longer gap (a re-arm after a pause) restarts the controller instead
-    resume_ramp: 2.0           # s: after a stall the reference resumes from rest at the measured pose over this long
+    resume_ramp: 2.0           # s: after a stall the reference rejoins its paused x_d from the body's state over this long
     max_measurement_age: 0.0   # s: real time only -- a backlog this much later than the stream's best is not answered
     measurement_limits: [3.141592653589793, 3.141592653589793, 50.0, 50.0]  # |pitch|, |yaw| rad; rates rad/s: beyond -> out_of_range
     k1: [10.0, 10.0]

@@ -55,8 +55,8 @@ def controller_specs() -> list[ParamSpec]:
                   "from t = 0), s", lo=0.001, hi=1e6),
         ParamSpec("max_resume_gap", 10.0, "a stall longer than this (a re-arm after a pause) restarts the "
                   "controller instead of resuming it, s", lo=0.001, hi=1e6),
-        ParamSpec("resume_ramp", 2.0, "after a stall the reference starts at rest at the measured pose and fades "
-                  "into x_d over this long, s (0: at once; docs/algorithm.md \"After a stall\")", lo=0.0, hi=60.0),
+        ParamSpec("resume_ramp", 2.0, "after a stall the reference starts from the measured pose and rate and "
+                  "joins x_d where it paused over this long, s (0: at once; docs/algorithm.md \"After a stall\")", lo=0.0, hi=60.0),
         ParamSpec("max_measurement_age", 0.0, "real time: a measurement arriving this much later than the "
                   "stream's best is a stale backlog, not answered, s (0: answer every one, as lockstep needs)",
                   lo=0.0, hi=10.0),
@@ -219,7 +219,7 @@ class ControllerNode(Node):
             self._restart(f"{(ns - self._last_ns) * 1e-9:.3f} s without measurements (more than max_resume_gap)")
         if self._last_ns is None:
             self._t0_ns = ns
-            if self.restarts:  # from rest where the body is into the trajectory from t = 0 (not at the first start)
+            if self.restarts:  # from the body's state into the trajectory from t = 0 (not at the first start)
                 self._ref_t = 0.0
                 self._resume(0.0, "", pos, vel, quiet=True)
         t = (ns - self._t0_ns) * 1e-9
@@ -228,7 +228,7 @@ class ControllerNode(Node):
         if dt * 1e9 > self.cfg.max_step_gap_ns:  # a stall (this node, the driver or the link): resume bumplessly
             self._resume(t, f"no measurement for {dt:.3f} s", pos, vel)
             dt = 0.0  # nothing integrated across the gap: the filters restart from this measurement
-        elif self._loop_open(ns):  # the commands go nowhere: hold the pose, learn nothing, until answers return
+        elif self._loop_open(ns):  # the commands go nowhere: the reference is the body's state, nothing learned
             self._resume(t, f"no quantized answer for {(ns - self._closed_ns) * 1e-9:.3f} s", pos, vel,
                          quiet=self._rejoin is not None and self._rejoin.start == self._opened_at)
             self._opened_at = t
