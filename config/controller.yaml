@@ -11,6 +11,7 @@ heli_controller:
     max_resume_gap: 10.0       # s: a longer gap (a re-arm after a pause) restarts the controller instead
     resume_ramp: 2.0           # s: after a stall the reference rejoins its paused x_d from the body's state over this long
     max_measurement_age: 0.0   # s: real time only -- a backlog this much later than the stream's best is not answered
+    watch_quantizer: false     # read-only: real time only -- no quantized answer for max_step_gap opens the loop
     measurement_limits: [3.141592653589793, 3.141592653589793, 50.0, 50.0]  # |pitch|, |yaw| rad; rates rad/s: beyond -> out_of_range
     k1: [10.0, 10.0]
     k2: [8.0, 8.0]

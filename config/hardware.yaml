@@ -46,6 +46,7 @@ heli_controller:
     velocity_model_aid: true     # ... so the rate filter predicts with the nominal model, and lags not
     max_measurement_age: 0.05    # s: no driver applies an answer this late (command_timeout <= 0.05): skip a backlog
     loop_reader: "best_effort"   # read-only: see heli_driver's
+    watch_quantizer: true        # read-only: a stalled quantizer opens the loop: nothing learned, the reference waits
     voltage_limit: 18.0
     expected_publishers: "/heli/joint_states=heli_driver,/heli/voltage_command=heli_controller,/heli/voltage_quantized=heli_quantizer"
 heli_quantizer:

@@ -72,6 +72,18 @@ def test_lateness_is_the_delay_beyond_the_streams_best_and_forgets_a_slow_clock(
     assert max(slow(k * 0.002, k * 0.002 * (1 + 5e-4)) for k in range(0, 500_000, 50)) < 1e-3
 
 
+def test_a_stray_stamp_cannot_make_the_stream_late_and_a_restart_starts_over():
+    late = Lateness()
+    stream = [late(k * 0.002, 10.0 + k * 0.002) for k in range(100)]
+    assert max(stream) < 1e-9
+    assert late(3600.0, 10.2) == 0.0  # a typo'd ros2 topic pub an hour ahead: not late, and it moves nothing
+    assert late(0.202, 10.202) < 1e-9  # the genuine stream goes on, not late
+    assert late(0.0, 11.0) == 0.0  # stamps back at 0: a restarted stream starts over
+    assert late(0.002, 11.002) < 1e-9
+    new = [late(100.0 + k * 0.002, 11.004 + k * 0.002) for k in range(3)]  # a new stream far ahead, confirmed
+    assert new == [0.0, 0.0, 0.0] and late(100.006, 11.010) < 1e-9
+
+
 @pytest.fixture
 def controller():
     from heli_control.controller_node import ControllerNode

@@ -55,7 +55,7 @@ def test_a_stalled_driver_meets_the_hil_watchdog_and_latches_a_trip():
     """The driver stopped past hil_watchdog_timeout (0.1 s): the emulated board puts 0 V out and the amplifiers
     off on its own; resumed, the driver latches the trip naming the watchdog and the run ends (exit 6)."""
     for _ in range(ATTEMPTS):
-        r = stall_run("heli_driver", 0.5, duration=12.0, env=ENV)
+        r = stall_run("heli_driver", 0.5, duration=20.0, env=ENV)  # stopped at armed t ~ 6 s: 14 s to spare
         if r["stalled"]:
             break
     assert r["stalled"] and r["tripped"].startswith("HIL watchdog expired"), r

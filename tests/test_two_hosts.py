@@ -229,9 +229,11 @@ def test_the_link_down_for_300_ms_gives_zero_volts_then_a_latched_trip_naming_it
     try:
         ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", domain=BASE_DOMAIN)
         ctl.wait_for("waiting for the other side's heli_driver", timeout=60)
+        # brake_time 0 (stop category 0): 0 V marks the command watchdog's onset in the trace (with the controlled
+        # stop the brake's volts would run on until the trip at command_loss_trip, 0.2 s)
         drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "60", "--wait-for-reset",
                     "--set", f"heli_driver.emulated_trace={trace}", "heli_driver.pitch_limit=1.2",
-                    "heli_driver.yaw_limit=3.2", domain=BASE_DOMAIN)
+                    "heli_driver.yaw_limit=3.2", "heli_driver.brake_time=0.0", domain=BASE_DOMAIN)
         drv.wait_for("heli: driver armed", timeout=60)
         # the check command of README "Two PCs", on the driver's host: it sees the other host's nodes
         # listening 10 s, not the default 3: a loaded fresh-clone run had not yet discovered heli_controller at 3 s

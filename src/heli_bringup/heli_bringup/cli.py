@@ -4,7 +4,7 @@
     heli batch [options]           batch reproduction of Section IV (no ROS)
     heli run sim|hardware ...      the simulated graph, or the Aero 2 graph (--emulated: the emulated board)
     heli report | rerun | replay BAG, heli bag info | recover BAG
-    heli bench [--quick] [--json FILE] | --soak MINUTES | --faults   measurements against the performance targets
+    heli bench [--quick] [--json FILE]   the performance targets (instead: --soak MINUTES, or --faults: stalls)
     heli param list|get|set|dump NODE ...; heli arm | disarm | reset | zero-encoders
 
 Thin verbs: each parses its arguments, calls the library (orchestrate, batch, bag_tools, bench,

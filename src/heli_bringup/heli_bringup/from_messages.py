@@ -25,7 +25,8 @@ from heli_control.quantizer import DELTA, MODE, U_MIN
 from heli_control.reference import SineReference
 
 __all__ = ["trajectory_from_messages", "messages_from_bag", "answered_steps", "scenario_from_parameters", "trajectory_from_bag",
-           "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS", "loop_stamps"]
+           "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS",
+           "loop_stamps"]
 
 #: The topics a trajectory is made of (keys of heli_msgs_py.interface.TOPICS).
 LOOP_KEYS = ("joint_states", "reference", "voltage_command", "voltage_quantized", "controller_state")

@@ -21,8 +21,7 @@ from heli_msgs_py.guard import PublisherGuard, expected_spec, loop_reader_spec
 from heli_msgs_py.health import Health
 from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
 from heli_msgs_py.interface import (APPLIED, COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS,
-                                    ArrayLayout,
-                                    InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
+                                    ArrayLayout, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
 from heli_msgs_py.params import LiveParams, ParamSpec
 from heli_msgs_py.peers import LimitChain
 from heli_msgs_py.runner import main_for
@@ -56,7 +55,10 @@ def controller_specs() -> list[ParamSpec]:
         ParamSpec("max_resume_gap", 10.0, "a stall longer than this (a re-arm after a pause) restarts the "
                   "controller instead of resuming it, s", lo=0.001, hi=1e6),
         ParamSpec("resume_ramp", 2.0, "after a stall the reference starts from the measured pose and rate and "
-                  "joins x_d where it paused over this long, s (0: at once; docs/algorithm.md \"After a stall\")", lo=0.0, hi=60.0),
+                  "joins x_d where it paused over this long, s (0: at once; docs/algorithm.md \"After a stall\")",
+                  lo=0.0, hi=60.0),
+        ParamSpec("watch_quantizer", False, "hear the quantizer's answers: none for max_step_gap opens the loop "
+                  "(nothing learned, the reference waits) -- real time; lockstep cannot stall so", read_only=True),
         ParamSpec("max_measurement_age", 0.0, "real time: a measurement arriving this much later than the "
                   "stream's best is a stale backlog, not answered, s (0: answer every one, as lockstep needs)",
                   lo=0.0, hi=10.0),
@@ -141,8 +143,8 @@ class ControllerNode(Node):
         self._match = MatchHold(self, (self._pub_cmd, self._pub_ref, self._pub_state))
         reader = LOOP_READERS[self.live.values["loop_reader"]]
         loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, reader, bus)
-        # the loop's other end: which measurements the quantizer answered (a stalled quantizer opens the loop)
-        loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_quantized, reader, bus)
+        if self.live.values["watch_quantizer"]:  # which measurements the quantizer answered (a stall opens the loop)
+            loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_quantized, reader, bus)
         # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
         # housekeeping then runs on this node's timer, not in the loop
         self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))
@@ -287,7 +289,8 @@ class ControllerNode(Node):
         self.health.publish({**self.guard.diagnostics(), "controller": self.cfg.controller, "steps": self.steps,
                              "duplicates": self.duplicates,
                              "held_for_readers": self._match.held, "restarts": self.restarts,
-                             "resumes": self.resumes, "late_not_answered": self.late, "open_loop_steps": self.open_steps,
+                             "resumes": self.resumes, "late_not_answered": self.late,
+                             "open_loop_steps": self.open_steps,
                              "nonfinite_steps": nonfinite,
                              "abs_z1_pitch": self._z1_abs[0],
                              "abs_z1_yaw": self._z1_abs[1]})

@@ -96,21 +96,33 @@ class Lateness:
     """How much later than the stream's best a real-time measurement arrives (s): ``stamp - arrival`` is a
     constant less the delivery time, so its running maximum less the value now is the extra delay -- a
     backlog delivered after the reader stalled arrives seconds late.  The maximum forgets ``drift`` s per
-    s of arrival time, so a board clock slower than the host's (ppm) never makes a stream late by itself."""
+    s of arrival time, so a board clock slower than the host's (ppm) never makes a stream late by itself.
 
-    def __init__(self, drift: float = 1e-3):
-        self.drift = drift
+    Strays cannot make the genuine stream late: a stamp more than ``jump`` s ahead of the stream's clock is
+    not late and moves nothing, unless ``confirm`` such stamps come in a row (a new stream); a stamp before
+    the last one starts over (a restarted stream).  Either way the error is toward answering."""
+
+    def __init__(self, drift: float = 1e-3, jump: float = 0.25, confirm: int = 3):
+        self.drift, self.jump, self.confirm = drift, jump, confirm
         self._best: float | None = None
         self._at = 0.0
+        self._last = 0.0
+        self._ahead = 0
 
     def reset(self) -> None:
         self._best = None
 
     def __call__(self, stamp_s: float, now: float) -> float:
         lead = stamp_s - now
-        if self._best is None:
-            self._best, self._at = lead, now
+        if self._best is not None and lead > self._best + self.jump:
+            self._ahead += 1
+            if self._ahead < self.confirm:
+                return 0.0  # ahead of the stream's own clock: a stray, or the first of a new stream
+            self._best = None
+        self._ahead = 0
+        if self._best is None or stamp_s < self._last:
+            self._best, self._at, self._last = lead, now, stamp_s
             return 0.0
         self._best = max(lead, self._best - self.drift * max(now - self._at, 0.0))
-        self._at = now
+        self._at, self._last = now, stamp_s
         return self._best - lead
