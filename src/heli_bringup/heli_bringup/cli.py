@@ -835,7 +835,8 @@ def parser() -> argparse.ArgumentParser:
                                    "attitude and limits (no ros2 CLI needed)")
     stp.add_argument("--watch", type=seconds, default=0.0, metavar="S", help="repeat every S seconds (Ctrl-C ends)")
     stp.add_argument("--all", action="store_true", help="every value each node reports")
-    stp.add_argument("--timeout", type=seconds, default=2.0, help="seconds to listen (nodes report once a second)")
+    stp.add_argument("--timeout", type=seconds, default=2.0, help="seconds to listen (nodes report once a second; "
+                     "with no node heard at all, up to 10 s)")
     stp.add_argument("--domain", type=domain, help="ROS_DOMAIN_ID of the graph (default: the environment's)")
     stp.set_defaults(func=cmd_status)
 

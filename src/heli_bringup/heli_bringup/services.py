@@ -286,15 +286,23 @@ class StatusWatcher:
                 out |= (names & plants) or {"a plant"}
         return out
 
+    #: s a watcher that has heard no node at all keeps listening (a new process's discovery of a graph on a loaded
+    #: machine: a fresh-clone CI run's `heli status --watch 1` heard nothing within its 4 s)
+    PATIENCE = 10.0
+
     def wait(self, seconds: float) -> list[NodeStatus]:
         """Listen ``seconds``, then up to ``seconds`` more for the graph's nodes not yet heard (:meth:`missing`;
-        nodes report once a second, a new participant is discovered in a moment or two); the statuses heard, in
-        the graph's order (NODE_NAMES), others after."""
+        nodes report once a second, a new participant is discovered in a moment or two), and while nothing at all
+        was heard up to :attr:`PATIENCE` s from the start; the statuses heard, in the graph's order (NODE_NAMES),
+        others after."""
         from heli_msgs_py.interface import NODE_NAMES
 
+        start = time.monotonic()
         self._client.spin(seconds)
         end = time.monotonic() + seconds
         while time.monotonic() < end and self.missing():
+            self._client.spin(0.1)
+        while not self.latest and time.monotonic() < start + self.PATIENCE:  # nothing at all yet: a loaded machine
             self._client.spin(0.1)
         order = {n: i for i, n in enumerate(NODE_NAMES.values())}
         return sorted(self.latest.values(), key=lambda st: (order.get(st.name, len(order)), st.name))

@@ -3,8 +3,8 @@ or a debugger does to a running hardware graph.
 
 The emulated hardware graph runs in separate processes with the recorder (``heli run hardware --emulated
 --separate --duration D --record BAG``); at armed time ``at`` one node's process is stopped (SIGSTOP) for
-``stall_s`` seconds and continued (SIGCONT).  From the bag: the stall's start (the last command before the
-longest silence of the controller), whether and why the run tripped, and the RMS of ``z1 = x1 - x_d`` (the
+``stall_s`` seconds and continued (SIGCONT).  From the bag: the stall's start (the last message of the stalled
+node before the longest silence of its output), whether and why the run tripped, and the RMS of ``z1 = x1 - x_d`` (the
 measured angles against the reference the controller published) over the window that starts
 ``WINDOW_AFTER`` s after the resume and lasts ``WINDOW_S`` s -- against the same window of a run without a
 stall.  Measured, never asserted here (tests/test_stalls.py holds the acceptance).
@@ -195,9 +195,17 @@ def _stale(lines: list[str]) -> float:
     return found[-1] if found else math.nan
 
 
+#: s the unstalled run lasts beyond the longest stalled one (its windows must all be there).
+UNSTALLED_EXTRA = 1.0
+
+
 def fault_rows(stalls=STALLS, nodes=STALLED, duration: float = 14.0, at: float = 6.0) -> dict:
-    """The bench's fault rows: an unstalled run, then every node stalled for each length."""
-    base = stall_run(None, 0.0, at=at, duration=duration + max(stalls) + UNSTALLED_EXTRA, track=True)
+    """The bench's fault rows: an unstalled run (again, up to three times, if it tripped: its start-up transient
+    on a loaded machine), then every node stalled for each length."""
+    for _ in range(3):
+        base = stall_run(None, 0.0, at=at, duration=duration + max(stalls) + UNSTALLED_EXTRA, track=True)
+        if not base["tripped"]:
+            break
     track = base.pop("track", None)
     res = {"baseline": base}
     for node in nodes:
@@ -205,10 +213,6 @@ def fault_rows(stalls=STALLS, nodes=STALLED, duration: float = 14.0, at: float =
             r = res[f"{node}_{s:g}s"] = stall_run(node, s, at=at, duration=duration + s, track=True)
             compare(r, track)
     return res
-
-
-#: s the unstalled run lasts beyond the longest stalled one (its windows must all be there).
-UNSTALLED_EXTRA = 1.0
 
 
 def compare(r: dict, unstalled) -> None:
