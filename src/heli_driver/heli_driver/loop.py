@@ -100,6 +100,7 @@ class BoardLoop:
         self.board_status = "open"
         self._last_iteration = None
         self._supervised_at = None  # when supervise() last ran
+        self._process_resumed_at = 0.0  # when supervise() last found the whole process had stalled
         self._periods = Window()
         self._latency = Window()  # sample read -> its command arrived, s (fresh commands)
         # the deadline budget, each from the sample's time: measurement published; every answer's arrival,
@@ -373,9 +374,13 @@ class BoardLoop:
         now = time.monotonic()
         last_look, self._supervised_at = self._supervised_at, now
         if last_look is not None and now - last_look > self.stall_timeout:
-            return  # the supervisor was held up as long as the loop: the whole process stalled, not the board
+            self._process_resumed_at = now  # held up as long as the loop: the whole process stalled, not the board
+            return
         limit = self.stall_timeout if self.safety.armed else max(self.stall_timeout, self.DISARMED_STALL)
-        if safety.overdue(now, self._last_iteration, limit):
+        # after a stall of the whole process the loop gets its own stall_timeout to answer (it is meeting the
+        # HIL watchdog's expiry, the trip that names it)
+        last = None if self._last_iteration is None else max(self._last_iteration, self._process_resumed_at)
+        if safety.overdue(now, last, limit):
             what = ("the HIL watchdog turns the outputs off" if self.board.hardware_watchdog
                     else "software watchdog: writing 0 V and disabling the amplifiers")
             self.hooks.log("error", f"the board stopped answering (no sample for {limit * 1e3:.0f} ms): {what}; "
