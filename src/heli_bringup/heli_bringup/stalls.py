@@ -41,6 +41,7 @@ _MODULES = {n.name: n.module for n in HARDWARE_GRAPH}
 _OUTPUT = {n.name: n.publishes[0] for n in HARDWARE_GRAPH}
 _ARMED = re.compile(r"armed\s+t =\s+([0-9.]+) s")
 _TRIP = re.compile(r"tripped: (.*)$")
+_STALE = re.compile(r"stale ([0-9.]+) %")
 
 
 def _descendants(pid: int) -> list[int]:
@@ -191,7 +192,7 @@ def _stall(proc, node: str, stall_s: float, at: float, armed_at: list[float], du
 
 
 def _stale(lines: list[str]) -> float:
-    found = [float(m.group(1)) for m in map(re.compile(r"stale ([0-9.]+) %").search, lines) if m]
+    found = [float(m.group(1)) for m in map(_STALE.search, lines) if m]
     return found[-1] if found else math.nan
 
 

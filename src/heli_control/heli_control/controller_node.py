@@ -125,7 +125,7 @@ class ControllerNode(Node):
         self.late = 0  # measurements not answered: a backlog older than max_measurement_age
         self._closed_ns: int | None = None  # the newest measurement stamp the quantizer's answers carried
         self.open_steps = 0  # steps while the loop was open (no quantized answer within max_step_gap)
-        self._opened_at: float | None = None  # t of the last open-loop step
+        self._open = False  # the last step was open-loop
         self.steps = 0
         self.duplicates = 0
         self.nonfinite = 0  # steps whose command was not finite: 0 V sent, learned state kept
@@ -227,13 +227,14 @@ class ControllerNode(Node):
         t = (ns - self._t0_ns) * 1e-9
         dt = 0.0 if self._last_ns is None else (ns - self._last_ns) * 1e-9
         self._last_ns = ns
+        was_open, self._open = self._open, False
         if dt * 1e9 > self.cfg.max_step_gap_ns:  # a stall (this node, the driver or the link): resume bumplessly
             self._resume(t, f"no measurement for {dt:.3f} s", pos, vel)
             dt = 0.0  # nothing integrated across the gap: the filters restart from this measurement
         elif self._loop_open(ns):  # the commands go nowhere: the reference is the body's state, nothing learned
             self._resume(t, f"no quantized answer for {(ns - self._closed_ns) * 1e-9:.3f} s", pos, vel,
-                         quiet=self._rejoin is not None and self._rejoin.start == self._opened_at)
-            self._opened_at = t
+                         quiet=was_open)
+            self._open = True
             self.open_steps += 1
             dt = 0.0
         if self._rejoin is not None:
