@@ -70,9 +70,10 @@ if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)"
         reqs="$HELI_VENV/.reqs-no-ros.txt"
         grep -hv '^ros-jazzy-' "$HELI_ROOT/requirements.txt" "$HELI_ROOT/$HELI_REQS" | grep -v '^-r ' > "$reqs"
     fi
+    editable=()
+    for pkg in "$HELI_ROOT"/src/*/setup.py; do editable+=(-e "src/$(basename "$(dirname "$pkg")")"); done
     (cd "$HELI_ROOT" && "$HELI_VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
-        -r "$reqs" \
-        -e src/heli_msgs_py -e src/heli_sim -e src/heli_control -e src/heli_driver -e src/heli_bringup) 2>&1 \
+        -r "$reqs" "${editable[@]}") 2>&1 \
         | { grep -v "^WARNING: Location '.*' is ignored" || true; } >&2
     # compile the IRLC step once into numba's cache, so no node pays it at start-up
     "$HELI_VENV/bin/python" -c "import heli_control.irlc" >&2

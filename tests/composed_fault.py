@@ -1,4 +1,4 @@
-"""The composed hardware graph (heli_driver.composed's nodes, bus and runner) with a controller that
+"""The composed hardware graph (heli_bringup.composed.hardware's nodes, bus and runner) with a controller that
 fails after ``AFTER`` steps — a stand-in for a bug in the controller, the only thing not real here:
 ``python composed_fault.py raise|silent AFTER --ros-args ...``.  SIGUSR1 prints every thread's stack
 (a test that times out asks for it before it kills the process)."""
@@ -11,8 +11,8 @@ from functools import partial
 from heli_control.controller_node import ControllerNode
 from heli_control.quantizer_node import QuantizerNode
 from heli_driver.driver_node import DriverNode
-from heli_msgs_py.intra import IntraProcessBus
-from heli_msgs_py.runner import run_nodes
+from heli_nodekit.intra import IntraProcessBus
+from heli_nodekit.runner import run_nodes
 
 
 def faulty(mode: str, after: int):

@@ -13,16 +13,16 @@ HELI = [sys.executable, "-m", "heli_bringup"]
 # Three domains per pytest process: BASE for in-process graphs, BASE + 1 for the shared real-time graph,
 # BASE + 2 for graphs a test kills.  1..99: clear of 0 (the default) and below 102, where a domain's UDP ports
 # (7400 + 250 domain + ...) enter Linux's ephemeral range (32768-60999: any socket may hold one); ROS 2's
-# advice is 0..101, and since the graph's data goes over UDP (heli_msgs_py/dds.py) it matters for every message.
+# advice is 0..101, and since the graph's data goes over UDP (heli_nodekit/dds.py) it matters for every message.
 BASE_DOMAIN = 1 + (os.getpid() % 33) * 3
 os.environ["ROS_DOMAIN_ID"] = str(BASE_DOMAIN)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 for _k in ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
-    os.environ.pop(_k, None)  # the graph's own transport choice (heli_msgs_py/dds.py), not the caller's
+    os.environ.pop(_k, None)  # the graph's own transport choice (heli_nodekit/dds.py), not the caller's
 #: The environment as a lab user's shell has it (rmw's LOCALHOST, with Fast DDS's shared memory).
 PLAIN_ENV = dict(os.environ)
-from heli_msgs_py import dds  # noqa: E402
+from heli_nodekit import dds  # noqa: E402
 
 dds.apply()  # the probes of this process and every process a test starts: UDP, as the graph's own
 

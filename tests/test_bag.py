@@ -17,11 +17,11 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from conftest import BASE_DOMAIN, HELI, assert_metrics_equal
+from heli_bag.counts import counts_of_bag
+from heli_bag.storage import BagError, BagWriter, iter_messages, read_info, read_parameters, recover
 from heli_bringup.tables import metric_rows
-from heli_msgs_py.bag import (BagError, BagWriter, iter_messages, message_definition, qos_yaml, read_info,
-                              read_parameters, recover)
-from heli_msgs_py.counts import counts_of_bag
 from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
+from heli_msgs_py.schema import SchemaError, message_definition, qos_yaml
 
 
 # -- pure: schemas, writer, reader ------------------------------------------------------------
@@ -38,7 +38,7 @@ def test_message_definition_is_rosbag2s_full_text():
     assert [ln for ln in arr.splitlines() if ln.startswith("MSG: ")] == [
         "MSG: diagnostic_msgs/DiagnosticStatus", "MSG: diagnostic_msgs/KeyValue", "MSG: std_msgs/Header",
         "MSG: builtin_interfaces/Time"]
-    with pytest.raises(BagError):
+    with pytest.raises(SchemaError):
         message_definition("no_such_pkg/msg/Nothing")
 
 
@@ -70,7 +70,7 @@ def test_writer_round_trip_with_mcap_ros2_decoder(tmp_path):
 
 
 def test_the_writer_s_indexes_point_at_its_records(tmp_path):
-    """Every index of the file the recorder writes (heli_msgs_py.mcap_writer) checked against the records
+    """Every index of the file the recorder writes (heli_bag.mcap_writer) checked against the records
     themselves, read with the mcap library's stream reader (CRCs validated): each MessageIndex entry is a
     Message of that channel and log time at that offset of its decompressed chunk, each ChunkIndex the chunk
     at that offset with its times and sizes, the statistics the counts written, the summary offsets the
@@ -367,7 +367,7 @@ def test_replay_sends_each_message_at_its_recorded_time_over_rate(lockstep_bag, 
     (log_k - log_0) / rate after the start, never before, in order, through real publishers."""
     from rosutil import RosProbe
 
-    from heli_msgs_py.player import PlayOptions, play
+    from heli_bag.player import PlayOptions, play
 
     topic = TOPICS["joint_states"]
     recorded = [(log, data) for _t, log, _p, data in iter_messages(lockstep_bag, [topic])]

@@ -131,7 +131,7 @@ def _soak_bag(path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.serialization import serialize_message
 
-    from heli_msgs_py.bag import BagWriter
+    from heli_bag.storage import BagWriter
 
     w = BagWriter(path, chunk_size=4096)
     diag = w.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", [])

@@ -1,4 +1,4 @@
-"""The graph's processes talk DDS over UDP, never through Fast DDS's shared memory (heli_msgs_py/dds.py:
+"""The graph's processes talk DDS over UDP, never through Fast DDS's shared memory (heli_nodekit/dds.py:
 its port health check froze the driver process for 333 ms when a participant appeared, so that the HIL
 watchdog expired), and processes with Fast DDS's defaults (a lab user's ros2 topic echo) still hear them."""
 
@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from heli_msgs_py.dds import LOCALHOST_PROFILE, describe, transport_environment
+from heli_nodekit.dds import LOCALHOST_PROFILE, describe, transport_environment
 from conftest import BASE_DOMAIN, PLAIN_ENV, ROOT
 from rosutil import NodeProc
 

@@ -52,7 +52,7 @@ def _child(graph, module) -> int:
 def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
     from heli_bringup.bag_tools import report
     from heli_control.experiment import window_tag
-    from heli_msgs_py.counts import counts_of_bag
+    from heli_bag.counts import counts_of_bag
 
     bag = tmp_path / "bag"
     # composed: the separate hardware graph's stale fraction varies from 5 to 97 % from run to run on this
@@ -86,7 +86,7 @@ def _last_status(bag, node: str) -> dict[str, str]:
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
 
-    from heli_msgs_py.bag import iter_messages
+    from heli_bag.storage import iter_messages
     from heli_msgs_py.interface import TOPICS
 
     last = {}
@@ -285,7 +285,7 @@ def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
     The rogue appearing while armed is also the moment Fast DDS's shared-memory port check froze the
     driver process for 333 ms, so that its HIL watchdog expired first (10 freezes of 92-341 ms in 16 runs
     of this file's separate-driver tests, 2 of them here); the graph's processes use UDP now
-    (heli_msgs_py/dds.py: none in 6 runs), and such a freeze fails this test."""
+    (heli_nodekit/dds.py: none in 6 runs), and such a freeze fails this test."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import SetBool

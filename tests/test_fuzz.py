@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, fill_joint_state, make_joint_state
-from heli_msgs_py.intra import IntraProcessBus
+from heli_nodekit.intra import IntraProcessBus
 
 T = 2_000_000
 FLOATS = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, 1e300, -1e300, 0.1, -0.1, 1e-300])

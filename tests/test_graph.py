@@ -69,7 +69,7 @@ def test_sigterm_stops_in_order_and_exits_cleanly():
 def test_composed_lockstep_equals_batch(tmp_path):
     """Composed, the loop runs over the intra-process bus and the recorder (another process) still
     gets every message over DDS."""
-    from heli_msgs_py.counts import counts_of_bag
+    from heli_bag.counts import counts_of_bag
     from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
 
     graph, batch = _graph_vs_batch(1, 1.0, composed=True, bag=tmp_path / "bag")
@@ -175,7 +175,7 @@ def test_the_plant_starts_once_every_known_reader_has_matched_it():
     from std_msgs.msg import Float64MultiArray
 
     from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, RECORD_QOS, TOPICS, read_joint_state
-    from heli_msgs_py.intra import MATCH_WAIT
+    from heli_nodekit.intra import MATCH_WAIT
     from rosutil import NodeProc
 
     probe = RosProbe("late_reader_probe", domain=BASE_DOMAIN)
@@ -298,8 +298,8 @@ def test_a_node_on_its_way_out_waits_until_its_readers_have_its_final_report():
     exit, up to ACK_WAIT, and gets the report when it runs again."""
     import sys
 
-    from heli_msgs_py.health import FINAL_KEY
-    from heli_msgs_py.runner import ACK_WAIT
+    from heli_nodekit.health import FINAL_KEY
+    from heli_nodekit.runner import ACK_WAIT
     from rosutil import NodeProc, Proc
 
     assert FINAL_KEY == "final"

@@ -127,9 +127,55 @@ def test_nothing_imports_the_cli_and_imports_run_one_way():
                 if not m.startswith("heli_bringup") and any(d.startswith("heli_bringup") for d in deps)]
 
 
+#: The packages' layers: a package imports only packages of lower layers (never sideways, never up).
+LAYERS = {"heli_msgs_py": 0, "heli_nodekit": 1, "heli_sim": 2, "heli_bag": 2, "heli_foxglove": 2,
+          "heli_control": 3, "heli_driver": 3, "heli_bringup": 4}
+NODE_PACKAGES = ("heli_msgs_py", "heli_nodekit", "heli_sim", "heli_control", "heli_driver")
+
+
+def _package_edges() -> set[tuple[str, str]]:
+    return {(m.split(".")[0], d.split(".")[0]) for m, deps in _graph().items() for d in deps
+            if m.split(".")[0] != d.split(".")[0]}
+
+
+def test_every_package_has_a_layer_and_imports_only_lower_layers():
+    assert set(LAYERS) == set(PACKAGES)
+    upward = sorted((a, b) for a, b in _package_edges() if LAYERS[b] >= LAYERS[a])
+    assert upward == [], f"imports that go sideways or up: {upward}"
+
+
+def test_the_layer_check_sees_a_wrong_way_import():
+    """heli_driver -> heli_control (what heli_driver/composed.py once did) would be refused."""
+    assert LAYERS["heli_control"] >= LAYERS["heli_driver"]
+
+
+def _requires_closure(pkg: str) -> set[str]:
+    """Every requirement ``pkg`` installs: its own and its sibling packages', transitively."""
+    seen, todo, out = set(), [pkg], set()
+    while todo:
+        p = todo.pop()
+        if p in seen:
+            continue
+        seen.add(p)
+        for r in _setup_requires(p):
+            (todo.append(r) if r in PACKAGES else out.add(r))
+            out.add(r)
+    return out
+
+
+@pytest.mark.parametrize("pkg", NODE_PACKAGES)
+def test_node_packages_install_no_observer(pkg):
+    """A node package pulls in neither the bag stack nor the Foxglove server (nor their packages)."""
+    needs = _requires_closure(pkg)
+    assert not needs & {"heli_bag", "heli_foxglove", "heli_bringup", "mcap", "foxglove-sdk", "zstandard", "lz4"}, \
+        f"{pkg} installs {sorted(needs)}"
+    _, xml_deps = _package_xml(pkg)
+    assert not xml_deps & {"heli_bag", "heli_foxglove", "python3-mcap-pip", "python3-foxglove-sdk-pip"}
+
+
 def test_heli_control_is_the_algorithm_core_and_its_nodes_only():
-    """No ROS in heli_control outside its nodes (and ``composed``, which runs them)."""
-    nodes = {"heli_control.controller_node", "heli_control.quantizer_node", "heli_control.composed"}
+    """No ROS in heli_control outside its two nodes."""
+    nodes = {"heli_control.controller_node", "heli_control.quantizer_node"}
     for name, f in _modules("heli_control").items():
         if name in nodes:
             continue

@@ -12,7 +12,7 @@ import yaml
 from mcap.reader import make_reader
 
 from conftest import BASE_DOMAIN, HELI, assert_metrics_equal
-from heli_msgs_py.bag import COUNTS_RECORD, PARAMETERS_RECORD, BagWriter, read_counts, read_info
+from heli_bag.storage import COUNTS_RECORD, PARAMETERS_RECORD, BagWriter, read_counts, read_info
 from heli_msgs_py.interface import LOOP_TOPICS, TOPICS
 from rosutil import Graph, RosProbe
 
@@ -39,8 +39,8 @@ def _diagnostics_counts(bag):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
 
-    from heli_msgs_py.bag import iter_messages
-    from heli_msgs_py.counts import PublishedCounts
+    from heli_bag.storage import iter_messages
+    from heli_nodekit.counts import PublishedCounts
 
     counts = PublishedCounts()
     for _t, _l, _p, data in iter_messages(bag, [TOPICS["diagnostics"]]):

@@ -1,4 +1,4 @@
-"""Message helpers (heli_msgs_py.interface) and the health helpers (heli_msgs_py.health) on real messages."""
+"""Message helpers (heli_msgs_py.interface) and the health helpers (heli_nodekit.health) on real messages."""
 
 import gc
 import math
@@ -8,7 +8,7 @@ import rclpy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.health import Health, Window
+from heli_nodekit.health import Health, Window
 from heli_msgs_py.interface import COMMAND, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state
 from conftest import BASE_DOMAIN
 

@@ -1,4 +1,4 @@
-"""The intra-process bus of the composed graph (heli_msgs_py.intra), on a real rclpy node."""
+"""The intra-process bus of the composed graph (heli_nodekit.intra), on a real rclpy node."""
 
 from collections import Counter
 
@@ -7,7 +7,7 @@ import rclpy
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.interface import CONTROL_QOS
-from heli_msgs_py.intra import IntraProcessBus, LoopPublisher, loop_subscription
+from heli_nodekit.intra import IntraProcessBus, LoopPublisher, loop_subscription
 from conftest import BASE_DOMAIN
 
 

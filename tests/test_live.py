@@ -1,4 +1,4 @@
-"""The live view (heli_foxglove, heli_msgs_py/live_node.py) through a real WebSocket client speaking
+"""The live view (heli_foxglove, heli_foxglove/live_node.py) through a real WebSocket client speaking
 Foxglove's protocol (subprotocol foxglove.sdk.v1: JSON text frames with an ``op``, binary message frames
 ``0x01 | subscription id u32 | log time u64 | payload``), against real nodes in their own processes."""
 
@@ -16,7 +16,7 @@ from mcap_ros2.decoder import DecoderFactory
 from websockets.sync.client import connect
 
 from conftest import BASE_DOMAIN
-from heli_msgs_py.bag import message_definition
+from heli_msgs_py.schema import message_definition
 from rosutil import Graph, NodeProc, RosProbe
 
 DOMAIN = BASE_DOMAIN + 2
@@ -282,7 +282,7 @@ def test_a_node_that_stops_answering_is_left_out_of_the_parameters_until_it_answ
     domain = BASE_DOMAIN + 1
     quant = NodeProc("heli_control.quantizer_node", domain=domain)
     ctrl = NodeProc("heli_control.controller_node", domain=domain)
-    live = NodeProc("heli_msgs_py.live_node", "-p", "port:=0", "-p", "parameter_timeout:=0.5", "-p",
+    live = NodeProc("heli_foxglove.live_node", "-p", "port:=0", "-p", "parameter_timeout:=0.5", "-p",
                     "parameter_refresh:=0.5", domain=domain)
     c = None
 
@@ -318,7 +318,7 @@ def test_a_client_that_never_reads_costs_bounded_memory_and_the_others_keep_rece
     """A client subscribed to every channel that never reads: the SDK's per-client queue (``backlog``
     messages) drops its oldest, so the bridge's memory stays flat while the others keep receiving."""
     g, port, _probe, _seen = live_graph
-    pid = next(p for p in g.children() if b"heli_msgs_py.live_node" in open(f"/proc/{p}/cmdline", "rb").read())
+    pid = next(p for p in g.children() if b"heli_foxglove.live_node" in open(f"/proc/{p}/cmdline", "rb").read())
     watcher = Client(port)
     # a small receive buffer from the start: the kernel's buffers fill in a moment, not after megabytes (a CI run
     # on a loaded machine waited 120 s when the buffer was shrunk after connecting)
@@ -381,7 +381,7 @@ def test_replay_with_live_serves_the_bag_s_topics(tmp_path):
     """``heli replay BAG --live``: the replayed measurements reach a Foxglove client, bytes as recorded."""
     from rclpy.serialization import serialize_message
 
-    from heli_msgs_py.bag import BagWriter
+    from heli_bag.storage import BagWriter
     from heli_msgs_py.interface import TOPICS, fill_joint_state, make_joint_state
     from rosutil import Proc
 
@@ -424,7 +424,7 @@ def test_the_live_view_never_arms_the_driver():
     import rclpy
     from rclpy.parameter import Parameter
 
-    from heli_msgs_py.live_node import LiveNode
+    from heli_foxglove.live_node import LiveNode
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=BASE_DOMAIN + 1)

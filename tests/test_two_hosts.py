@@ -16,7 +16,7 @@ import pytest
 
 from conftest import BASE_DOMAIN
 from heli_bringup.cli import main
-from heli_msgs_py import dds
+from heli_nodekit import dds
 from rosutil import Proc
 from test_driver import _last_status, _trace, _wait
 
@@ -152,7 +152,7 @@ def test_the_split_hardware_graph_tracks_like_one_host_and_records_every_message
     """The emulated hardware graph, driver on one host and controller + quantizer + recorder on the other:
     the constraints hold, RMS |z1| within 1.5 x the same graph on one host, and the bag has every message."""
     from heli_control.experiment import window_tag
-    from heli_msgs_py.counts import counts_of_bag
+    from heli_bag.counts import counts_of_bag
 
     # the tracking comparison is a measurement: on this 2-core machine a separate real-time graph's stale fraction
     # ranges from 5 to 97 % from run to run (issue 14), and past half the emulated body leaves its constraints (or

@@ -10,6 +10,9 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>heli_msgs_py</exec_depend>
+  <exec_depend>heli_foxglove</exec_depend>
+  <exec_depend>heli_bag</exec_depend>
+  <exec_depend>heli_nodekit</exec_depend>
   <exec_depend>heli_sim</exec_depend>
   <exec_depend>heli_control</exec_depend>
   <exec_depend>heli_driver</exec_depend>

@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "numba", "matplotlib", "heli_msgs_py", "heli_sim"],
+    install_requires=["setuptools", "numpy", "numba", "matplotlib", "heli_msgs_py", "heli_sim", "heli_nodekit"],
     zip_safe=True,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",
@@ -20,7 +20,7 @@ setup(
         "console_scripts": [
             "heli_controller = heli_control.controller_node:main",
             "heli_quantizer = heli_control.quantizer_node:main",
-            "heli_composed = heli_control.composed:main",
+            "heli_composed = heli_bringup.composed.sim:main",
         ],
     },
 )

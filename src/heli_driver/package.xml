@@ -9,8 +9,8 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>heli_msgs_py</exec_depend>
+  <exec_depend>heli_nodekit</exec_depend>
   <exec_depend>heli_sim</exec_depend>
-  <exec_depend>heli_control</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 

@@ -10,17 +10,15 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "mcap", "PyYAML", "foxglove-sdk", "zstandard", "lz4"],
-    package_data={package_name: ["*.xml"]},
+    install_requires=["setuptools", "numpy", "PyYAML"],
     zip_safe=False,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",
-    description="The graph's interface for the Aero 2 IRLC project: topic names, QoS, joint names, array layouts, bag schema helpers.",
+    description="The graph's message contract for the Aero 2 IRLC project: topic names, types, QoS, joint names, "
+                "array layouts, stamps, ros2msg schema text.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "heli_recorder = heli_msgs_py.recorder_node:main",
-            "heli_foxglove = heli_msgs_py.live_node:main",
         ],
     },
 )

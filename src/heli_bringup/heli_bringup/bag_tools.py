@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from heli_msgs_py.bag import BagError, read_parameters
+from heli_bag.storage import BagError, read_parameters
 
 __all__ = ["report", "Report", "GapsError", "rerun", "parameter_timeline", "rerun_values", "RerunResult",
            "recorded_config", "non_defaults", "CONTROLLER_NODE"]
@@ -179,7 +179,7 @@ def parameter_timeline(bag: Path) -> list[tuple[int, dict]]:
     from std_msgs.msg import Float64MultiArray
 
     from heli_control.controller_node import controller_specs
-    from heli_msgs_py.bag import iter_messages
+    from heli_bag.storage import iter_messages
     from heli_msgs_py.interface import APPLIED, TOPICS
 
     names = {spec.name for spec in controller_specs()}

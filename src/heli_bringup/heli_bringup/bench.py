@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from heli_msgs_py import dds
+from heli_nodekit import dds
 
 from .procs import stop_process
 
@@ -217,7 +217,7 @@ def _controllers(duration: float) -> dict:
 
 def _recorder(duration: float, lockstep: bool = False, composed: bool = False, sets: tuple[str, ...] = (),
               hardware: bool = False, rt: bool = False) -> dict:
-    from heli_msgs_py.counts import counts_of_bag
+    from heli_bag.counts import counts_of_bag
 
     with tempfile.TemporaryDirectory(prefix="heli-bench-") as tmp:
         bag = str(Path(tmp) / "bag")
@@ -233,7 +233,7 @@ def _split(duration: float) -> dict:
     veth pair): heli_driver on one, heli_controller + heli_quantizer + heli_recorder on the other, subnet
     discovery; the figures are the driver's last /diagnostics in the bag.  Skipped (with the reason)
     where namespaces cannot be made."""
-    from heli_msgs_py.counts import counts_of_bag, last_statuses
+    from heli_bag.counts import counts_of_bag, last_statuses
 
     from .netns import VethPair, unavailable
 
@@ -294,7 +294,7 @@ def _per_minute(bag: Path) -> tuple[list[dict], list[int]]:
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
 
-    from heli_msgs_py.bag import chunk_sizes, iter_messages
+    from heli_bag.storage import chunk_sizes, iter_messages
     from heli_msgs_py.interface import NODE_NAMES, TOPICS
 
     ends: dict[int, tuple[int, int]] = {}  # minute -> (fresh, stale) at its last report
@@ -324,7 +324,7 @@ def soak(minutes: float) -> dict:
     """``heli bench --soak MINUTES``: the composed emulated hardware graph with the recorder for
     ``minutes`` of armed time: freshness per minute, every process's RSS when the graph was up and at
     the end, bag bytes per minute, messages lost."""
-    from heli_msgs_py.counts import counts_of_bag
+    from heli_bag.counts import counts_of_bag
 
     with tempfile.TemporaryDirectory(prefix="heli-soak-") as tmp:
         bag = Path(tmp) / "bag"

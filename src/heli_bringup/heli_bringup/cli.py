@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from heli_control.controllers import CONTROLLERS
-from heli_msgs_py import dds
+from heli_nodekit import dds
 from heli_sim.model import PRESETS, VOLTAGE_LIMIT
 from heli_sim.sensor import SENSORS
 
@@ -147,7 +147,7 @@ def window(text: str) -> tuple[float, float | None]:
 # -- verbs -----------------------------------------------------------------------------------
 def _bag(path: str) -> Path:
     """A bag named on the command line, its metadata.yaml rebuilt first if that is all that is wrong."""
-    from heli_msgs_py.bag import check_metadata
+    from heli_bag.storage import check_metadata
 
     note = check_metadata(Path(path))
     if note:
@@ -360,8 +360,8 @@ def cmd_replay(args) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from heli_msgs_py.bag import read_info
-    from heli_msgs_py.player import PlayOptions, play
+    from heli_bag.storage import read_info
+    from heli_bag.player import PlayOptions, play
 
     opt = PlayOptions(rate=args.rate, topics=args.topics, loop=args.loop, clock=args.clock,
                       wait_for_subscribers=args.wait_for_subscribers)
@@ -414,8 +414,8 @@ def _when(ns: int) -> str:
 
 
 def cmd_bag_info(args) -> int:
-    from heli_msgs_py.bag import read_counts, read_info, read_parameters
-    from heli_msgs_py.counts import counts_of_bag
+    from heli_bag.storage import read_counts, read_info, read_parameters
+    from heli_bag.counts import counts_of_bag
 
     from .bag_tools import non_defaults
 
@@ -454,7 +454,7 @@ def cmd_bag_info(args) -> int:
 
 
 def cmd_bag_recover(args) -> int:
-    from heli_msgs_py.bag import recover
+    from heli_bag.storage import recover
 
     path, n = recover(Path(args.bag))
     print(f"heli: recovered {n} messages into {path} (original kept as {path.name}.orig); metadata.yaml rewritten")
@@ -893,7 +893,7 @@ def main(argv=None) -> int:
 
 
 def _main(argv) -> int:
-    from heli_msgs_py.bag import BagError
+    from heli_bag.storage import BagError
 
     from .paths import ConfigNotFound
     from .services import ServiceError

@@ -3,7 +3,7 @@
 Measurements, references, commands, quantized commands and controller internals
 are joined on the measurement stamp every command carries (heli_msgs_py.interface).
 The scenario (case, preset, rates, gains, reference, quantizer) comes from the
-parameter snapshot the recorder stores in the bag (heli_msgs_py.bag).
+parameter snapshot the recorder stores in the bag (heli_bag.storage).
 """
 
 from __future__ import annotations
@@ -15,8 +15,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.bag import BagError, iter_messages, read_parameters
-from heli_msgs_py.counts import counts_of_bag, missing
+from heli_bag.storage import BagError, iter_messages, read_parameters
+from heli_bag.counts import counts_of_bag
+from heli_nodekit.counts import missing
 from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, InvalidMessage, read_joint_state
 
 from heli_control.experiment import Scenario, Trajectory

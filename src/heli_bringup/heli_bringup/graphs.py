@@ -45,12 +45,12 @@ HARDWARE_GRAPH = (
 )
 GRAPHS = {"sim": SIM_GRAPH, "hardware": HARDWARE_GRAPH}
 #: Each graph's three nodes in one process (``--composed``).
-COMPOSED_MODULES = {"sim": "heli_control.composed", "hardware": "heli_driver.composed"}
+COMPOSED_MODULES = {"sim": "heli_bringup.composed.sim", "hardware": "heli_bringup.composed.hardware"}
 #: The recorder: started first (so it hears every node from its first message), stopped last.
-RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_msgs_py.recorder_node", (), (),
-                   "heli_msgs_py.recorder_node:recorder_specs")
+RECORDER = NodeDef(NODE_NAMES["recorder"], "heli_bag.recorder_node", (), (),
+                   "heli_bag.recorder_node:recorder_specs")
 #: The live view (run --live): Foxglove's WebSocket protocol, its own process like the recorder.
-LIVE = NodeDef(NODE_NAMES["live"], "heli_msgs_py.live_node", (), (), "heli_msgs_py.live_node:live_specs")
+LIVE = NodeDef(NODE_NAMES["live"], "heli_foxglove.live_node", (), (), "heli_foxglove.live_node:live_specs")
 #: Seconds between "graph up" and arming the driver (run hardware --arm / --emulated).
 ARM_SETTLE = 1.0
 #: The first arming on a new rig (run hardware --hold): regulation to pitch = yaw = 0, no reference to follow;

@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from heli_driver.loop import EXIT_TRIPPED
-from heli_msgs_py import dds
+from heli_nodekit import dds
 from heli_msgs_py.interface import NODE_NAMES, parse_expected
-from heli_msgs_py.recorder_node import EXIT_IO, READER_NODE
-from heli_msgs_py.runner import EXIT_STARTUP
+from heli_bag.recorder_node import EXIT_IO, READER_NODE
+from heli_nodekit.runner import EXIT_STARTUP
 
 from .graphs import ARM_SETTLE, COMPOSED_MODULES, GRAPHS, LIVE, RECORDER, expected_publishers, node_names
 from .paths import config_dir
@@ -93,7 +93,7 @@ class Child:
 
     def stop(self) -> int | None:
         """SIGTERM, then SIGKILL; returns the exit code.  A running node takes SIGTERM as Ctrl-C (it stops
-        cleanly: heli_msgs_py.runner); one still importing dies of it quietly, without a traceback."""
+        cleanly: heli_nodekit.runner); one still importing dies of it quietly, without a traceback."""
         if self.proc is None:
             return None
         code = stop_process(self.proc, signal.SIGTERM, self.grace)
@@ -150,10 +150,10 @@ SILENCE_WARNING = 3.0
 
 
 def check_free_space(bag: Path, opt: RunOptions) -> None:
-    """Refuse a recording the disk cannot hold (heli_msgs_py.bag.bytes_needed: twice the measured rate)."""
+    """Refuse a recording the disk cannot hold (heli_bag.storage.bytes_needed: twice the measured rate)."""
     import shutil
 
-    from heli_msgs_py.bag import bytes_needed
+    from heli_bag.storage import bytes_needed
 
     where = next(p for p in [bag, *bag.parents] if p.exists())
     free = shutil.disk_usage(where).free
@@ -462,7 +462,7 @@ class Monitor:
         """What in the domain is not this run's: nodes called ``names`` (before the start: every
         such node is another graph's), and publishers on the loop topics other than ``expected``'s
         (``{topic: node}``; None before the start: any publisher there)."""
-        from heli_msgs_py.guard import UNKNOWN
+        from heli_nodekit.guard import UNKNOWN
         from heli_msgs_py.interface import LOOP_PUBLISHERS, TOPICS
 
         found = []
@@ -600,7 +600,7 @@ class OtherSide:
         return None
 
     def _plant_left(self, lead: str) -> int:
-        from heli_msgs_py.counts import FINAL_KEY
+        from heli_nodekit.counts import FINAL_KEY
 
         last = self.monitor.status.get(self.plant, {})
         if last.get("trip", "-") != "-":
@@ -786,8 +786,8 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
 
 def check_recording(bag: Path) -> int:
     """After a run: did the bag get everything the nodes published?  Prints the loss, per topic."""
-    from heli_msgs_py.bag import read_counts
-    from heli_msgs_py.counts import missing
+    from heli_bag.storage import read_counts
+    from heli_nodekit.counts import missing
 
     if not (bag / "metadata.yaml").is_file():
         return 0  # no complete bag: said by the caller

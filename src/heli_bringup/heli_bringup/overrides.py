@@ -15,7 +15,7 @@ from pathlib import Path
 import yaml
 
 from heli_msgs_py.interface import NODE_NAMES
-from heli_msgs_py.peers import VOLTAGE_LIMITS
+from heli_nodekit.peers import VOLTAGE_LIMITS
 
 __all__ = ["parse_value", "resolve", "check_limits", "EXTRA_PARAMETERS"]
 
@@ -115,7 +115,7 @@ def _apply_file(path: Path, apply, only: set | None, strict: bool) -> None:
 
 
 def check_limits(values: dict[str, dict]) -> None:
-    """The voltage limits along the loop in order (heli_msgs_py.peers.VOLTAGE_LIMITS)."""
+    """The voltage limits along the loop in order (heli_nodekit.peers.VOLTAGE_LIMITS)."""
     chain = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS if NODE_NAMES[r] in values]
     for (a, pa), (b, pb) in zip(chain, chain[1:]):
         va, vb = float(values[a][pa]), float(values[b][pb])

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from heli_msgs_py import dds
+from heli_nodekit import dds
 
 __all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES", "graph_nodes", "NodeStatus",
            "StatusWatcher"]
@@ -150,7 +150,7 @@ class ServiceClient:
         from rcl_interfaces.srv import GetParameters
 
         from heli_msgs_py.interface import NODE_NAMES, parse_expected
-        from heli_msgs_py.peers import VOLTAGE_LIMITS
+        from heli_nodekit.peers import VOLTAGE_LIMITS
 
         everyone = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS]
         clients = {n: self.node.create_client(GetParameters, f"/{n}/get_parameters") for n, _ in everyone}
@@ -206,10 +206,10 @@ class ServiceClient:
 
 def graph_nodes(seconds: float, domain: int | None = None) -> list[tuple[str, str]]:
     """``[(node, host)]``: every node discovered in the domain within ``seconds``, with the host its
-    /diagnostics name (heli_msgs_py.health ``HOST_KEY``; "" for a node that publishes none)."""
+    /diagnostics name (heli_nodekit.health ``HOST_KEY``; "" for a node that publishes none)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from heli_msgs_py.health import HOST_KEY
+    from heli_nodekit.health import HOST_KEY
     from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
 
     hosts: dict[str, str] = {}

@@ -37,7 +37,7 @@ from heli_control.controllers import CONTROLLERS
 from heli_control.experiment import Scenario
 from heli_control.quantizer import DELTA, U_MIN
 from heli_msgs_py.interface import NODE_NAMES
-from heli_msgs_py.params import ParamSpec
+from heli_nodekit.params import ParamSpec
 from heli_sim.model import VOLTAGE_LIMIT
 
 __all__ = ["SCENARIO_SPECS", "Axis", "Sweep", "parse_axis", "jobs_of", "run_job", "run_sweep", "summary",

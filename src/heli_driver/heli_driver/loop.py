@@ -32,7 +32,7 @@ from typing import Callable
 
 import numpy as np
 
-from heli_msgs_py.stats import Window
+from heli_nodekit.stats import Window
 
 from . import safety
 from .board import LED, Aero2Board, BoardError, DifferenceVelocity, SampleClock, WatchdogExpired

@@ -1,4 +1,4 @@
-"""The graph's interface: topic names, QoS, joint names and array layouts (one home for each)."""
+"""The graph's message contract: topic names, types, QoS, joint names, array layouts, stamps, schema text."""
 
 #: Joint names of /heli/joint_states, in state order.
 JOINT_NAMES = ("pitch", "yaw")

@@ -35,13 +35,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.guard import PublisherGuard, expected_spec
-from heli_msgs_py.health import Health, Window
-from heli_msgs_py.intra import LoopPublisher, MatchHold, loop_subscription
+from heli_nodekit.guard import PublisherGuard, expected_spec
+from heli_nodekit.health import Health, Window
+from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
 from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, PROGRESS, QUANTIZED, TOPICS,
                                     fill_joint_state, make_joint_state, stamp_from_ns)
-from heli_msgs_py.params import ParamSpec, declare
-from heli_msgs_py.runner import main_for
+from heli_nodekit.params import ParamSpec, declare
+from heli_nodekit.runner import main_for
 
 from .model import CASE_UNCERTAINTY, PRESETS, VOLTAGE_LIMIT, make_plant, rk4_step
 from .sensor import SENSORS, Sensor, sensor_model

@@ -10,7 +10,7 @@ from collections import Counter
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from .counts import FINAL_KEY
-from .interface import DIAGNOSTICS_QOS, TOPICS, InvalidMessage
+from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS, InvalidMessage
 from .stats import Window
 
 __all__ = ["Health", "Window", "HOST_KEY"]
@@ -34,8 +34,8 @@ class Health:
         self._pending = False
         self._answered_at = -1.0
         self.gc_ms = 0.0  # the last garbage collection's duration
-        #: set on the way out (heli_msgs_py.runner): the reports from then on are marked final, so a
-        #: recorder knows the counts will not grow (heli_msgs_py.counts)
+        #: set on the way out (heli_nodekit.runner): the reports from then on are marked final, so a
+        #: recorder knows the counts will not grow (heli_nodekit.counts)
         self.closing = False
 
     def periodic(self, period: float, report, clock=None, in_slack: bool = True) -> None:

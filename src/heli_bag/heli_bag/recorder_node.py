@@ -1,4 +1,4 @@
-"""heli_recorder: records the graph's topics into a rosbag2-compatible MCAP bag (heli_msgs_py.bag).
+"""heli_recorder: records the graph's topics into a rosbag2-compatible MCAP bag (heli_bag.storage).
 
 Messages are taken serialized and go to the bag undecoded.  The hot path avoids the executor:
 the subscriptions belong to a second node, ``heli_recorder_reader``, that no executor spins, and a
@@ -21,7 +21,7 @@ Nothing lost, nothing silent: every topic is read keep-all (the loop's writers a
 too: heli_msgs_py.interface), the recorder publishes its progress (/heli/recorder/progress,
 every 50 measurements) for a lockstep plant to wait on, and on the way out it keeps
 receiving until it holds what every node reports it published (their final /diagnostics;
-heli_msgs_py.counts), for at most ``drain_timeout`` s.  It stores those counts in the bag
+heli_nodekit.counts), for at most ``drain_timeout`` s.  It stores those counts in the bag
 (MCAP metadata ``heli_recording``: per topic "published recorded") and logs any loss.
 """
 
@@ -43,13 +43,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
-from .bag import COUNTS_RECORD, INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
-from .counts import PublishedCounts, missing
-from .health import Health
-from .interface import (CONTROL_QOS, LOOP_TOPICS, NODE_NAMES, PROGRESS, RECORD_QOS, TOPIC_TYPES, TOPICS,
+from .storage import COUNTS_RECORD, INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
+from heli_nodekit.counts import PublishedCounts, missing
+from heli_nodekit.health import Health
+from heli_msgs_py.interface import (CONTROL_QOS, LOOP_TOPICS, NODE_NAMES, PROGRESS, RECORD_QOS, TOPIC_TYPES, TOPICS,
                         leading_stamp, message_class, take_all)
-from .params import ParamSpec, declare
-from .runner import StartupError, main_for
+from heli_nodekit.params import ParamSpec, declare
+from heli_nodekit.runner import StartupError, main_for
 
 __all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main", "EXIT_IO"]
 
@@ -126,7 +126,7 @@ class RecorderNode(Node):
         self.health = Health(self)
         own = TOPICS["recorder_progress"]
         names = [t.strip() for t in p["topics"].split(",") if t.strip()] or [t for t in TOPICS.values() if t != own]
-        self.drain_seconds = p["drain_timeout"]  # heli_msgs_py.runner: drained() is asked until then
+        self.drain_seconds = p["drain_timeout"]  # heli_nodekit.runner: drained() is asked until then
         self._stopped_at = None
         self.counts = PublishedCounts()
         self._progress = PROGRESS.make()

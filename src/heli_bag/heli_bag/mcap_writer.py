@@ -3,7 +3,7 @@
 The ``mcap`` library's :class:`mcap.writer.Writer` builds a ``Message`` dataclass per message and
 writes its fields one ``struct.pack`` and one ``BytesIO.write`` at a time: 11.4 us a message here,
 a third of the recorder's own work at 2500 messages/s (issue 14).  This writer produces the same
-file layout for what :class:`heli_msgs_py.bag.BagWriter` needs (MCAP spec, mcap.dev/spec):
+file layout for what :class:`heli_bag.storage.BagWriter` needs (MCAP spec, mcap.dev/spec):
 
 - magic, Header; Schema and Channel records in the data section, outside the chunks (as mcap's
   C++ writer does, which rosbag2 uses), so every chunk reads with the schemas before it;

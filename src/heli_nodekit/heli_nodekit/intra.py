@@ -1,7 +1,7 @@
 """The loop's publishers and subscriptions, with intra-process delivery when nodes are composed.
 
 Separate processes: plain rclpy publishers and subscriptions.  Composed (all nodes in one
-process, :func:`heli_msgs_py.runner.run_nodes` with a bus): a loop message goes from publisher
+process, :func:`heli_nodekit.runner.run_nodes` with a bus): a loop message goes from publisher
 to the subscribing callbacks of the same process as the Python object, without DDS — what
 rclcpp's intra-process communication does for C++ components — and the executor's loop
 delivers it (:meth:`IntraProcessBus.drain`) right after the callback that published it.

@@ -76,7 +76,7 @@ class LimitChain:
     """The live rule of one node's voltage limit against the others' (``role``: a key of NODE_NAMES)."""
 
     def __init__(self, node, role: str):
-        from .interface import NODE_NAMES
+        from heli_msgs_py.interface import NODE_NAMES
 
         self.chain = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS]
         self.index = [r for r, _ in VOLTAGE_LIMITS].index(role)
@@ -85,7 +85,7 @@ class LimitChain:
 
     def rule(self, old: dict, new: dict) -> None:
         """Refuse a change of this node's limit that would put it above a later one or below an earlier one."""
-        from .interface import parse_expected
+        from heli_msgs_py.interface import parse_expected
         from .params import ParamError
 
         mine = new[self.param]

@@ -1,18 +1,17 @@
 """The sim graph composed in one process (one EventsExecutor): heli_sim, heli_controller, heli_quantizer.
 
-The loop's messages between them go through an intra-process bus (heli_msgs_py.intra), and over
+The loop's messages between them go through an intra-process bus (heli_nodekit.intra), and over
 DDS to every observer outside the process.
 """
 
 import sys
 from functools import partial
 
-from heli_msgs_py.intra import IntraProcessBus
-from heli_msgs_py.runner import run_nodes
+from heli_control.controller_node import ControllerNode
+from heli_control.quantizer_node import QuantizerNode
+from heli_nodekit.intra import IntraProcessBus
+from heli_nodekit.runner import run_nodes
 from heli_sim.sim_node import SimNode
-
-from .controller_node import ControllerNode
-from .quantizer_node import QuantizerNode
 
 
 def main(args=None):

@@ -32,9 +32,11 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from heli_msgs_py.schema import SchemaError, message_definition, qos_yaml, type_hash
+
 from .mcap_writer import COMPRESSIONS, ChunkedWriter
 
-__all__ = ["BagWriter", "BagError", "message_definition", "type_hash", "qos_yaml", "BagInfo", "read_info",
+__all__ = ["BagWriter", "BagError", "BagInfo", "read_info",
            "iter_messages", "chunk_sizes", "read_parameters", "read_counts", "recover", "check_metadata", "bytes_needed", "mcap_path",
            "INFINITE_DURATION", "PARAMETERS_RECORD", "COUNTS_RECORD"]
 
@@ -43,7 +45,7 @@ ROSBAG2_VERSION = 9
 INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 #: MCAP metadata record names: the nodes' parameters at the start of the run.
 PARAMETERS_RECORD = "heli_parameters"
-#: ... and the recorder's own count at the end: per topic "published recorded" (heli_msgs_py.counts).
+#: ... and the recorder's own count at the end: per topic "published recorded" (heli_nodekit.counts).
 COUNTS_RECORD = "heli_recording"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 DEFAULT_CHUNK_SIZE = 1024 * 768  # rosbag2's (mcap cpp DefaultChunkSize)
@@ -56,86 +58,10 @@ def bytes_needed(seconds: float, rate_hz: float = 500.0, compression: str = "zst
     """Free space a recording of ``seconds`` of plant time should find: twice the measured size, plus 16 MiB."""
     per_s = BYTES_PER_PLANT_SECOND * rate_hz / 500.0 * (1.0 if compression == "zstd" else 4.0)
     return int(2 * per_s * seconds) + 16 * 1024 * 1024
-_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-               "uint32", "int64", "uint64", "string", "wstring"}
-_DELIMITER = "=" * 80
 
 
 class BagError(RuntimeError):
     """A bag that cannot be written or read as asked."""
-
-
-# -- schemas ---------------------------------------------------------------------------------
-def _share_dirs() -> list[Path]:
-    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p] + [sys.prefix]
-    return [Path(p) / "share" for p in prefixes]
-
-
-def _interface_file(pkg: str, name: str, suffix: str) -> Path:
-    for share in _share_dirs():
-        path = share / pkg / "msg" / f"{name}{suffix}"
-        if path.is_file():
-            return path
-    raise BagError(f"no {pkg}/msg/{name}{suffix} under {', '.join(map(str, _share_dirs()))}")
-
-
-def _split(type_name: str) -> tuple[str, str]:
-    parts = type_name.split("/")
-    if len(parts) == 3 and parts[1] == "msg":
-        return parts[0], parts[2]
-    if len(parts) == 2:
-        return parts[0], parts[1]
-    raise BagError(f"not a message type name: {type_name!r} (want pkg/msg/Type)")
-
-
-def _dependencies(pkg: str, text: str) -> list[str]:
-    """Non-primitive field types of a .msg text as ``pkg/Type``, sorted (rosbag2 keeps a std::set)."""
-    deps = set()
-    for line in text.splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        typ = line.split()[0]  # constants and defaults only follow primitive types
-        typ = re.sub(r"\[.*\]$", "", typ)
-        typ = re.sub(r"<=\d+$", "", typ)
-        if typ in _PRIMITIVES:
-            continue
-        deps.add(typ if "/" in typ else f"{pkg}/{typ}")
-    return sorted(deps)
-
-
-def message_definition(type_name: str) -> str:
-    """The full ``ros2msg`` schema text rosbag2 writes for ``type_name``: the type's .msg file, then
-    each dependency once, depth-first, as ``=`` * 80, ``MSG: pkg/Type`` and its .msg text."""
-    seen: set[str] = set()
-
-    def text_of(pkg: str, name: str) -> str:
-        text = _interface_file(pkg, name, ".msg").read_text()
-        out = text
-        for dep in _dependencies(pkg, text):
-            if dep in seen:
-                continue
-            seen.add(dep)
-            dpkg, dname = _split(dep)
-            out += f"\n{_DELIMITER}\nMSG: {dep}\n" + text_of(dpkg, dname)
-        return out
-
-    return text_of(*_split(type_name))
-
-
-def type_hash(type_name: str) -> str:
-    """``RIHS01_<sha256>`` of ``type_name``, from the type description installed next to its .msg."""
-    pkg, name = _split(type_name)
-    doc = json.loads(_interface_file(pkg, name, ".json").read_text())
-    for h in doc.get("type_hashes", []):
-        if h.get("type_name") == f"{pkg}/msg/{name}":
-            return h["hash_string"]
-    return ""
-
-
-def qos_yaml(profiles: list[dict]) -> str:
-    """``offered_qos_profiles`` as rosbag2 (version 9) writes it in an MCAP channel: a YAML string."""
-    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=None).rstrip("\n") if profiles else "[]"
 
 
 # -- writing ---------------------------------------------------------------------------------
@@ -176,7 +102,7 @@ class BagWriter:
         self.path = mcap_path(self.bag_dir)
         self._file = open(self.path, "wb")
         self._mcap = ChunkedWriter(self._file, chunk_size=self.chunk_size, compression=self.compression)
-        self._mcap.start(profile="ros2", library="heli_msgs_py")
+        self._mcap.start(profile="ros2", library="heli_bag")
         self._schemas: dict[str, int] = {}
         self._closed = False
 
@@ -184,10 +110,12 @@ class BagWriter:
         """Register a topic (schema once per type); returns the handle for :meth:`write`."""
         if name in self.topics:
             return self.topics[name]
+        try:
+            text, h = message_definition(type_name), type_hash(type_name)
+        except SchemaError as e:
+            raise BagError(str(e)) from e
         if type_name not in self._schemas:
-            self._schemas[type_name] = self._mcap.register_schema(
-                type_name, "ros2msg", message_definition(type_name).encode())
-        h = type_hash(type_name)
+            self._schemas[type_name] = self._mcap.register_schema(type_name, "ros2msg", text.encode())
         channel = self._mcap.register_channel(name, "cdr", self._schemas[type_name],
                                               {"offered_qos_profiles": qos_yaml(qos), "topic_type_hash": h})
         self.topics[name] = _Topic(name, type_name, qos, h, channel)
@@ -460,7 +388,7 @@ def recover(bag: Path) -> tuple[Path, int]:
     counts: dict[int, int] = {}
     with open(tmp, "wb") as out:
         w = ChunkedWriter(out)
-        w.start(profile="ros2", library="heli_msgs_py recover")
+        w.start(profile="ros2", library="heli_bag recover")
         sid = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in schemas.values()}
         cid = {c.id: w.register_channel(c.topic, c.message_encoding, sid.get(c.schema_id, 0), dict(c.metadata))
                for c in channels.values()}

@@ -73,7 +73,7 @@ def _executor(kind: str):
 def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
     """Create the nodes, spin them in one executor until SIGINT/SIGTERM or until a node that has a
     ``finished`` attribute reports it, then clean up.  Returns the exit code (a node may set
-    ``exit_code``).  With an :class:`~heli_msgs_py.intra.IntraProcessBus` (composed nodes), the
+    ``exit_code``).  With an :class:`~heli_nodekit.intra.IntraProcessBus` (composed nodes), the
     loop delivers the bus's messages after every executor callback."""
     dds.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []

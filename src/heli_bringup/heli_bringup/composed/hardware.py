@@ -3,7 +3,7 @@
 Three nodes (each with its own name, parameters, services and /diagnostics, as in separate
 processes) and one executor for their parameters, services and timers.  The loop does not go
 through the executor: the driver's board loop thread publishes the measurement on a threaded
-intra-process bus (heli_msgs_py.intra) and drains it at once, so the controller and the quantizer
+intra-process bus (heli_nodekit.intra) and drains it at once, so the controller and the quantizer
 answer on that thread and the command is back before the loop waits for it — read, control,
 quantize, write in one thread, as ros2_control runs a hardware interface.  Observers outside the
 process (recorder, ros2 topic echo, Foxglove) get every loop message over DDS.
@@ -18,10 +18,9 @@ from functools import partial
 
 from heli_control.controller_node import ControllerNode
 from heli_control.quantizer_node import QuantizerNode
-from heli_msgs_py.intra import IntraProcessBus
-from heli_msgs_py.runner import run_nodes
-
-from .driver_node import DriverNode
+from heli_nodekit.intra import IntraProcessBus
+from heli_driver.driver_node import DriverNode
+from heli_nodekit.runner import run_nodes
 
 
 def main(args=None):

@@ -1,7 +1,7 @@
 """heli_foxglove: the running graph on Foxglove's WebSocket protocol (``foxglove-sdk``), for a live view.
 
 Its own process, like the recorder; it only subscribes and calls the nodes' standard parameter services,
-so it never publishes on a loop topic (heli_msgs_py.guard sees nothing foreign).
+so it never publishes on a loop topic (heli_nodekit.guard sees nothing foreign).
 
 - **Channels**: every graph topic (``interface.TOPICS``) that has a publisher is advertised as a channel
   with ``cdr`` message encoding and a ``ros2msg`` schema -- the definition text the recorder writes
@@ -41,11 +41,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from .bag import message_definition
-from .health import Health
-from .interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
-from .params import ParamSpec, declare
-from .runner import main_for
+from heli_msgs_py.schema import message_definition
+from heli_nodekit.health import Health
+from heli_msgs_py.interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
+from heli_nodekit.params import ParamSpec, declare
+from heli_nodekit.runner import main_for
 
 __all__ = ["LiveNode", "live_specs", "main", "to_ros_value"]
 

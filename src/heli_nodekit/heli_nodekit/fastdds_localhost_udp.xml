@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST without Fast DDS's shared-memory transport (heli_msgs_py/dds.py
+<!-- ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST without Fast DDS's shared-memory transport (heli_nodekit/dds.py
      says why): UDPv4 on the loopback interface only, discovery by unicast to 127.0.0.1, the same range of
      participants per host (32) as rmw_fastrtps's own LOCALHOST setting. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">

@@ -1,7 +1,7 @@
 """Was anything lost?  The publishers' own counts against a recording's: the one home of that check.
 
 Every node counts what it publishes per topic and reports it in /diagnostics as
-``published[<topic>]`` (heli_msgs_py.health), its last report on the way out marked
+``published[<topic>]`` (heli_nodekit.health), its last report on the way out marked
 ``final``.  :class:`PublishedCounts` collects those reports — live in the recorder, or
 from the /diagnostics messages of a bag — and compares them with the messages recorded per
 topic.  /diagnostics itself is compared per node (``/diagnostics <node>``: the node's
@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from collections import Counter
 
-from .interface import NODE_NAMES, TOPICS
+from heli_msgs_py.interface import NODE_NAMES, TOPICS
 
-__all__ = ["PublishedCounts", "missing", "counts_of_bag", "last_statuses", "FINAL_KEY"]
+__all__ = ["PublishedCounts", "missing", "FINAL_KEY"]
 
 #: The key a node's last /diagnostics report carries (value "true").
 FINAL_KEY = "final"
@@ -68,34 +68,3 @@ class PublishedCounts:
 def missing(rows: dict[str, tuple[int, int]]) -> dict[str, int]:
     """``{topic: messages published but not recorded}``, for the topics that lost any."""
     return {t: p - r for t, (p, r) in rows.items() if p > r}
-
-
-def counts_of_bag(bag) -> dict[str, tuple[int, int]]:
-    """``{topic: (published, recorded)}`` of a bag: the recorder's own count (heli_msgs_py.bag
-    ``COUNTS_RECORD``), or for a bag without it the nodes' last /diagnostics reports in the bag."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-
-    from .bag import iter_messages, read_counts, read_info
-
-    own = read_counts(bag)
-    if own is not None:
-        return own
-    counts = PublishedCounts()
-    for _t, _l, _p, data in iter_messages(bag, [_DIAG]):
-        counts.add_array(deserialize_message(data, DiagnosticArray))
-    return counts.compare({t["name"]: t["count"] for t in read_info(bag).topics})
-
-
-def last_statuses(bag) -> dict[str, dict[str, str]]:
-    """Every node's last /diagnostics status in ``bag``: ``{node: {key: value}}``."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-
-    from .bag import iter_messages
-
-    last: dict[str, dict[str, str]] = {}
-    for _t, _l, _p, data in iter_messages(bag, [_DIAG]):
-        for st in deserialize_message(data, DiagnosticArray).status:
-            last[st.name] = {kv.key: kv.value for kv in st.values}
-    return last

@@ -1,0 +1,1 @@
+"""Composition: each graph's loop nodes in one process (``heli run ... --composed``)."""

@@ -1,0 +1,1 @@
+"""The live view: the graph on Foxglove's WebSocket protocol."""
