@@ -78,8 +78,8 @@ def test_the_writer_s_indexes_point_at_its_records(tmp_path):
     import io
 
     import zstandard
-    from mcap.records import Chunk, ChunkIndex, Message, MessageIndex, Statistics, SummaryOffset
     from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk, ChunkIndex, Message, MessageIndex, Statistics, SummaryOffset
     from mcap.stream_reader import StreamReader
 
     w = BagWriter(tmp_path / "b", chunk_size=4096)
@@ -317,10 +317,10 @@ def test_bag_info_lists_topics_and_counts(lockstep_bag):
 def test_replay_delivers_same_messages_in_order(lockstep_bag):
     """Replay at rate 2 into a subscriber in another process: same bytes, same order, and the player's
     own account of how late it sent (no wall-clock figure is asserted: a loaded machine may stall)."""
-    from rosutil import RosProbe
     from sensor_msgs.msg import JointState
 
     from heli_msgs_py.interface import MONITOR_QOS
+    from rosutil import RosProbe
 
     topic = TOPICS["joint_states"]
     want = [data for _t, _log, _p, data in iter_messages(lockstep_bag, [topic])][:1500]  # 3 s of bag time
@@ -365,9 +365,8 @@ class VirtualClock:
 def test_replay_sends_each_message_at_its_recorded_time_over_rate(lockstep_bag, rate):
     """The schedule, measured on the player's own (virtual) clock: message k of the pass goes out exactly
     (log_k - log_0) / rate after the start, never before, in order, through real publishers."""
-    from rosutil import RosProbe
-
     from heli_bag.player import PlayOptions, play
+    from rosutil import RosProbe
 
     topic = TOPICS["joint_states"]
     recorded = [(log, data) for _t, log, _p, data in iter_messages(lockstep_bag, [topic])]
@@ -439,10 +438,11 @@ def test_realtime_recording_then_sigkill_recovers_every_flushed_message(tmp_path
     _path, n = recover(bag)
     info = read_info(bag)
     assert n == info.message_count > 0
-    from heli_bringup.from_messages import messages_from_bag
-    from heli_msgs_py.interface import read_joint_state
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
+
+    from heli_bringup.from_messages import messages_from_bag
+    from heli_msgs_py.interface import read_joint_state
 
     # a measurement resent at the start (its first answer came after resend_timeout: a loaded machine) is
     # recorded twice; the steps are the distinct stamps
@@ -580,10 +580,11 @@ def test_recording_onto_a_full_disk_stops_the_graph_with_what_is_safe(tmp_path):
     assert "no complete bag in" in out and "heli bag recover" in out
     safe = float(m.group(1))
     _path, n = recover(bag)
-    from heli_bringup.from_messages import messages_from_bag
-    from heli_msgs_py.interface import read_joint_state
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
+
+    from heli_bringup.from_messages import messages_from_bag
+    from heli_msgs_py.interface import read_joint_state
 
     stamps = np.array([read_joint_state(deserialize_message(d, JointState))[0]
                        for d in messages_from_bag(bag)["joint_states"]])
@@ -594,7 +595,7 @@ def test_recording_onto_a_full_disk_stops_the_graph_with_what_is_safe(tmp_path):
 
 
 def test_a_recording_the_disk_cannot_hold_is_refused_before_anything_starts(tmp_path):
-    from heli_bringup.orchestrate import RunOptions, check_free_space
+    from heli_bringup.orchestrate.options import RunOptions, check_free_space
 
     check_free_space(tmp_path / "bag", RunOptions(duration=30.0))  # this disk has room for 30 s
     with pytest.raises(ValueError, match=r"MiB free; 1e\+06 s of recording needs about"):

@@ -6,9 +6,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from heli_control.experiment import Scenario, Trajectory, metrics, run
-
 from conftest import HELI
+from heli_control.experiment import Scenario, Trajectory, metrics, run
 
 
 def synthetic(z1, x1=None, n=15001):

@@ -6,7 +6,6 @@ import os
 import pytest
 
 from conftest import BASE_DOMAIN
-
 from heli_bringup import bench
 
 
@@ -175,19 +174,18 @@ def test_a_process_that_has_exited_keeps_the_figures_of_its_life():
     import sys
     import time
 
-    from heli_bringup.orchestrate import Child
+    from heli_bringup.orchestrate.children import ProcStats
 
-    c = Child("probe", [sys.executable, "-c", "import time; b = bytearray(30 << 20); time.sleep(1.0)"])
-    c.started_at = time.monotonic()
-    c.proc = subprocess.Popen(c.argv)
+    stats = ProcStats(started_at=time.monotonic())
+    proc = subprocess.Popen([sys.executable, "-c", "import time; b = bytearray(30 << 20); time.sleep(1.0)"])
     try:
         time.sleep(0.6)
-        c.sample_cpu()
-        alive = c.rss_mb
+        stats.sample(proc.pid)
+        alive = stats.rss_mb
         assert alive > 30.0, alive
-        while open(f"/proc/{c.proc.pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z":
+        while open(f"/proc/{proc.pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z":
             time.sleep(0.05)  # exited; not reaped until wait()
-        c.sample_cpu()
-        assert c.rss_mb == alive
+        stats.sample(proc.pid)
+        assert stats.rss_mb == alive
     finally:
-        c.proc.wait()
+        proc.wait()

@@ -10,8 +10,8 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from heli_nodekit.dds import LOCALHOST_PROFILE, describe, transport_environment
 from conftest import BASE_DOMAIN, PLAIN_ENV, ROOT
+from heli_nodekit.dds import LOCALHOST_PROFILE, describe, transport_environment
 from rosutil import NodeProc
 
 RANGE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
@@ -94,7 +94,7 @@ def test_a_node_started_from_a_plain_localhost_shell_uses_no_shared_memory_and_i
 
 _MONITOR = """
 import os
-from heli_bringup.orchestrate import Monitor
+from heli_bringup.orchestrate.monitor import Monitor
 m = Monitor(env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
 print("shm", SHM_COUNT)
 m.close()
@@ -102,7 +102,7 @@ m.close()
 
 
 def test_the_orchestrators_own_node_from_a_plain_shell_uses_no_shared_memory():
-    """The orchestrator's node gets the run's environment only while it starts (heli_bringup/orchestrate.py,
+    """The orchestrator's node gets the run's environment only while it starts (heli_bringup/orchestrate/monitor.py,
     Monitor); Fast DDS reads the transport profile when that node creates the participant, so the
     environment must hold until then (it did not: shared memory, and Fast DDS's default discovery)."""
     r = subprocess.run([sys.executable, "-c", _MONITOR.replace("SHM_COUNT", _SHM_COUNT)],

@@ -10,7 +10,6 @@ import subprocess
 import sys
 import time
 
-
 from conftest import BASE_DOMAIN, HELI, ROOT
 from rosutil import Graph, NodeProc, Proc, RosProbe
 
@@ -50,9 +49,9 @@ def _child(graph, module) -> int:
 
 
 def test_emulated_hardware_graph_tracks_the_reference_and_records(tmp_path):
+    from heli_bag.counts import counts_of_bag
     from heli_bringup.bag_tools import report
     from heli_control.experiment import window_tag
-    from heli_bag.counts import counts_of_bag
 
     bag = tmp_path / "bag"
     # composed: the separate hardware graph's stale fraction varies from 5 to 97 % from run to run on this

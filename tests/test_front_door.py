@@ -59,10 +59,10 @@ def test_demo_runs_end_to_end_from_a_fresh_directory(tmp_path):
 
 def test_the_demo_is_a_run_command_line_the_parser_takes():
     """The demo is ``heli run ...`` through the same parser: an option added to ``run`` cannot break it."""
-    from heli_bringup.cli import DEMO_ARGV, cmd_run
+    from heli_bringup.cli.verbs import demo, run
 
-    args = parser().parse_args(list(DEMO_ARGV))
-    assert args.func is cmd_run and args.target == "sim" and args.lockstep and args.report
+    args = parser().parse_args(list(demo.DEMO_ARGV))
+    assert args.func is run.main and args.target == "sim" and args.lockstep and args.report
     assert (args.case, args.controller, args.duration) == (2, "irlc", 30.0)
 
 

@@ -9,9 +9,9 @@ import numpy as np
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
-from heli_control.experiment import Scenario, run
-from heli_bringup.from_messages import trajectory_from_bag
 from conftest import BASE_DOMAIN
+from heli_bringup.from_messages import trajectory_from_bag
+from heli_control.experiment import Scenario, run
 from rosutil import Graph, RosProbe
 
 
@@ -208,10 +208,10 @@ def test_the_plant_starts_once_every_known_reader_has_matched_it():
 def test_lockstep_puts_only_the_recorder_on_sim_time(tmp_path):
     """Lockstep: the recorder runs on /clock; the controller and quantizer are driven by the measurements'
     stamps (README, "Timing modes") unless the user asks for sim time."""
-    from heli_bringup.orchestrate import RunOptions, build_children
+    from heli_bringup.orchestrate import RunOptions, plan
 
     def args(opt):
-        return {c.name: c.argv for c in build_children(opt)}
+        return {c.name: c.argv for c in plan(opt).children}
 
     kids = args(RunOptions(lockstep=True, record=str(tmp_path / "bag")))
     assert "use_sim_time:=true" in kids["heli_recorder"]

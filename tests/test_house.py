@@ -119,10 +119,12 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 def test_nothing_imports_the_cli_and_imports_run_one_way():
-    """CLI verbs -> library -> the other packages: no module imports heli_bringup.cli, and no other
+    """CLI verbs -> library -> the other packages: no module outside heli_bringup.cli imports it, and no other
     package imports heli_bringup."""
     graph = _graph()
-    assert not [m for m, deps in graph.items() if "heli_bringup.cli" in deps and m != "heli_bringup.__main__"]
+    inside = lambda m: m == "heli_bringup.cli" or m.startswith("heli_bringup.cli.")  # noqa: E731
+    assert not [m for m, deps in graph.items() if any(inside(d) for d in deps) and not inside(m)
+                and m != "heli_bringup.__main__"]
     assert not [m for m, deps in graph.items()
                 if not m.startswith("heli_bringup") and any(d.startswith("heli_bringup") for d in deps)]
 

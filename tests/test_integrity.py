@@ -165,7 +165,8 @@ def test_missing_steps_are_gaps_unless_the_counts_show_they_were_never_published
 
 
 def test_a_run_whose_bag_lacks_published_messages_exits_nonzero_naming_them(tmp_path, capsys):
-    from heli_bringup.orchestrate import EXIT_LOST, check_recording
+    from heli_bringup.orchestrate import check_recording
+    from heli_nodekit.exit_codes import Exit
 
     w = BagWriter(tmp_path / "bag")
     h = w.add_topic(TOPICS["joint_states"], "sensor_msgs/msg/JointState", [])
@@ -173,7 +174,7 @@ def test_a_run_whose_bag_lacks_published_messages_exits_nonzero_naming_them(tmp_
         w.write(h, k, k, b"\x00\x01\x00\x00" + bytes(8))
     w.add_metadata(COUNTS_RECORD, {TOPICS["joint_states"]: "5 3", TOPICS["reference"]: "4 4"})
     w.close()
-    assert check_recording(tmp_path / "bag") == EXIT_LOST
+    assert check_recording(tmp_path / "bag") == Exit.LOST
     err = capsys.readouterr().err
     assert "lacks 2 published messages: /heli/joint_states 2 of 5" in err and "/heli/reference" not in err
 

@@ -8,9 +8,9 @@ import rclpy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_nodekit.health import Health, Window
-from heli_msgs_py.interface import COMMAND, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state
 from conftest import BASE_DOMAIN
+from heli_msgs_py.interface import COMMAND, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state
+from heli_nodekit.health import Health, Window
 
 
 def test_read_joint_state_any_order_and_exact_finite_checks():

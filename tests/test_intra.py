@@ -6,9 +6,9 @@ import pytest
 import rclpy
 from std_msgs.msg import Float64MultiArray
 
+from conftest import BASE_DOMAIN
 from heli_msgs_py.interface import CONTROL_QOS
 from heli_nodekit.intra import IntraProcessBus, LoopPublisher, loop_subscription
-from conftest import BASE_DOMAIN
 
 
 @pytest.fixture

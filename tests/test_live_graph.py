@@ -13,6 +13,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from conftest import BASE_DOMAIN
 from rosutil import Graph, RosProbe
 
+
 def _double_array(name, values):
     return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
                                                      double_array_value=list(values)))
@@ -216,8 +217,8 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from heli_msgs_py.interface import MONITOR_QOS, QUANTIZED, TOPICS, ArrayLayout
     from heli_control.controllers import internal_labels
+    from heli_msgs_py.interface import MONITOR_QOS, QUANTIZED, TOPICS, ArrayLayout
 
     t = RosProbe("test_live_params", domain=realtime_graph.domain)
     saved = {}  # (node, parameter): its value before this test

@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from heli_sim.model import (CASE_UNCERTAINTY, PRESETS, Disturbance, TruePlant, f, make_plant,
-                            nominal_terms, rk4_step)
+from heli_sim.model import CASE_UNCERTAINTY, PRESETS, Disturbance, TruePlant, f, make_plant, nominal_terms, rk4_step
 
 PAPER = PRESETS["paper"]
 

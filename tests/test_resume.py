@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 from heli_control.reference import Rejoin, SineReference
 from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, fill_joint_state, make_joint_state
-from heli_nodekit.intra import IntraProcessBus
 from heli_msgs_py.stamps import Lateness
+from heli_nodekit.intra import IntraProcessBus
 
 T = 2_000_000  # ns: 500 Hz
 REF = SineReference()

@@ -10,7 +10,6 @@ import pytest
 from heli_driver.emulated_hil import EmulatedAero2Board
 from heli_driver.rig_check import PULSE_V, SCHEMA, STEPS, RigCheck, ScriptedPerson, write_report
 
-
 pytestmark = pytest.mark.usefixtures("fresh_emulated_boards")
 
 

@@ -13,12 +13,12 @@ import sys
 import time
 
 import pytest
+from test_driver import _last_status, _trace, _wait
 
 from conftest import BASE_DOMAIN
 from heli_bringup.cli import main
 from heli_nodekit import dds
 from rosutil import Proc
-from test_driver import _last_status, _trace, _wait
 
 #: This process's environment as a user's shell has it (without the LOCALHOST transport conftest gave it).
 SUBNET_ENV = dict(dds.own_settings_removed(os.environ), ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
@@ -47,7 +47,11 @@ def test_only_is_checked_before_anything_starts(argv, message, capsys):
 def test_only_starts_its_nodes_and_tells_the_driver_what_runs_elsewhere(tmp_path):
     """--only heli_driver: one process, told which nodes are on the other host and to latch a trip when their
     commands stop (command_loss_trip); the other side gets no driver.  A --set still wins."""
-    from heli_bringup.orchestrate import SPLIT_COMMAND_LOSS_TRIP, RunOptions, build_children
+    from heli_bringup.orchestrate import RunOptions, plan
+    from heli_bringup.orchestrate.options import SPLIT_COMMAND_LOSS_TRIP
+
+    def build_children(opt):
+        return plan(opt).children
 
     drv = build_children(RunOptions(hardware=True, lockstep=False, only=("heli_driver",)))
     assert [c.name for c in drv] == ["heli_driver"]
@@ -94,7 +98,9 @@ def test_the_firewall_ports_of_a_domain_are_rtps_well_known_ports():
 
 
 def test_the_other_sides_nodes_are_read_from_its_orchestrators_name():
-    from heli_bringup.orchestrate import ORCHESTRATOR, RunOptions, other_sides, plant_waits_for
+    from heli_bringup.orchestrate import RunOptions
+    from heli_bringup.orchestrate.plan import plant_waits_for
+    from heli_bringup.orchestrate.sides import ORCHESTRATOR, other_sides
 
     names = ["heli_driver", f"{ORCHESTRATOR}_driver", f"{ORCHESTRATOR}_controller_quantizer_recorder"]
     remote = other_sides(names, me=f"{ORCHESTRATOR}_driver")
@@ -151,8 +157,8 @@ def _stop(*procs: Proc) -> None:
 def test_the_split_hardware_graph_tracks_like_one_host_and_records_every_message(hosts, tmp_path):
     """The emulated hardware graph, driver on one host and controller + quantizer + recorder on the other:
     the constraints hold, RMS |z1| within 1.5 x the same graph on one host, and the bag has every message."""
-    from heli_control.experiment import window_tag
     from heli_bag.counts import counts_of_bag
+    from heli_control.experiment import window_tag
 
     # the tracking comparison is a measurement: on this 2-core machine a separate real-time graph's stale fraction
     # ranges from 5 to 97 % from run to run (issue 14), and past half the emulated body leaves its constraints (or
@@ -191,12 +197,12 @@ def _split_run(hosts, one, two, out):
     """The emulated hardware graph 10 s on one host (``one``), then split across the two (``two``): the report, or
     None if a run tripped (exit 6)."""
     from heli_bringup.bag_tools import report
-    from heli_bringup.orchestrate import EXIT_TRIPPED_RUN
+    from heli_nodekit.exit_codes import Exit
 
     ref = Proc([sys.executable, "-m", "heli_bringup", "run", "hardware", "--emulated", "--separate", "--duration",
                 "10", "--record", str(one), "--domain", str(BASE_DOMAIN + 1)])
     code = ref.proc.wait(120)
-    if code == EXIT_TRIPPED_RUN:
+    if code == Exit.TRIPPED_RUN:
         return None
     assert code == 0, ref.output()[-3000:]
     ctl = drv = None
@@ -205,7 +211,7 @@ def _split_run(hosts, one, two, out):
         ctl.wait_for("waiting for the other side's heli_driver", timeout=60)
         drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "10", domain=BASE_DOMAIN)
         code = drv.proc.wait(120)
-        if code == EXIT_TRIPPED_RUN:
+        if code == Exit.TRIPPED_RUN:
             return None
         assert code == 0, drv.output()[-3000:]
         assert ctl.proc.wait(60) == 0, ctl.output()[-3000:]

@@ -37,8 +37,8 @@ from array import array
 
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema,
-                          Statistics, SummaryOffset)
+from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema, Statistics,
+                          SummaryOffset)
 from mcap.writer import MCAP0_MAGIC
 
 __all__ = ["ChunkedWriter", "COMPRESSIONS"]

@@ -18,9 +18,10 @@ from dataclasses import dataclass, field
 import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .storage import iter_messages, read_info
 from heli_msgs_py.interface import MONITOR_QOS, TOPICS, message_class, stamp_from_ns
 from heli_nodekit.stats import Window
+
+from .storage import iter_messages, read_info
 
 __all__ = ["PlayOptions", "Played", "WallClock", "play"]
 

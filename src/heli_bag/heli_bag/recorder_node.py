@@ -43,22 +43,21 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
-from .storage import COUNTS_RECORD, INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
+from heli_msgs_py.interface import (CONTROL_QOS, LOOP_TOPICS, NODE_NAMES, PROGRESS, READER_NODE, RECORD_QOS,
+                                    TOPIC_TYPES, TOPICS, leading_stamp, message_class, take_all)
 from heli_nodekit.counts import PublishedCounts, missing
+from heli_nodekit.exit_codes import Exit
 from heli_nodekit.health import Health
-from heli_msgs_py.interface import (CONTROL_QOS, LOOP_TOPICS, NODE_NAMES, PROGRESS, RECORD_QOS, TOPIC_TYPES, TOPICS,
-                        leading_stamp, message_class, take_all)
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import StartupError, main_for
 
-__all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main", "EXIT_IO"]
+from .storage import COUNTS_RECORD, INFINITE_DURATION, PARAMETERS_RECORD, BagWriter
+
+__all__ = ["RecorderNode", "recorder_specs", "qos_dict", "main"]
 
 #: s between the recorder's readers seeing every loop publisher and its measurement subscription (which
 #: starts the plant): the time the other processes' writers get to match the readers (_gate_open).
 GATE_SETTLE = 1.5
-
-#: The recorder's exit code when it could not write the bag (disk full, directory removed, permission).
-EXIT_IO = 6
 
 _GRAPH_NODES = ",".join(NODE_NAMES[k] for k in ("sim", "driver", "controller", "quantizer"))
 
@@ -110,7 +109,6 @@ def _yaml_value(v) -> str:
 #: Publish the progress every this many measurements.
 PROGRESS_EVERY = 50
 #: The node that holds the recorder's subscriptions (never spun: it only takes what arrived).
-READER_NODE = f"{NODE_NAMES['recorder']}_reader"
 #: Nodes still running when the recorder stops send no final report: wait this long for more, s.
 DRAIN_LEAST = 1.0
 
@@ -349,14 +347,14 @@ class RecorderNode(Node):
         return f"plant time {self._safe_plant_ns * 1e-9:.3f} s"
 
     def _failed(self, e: OSError) -> None:
-        """An I/O error: stop recording, say up to when the bag is safe, end the process (EXIT_IO)."""
+        """An I/O error: stop recording, say up to when the bag is safe, end the process (Exit.BAG_IO)."""
         self.io_error = f"{e.strerror or e} (errno {e.errno}: {errno.errorcode.get(e.errno, '?')})"
         self.bag.abandon()
         self.get_logger().error(f"cannot write {self.bag.path}: {self.io_error}; the bag is safe up to "
                                 f"{self.safe_until()}; `heli bag recover {self.bag.bag_dir}` makes it whole")
         self._diagnostics()
         self.finished = True
-        self.exit_code = EXIT_IO
+        self.exit_code = Exit.BAG_IO
 
     def _diagnostics(self) -> None:
         values = {"received": self.received, "topics": len(self._subs),

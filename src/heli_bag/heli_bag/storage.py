@@ -17,11 +17,8 @@ plugin (``rosbag2_storage_mcap``, Jazzy):
 
 from __future__ import annotations
 
-import json
 import os
-import re
 import struct
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -36,9 +33,9 @@ from heli_msgs_py.schema import SchemaError, message_definition, qos_yaml, type_
 
 from .mcap_writer import COMPRESSIONS, ChunkedWriter
 
-__all__ = ["BagWriter", "BagError", "BagInfo", "read_info",
-           "iter_messages", "chunk_sizes", "read_parameters", "read_counts", "recover", "check_metadata", "bytes_needed", "mcap_path",
-           "INFINITE_DURATION", "PARAMETERS_RECORD", "COUNTS_RECORD"]
+__all__ = ["BagWriter", "BagError", "BagInfo", "read_info", "iter_messages", "chunk_sizes", "read_parameters",
+           "read_counts", "recover", "check_metadata", "bytes_needed", "mcap_path", "INFINITE_DURATION",
+           "PARAMETERS_RECORD", "COUNTS_RECORD"]
 
 ROSBAG2_VERSION = 9
 #: rmw's RMW_DURATION_INFINITE as rosbag2 writes it.

@@ -178,8 +178,8 @@ def parameter_timeline(bag: Path) -> list[tuple[int, dict]]:
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
 
-    from heli_control.controller_node import controller_specs
     from heli_bag.storage import iter_messages
+    from heli_control.controller_node import controller_specs
     from heli_msgs_py.interface import APPLIED, TOPICS
 
     names = {spec.name for spec in controller_specs()}

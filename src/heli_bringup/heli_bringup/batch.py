@@ -15,8 +15,9 @@ __all__ = ["run_batch"]
 def controller_overrides(sets: list[str]) -> dict:
     """``heli_controller.PARAM=VALUE`` items (as ``run --set``) -> typed IRLC parameter overrides, checked by
     the controller node's spec (so batch refuses what the node would)."""
-    import yaml
     from dataclasses import fields
+
+    import yaml
 
     from heli_control.controller_node import controller_specs
     from heli_control.irlc import IRLCParams

@@ -15,15 +15,14 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_bag.storage import BagError, iter_messages, read_parameters
 from heli_bag.counts import counts_of_bag
-from heli_nodekit.counts import missing
-from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, InvalidMessage, read_joint_state
-
+from heli_bag.storage import BagError, iter_messages, read_parameters
 from heli_control.experiment import Scenario, Trajectory
 from heli_control.irlc import IRLCParams
 from heli_control.quantizer import DELTA, MODE, U_MIN
 from heli_control.reference import SineReference
+from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, InvalidMessage, read_joint_state
+from heli_nodekit.counts import missing
 
 __all__ = ["trajectory_from_messages", "messages_from_bag", "answered_steps", "scenario_from_parameters", "trajectory_from_bag",
            "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS",

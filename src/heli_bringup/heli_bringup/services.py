@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from heli_nodekit import dds
 
-__all__ = ["ServiceClient", "ServiceError", "SetResult", "DRIVER_SERVICES", "graph_nodes", "NodeStatus",
+__all__ = ["ServiceClient", "ServiceError", "call_with_resend", "SetResult", "DRIVER_SERVICES", "graph_nodes", "NodeStatus",
            "StatusWatcher"]
 
 #: ``heli <verb>`` -> (driver service, type, request data); the driver is heli_driver.driver_node.
@@ -23,6 +23,26 @@ DRIVER_SERVICES = {
     "reset": ("reset", "Trigger", None),
     "zero-encoders": ("zero_encoders", "Trigger", None),
 }
+
+
+#: s between resending an unanswered request.
+RESEND_EVERY = 2.0
+
+
+def call_with_resend(client, request, end: float, wait, every: float = RESEND_EVERY):
+    """Call ``client`` and return the first answer, or None at monotonic time ``end``; ``wait()`` lets
+    the callbacks run.  A request sent while discovery of the reply path is still under way can be lost
+    (the client sees the service before the service sees the client), so it is sent again every ``every``
+    s: only for idempotent requests (the same value set, the same service called twice is one call)."""
+    futures, sent = [client.call_async(request)], time.monotonic()
+    while not any(f.done() for f in futures):
+        if time.monotonic() > end:
+            return None
+        wait()
+        if time.monotonic() - sent > every:
+            futures.append(client.call_async(request))
+            sent = time.monotonic()
+    return next(f for f in futures if f.done()).result()
 
 
 class ServiceError(RuntimeError):
@@ -75,17 +95,10 @@ class ServiceClient:
                 if time.monotonic() > end:
                     raise ServiceError(f"no service {name} (is the node running, in this ROS_DOMAIN_ID?)")
                 self._ex.spin_once(timeout_sec=0.05)
-            # a request sent while discovery of the reply path is still under way can be lost: ask again
-            # every 2 s (every request here is idempotent: the same value set, the same service called)
-            futures, sent = [client.call_async(request)], time.monotonic()
-            while not any(f.done() for f in futures):
-                if time.monotonic() > end:
-                    raise ServiceError(f"no answer from {name} within {self.timeout:g} s")
-                self._ex.spin_once(timeout_sec=0.05)
-                if time.monotonic() - sent > 2.0:
-                    futures.append(client.call_async(request))
-                    sent = time.monotonic()
-            return next(f for f in futures if f.done()).result()
+            response = call_with_resend(client, request, end, lambda: self._ex.spin_once(timeout_sec=0.05))
+            if response is None:
+                raise ServiceError(f"no answer from {name} within {self.timeout:g} s")
+            return response
         finally:
             self.node.destroy_client(client)
 
@@ -209,8 +222,8 @@ def graph_nodes(seconds: float, domain: int | None = None) -> list[tuple[str, st
     /diagnostics name (heli_nodekit.health ``HOST_KEY``; "" for a node that publishes none)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from heli_nodekit.health import HOST_KEY
     from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+    from heli_nodekit.health import HOST_KEY
 
     hosts: dict[str, str] = {}
 

@@ -17,15 +17,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from heli_msgs_py.interface import (APPLIED, COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS,
+                                    ArrayLayout, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
+from heli_msgs_py.stamps import BELIEVED, REPEAT, SWITCHED, Lateness, StampGate
 from heli_nodekit.guard import PublisherGuard, expected_spec, loop_reader_spec
 from heli_nodekit.health import Health
 from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import (APPLIED, COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS,
-                                    ArrayLayout, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
 from heli_nodekit.params import LiveParams, ParamSpec
 from heli_nodekit.peers import LimitChain
 from heli_nodekit.runner import main_for
-from heli_msgs_py.stamps import BELIEVED, REPEAT, SWITCHED, Lateness, StampGate
 from heli_sim.model import PRESETS
 
 from .controllers import BASELINE_OVERRIDES, CONTROLLERS, controller_from_params, internal_labels, make_params

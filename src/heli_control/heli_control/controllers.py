@@ -6,7 +6,7 @@ from dataclasses import fields
 
 from heli_sim.model import PlantParams
 
-from .irlc import ANNC_OVERRIDES, RLC_OVERRIDES, INTERNAL_LABELS, ControllerConfigError, IRLCController, IRLCParams
+from .irlc import ANNC_OVERRIDES, INTERNAL_LABELS, RLC_OVERRIDES, ControllerConfigError, IRLCController, IRLCParams
 from .pd import LABELS as PD_LABELS
 from .pd import PDController, PDParams
 

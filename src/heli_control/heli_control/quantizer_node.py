@@ -8,15 +8,14 @@ import time
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
+from heli_msgs_py.interface import COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS
+from heli_msgs_py.stamps import Lateness
 from heli_nodekit.guard import PublisherGuard, expected_spec, loop_reader_spec
 from heli_nodekit.health import Health
 from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS
 from heli_nodekit.params import LiveParams, ParamSpec
 from heli_nodekit.peers import LimitChain
 from heli_nodekit.runner import main_for
-from heli_msgs_py.stamps import Lateness
-
 from heli_sim.model import VOLTAGE_LIMIT
 
 from .quantizer import DELTA, MODE, MODES, TABLE_MAX, U_MIN, HysteresisQuantizer

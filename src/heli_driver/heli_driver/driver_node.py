@@ -31,11 +31,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from heli_msgs_py.interface import (LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, RIG_STATE_HZ, RIG_STATE_TOPIC,
+                                    TOPICS, fill_joint_state, make_joint_state)
 from heli_nodekit.guard import PublisherGuard, expected_spec, loop_reader_spec
 from heli_nodekit.health import Health
 from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import (LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, RIG_STATE_HZ, RIG_STATE_TOPIC,
-                                    TOPICS, fill_joint_state, make_joint_state)
 from heli_nodekit.params import LiveParams, ParamSpec
 from heli_nodekit.peers import LimitChain
 from heli_nodekit.runner import StartupError, main_for

@@ -32,16 +32,13 @@ from typing import Callable
 
 import numpy as np
 
+from heli_nodekit.exit_codes import Exit
 from heli_nodekit.stats import Window
 
 from . import safety
 from .board import LED, Aero2Board, BoardError, DifferenceVelocity, SampleClock, WatchdogExpired
 
-__all__ = ["BoardLoop", "LoopHooks", "EXIT_BOARD", "EXIT_CRASH", "EXIT_TRIPPED"]
-
-#: Exit codes of the driver: a trip ended a run with a duration; the board failed or hung; the loop
-#: itself crashed (a bug).
-EXIT_TRIPPED, EXIT_BOARD, EXIT_CRASH = 3, 4, 5
+__all__ = ["BoardLoop", "LoopHooks"]
 
 
 @dataclass
@@ -188,11 +185,11 @@ class BoardLoop:
                 return
             self.board_status = f"error: {e}"
             self.hooks.log("error", f"board failure, outputs off: {e}")
-            self.exit_code = EXIT_BOARD
+            self.exit_code = Exit.BOARD
         finally:  # whatever ended the loop (a bug included: its traceback follows), the outputs go off
             if not ended and self.exit_code == 0:
                 self.board_status = "driver loop crashed"
-                self.exit_code = EXIT_CRASH
+                self.exit_code = Exit.LOOP_CRASH
             self._shutdown_board()
             self.finished = True
 
@@ -295,7 +292,7 @@ class BoardLoop:
         self.hooks.disarmed()
         if self.end_on_trip:
             self.hooks.log("error", f"the run ends: tripped ({self.safety.trip})")
-            self.exit_code = EXIT_TRIPPED
+            self.exit_code = Exit.TRIPPED
             return True
         return False
 
@@ -386,7 +383,7 @@ class BoardLoop:
             self.hooks.log("error", f"the board stopped answering (no sample for {limit * 1e3:.0f} ms): {what}; "
                                     f"stopping")
             self.board_status = "hung"
-            self.exit_code = EXIT_BOARD
+            self.exit_code = Exit.BOARD
             self.finished = True
             if not self.board.hardware_watchdog:
                 try:

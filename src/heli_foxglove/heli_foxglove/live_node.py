@@ -41,9 +41,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from heli_msgs_py.interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
 from heli_msgs_py.schema import message_definition
 from heli_nodekit.health import Health
-from heli_msgs_py.interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import main_for
 

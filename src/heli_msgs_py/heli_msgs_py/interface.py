@@ -74,6 +74,9 @@ LOOP_TOPICS = ("reference", "voltage_command", "voltage_quantized", "controller_
 #: Node names of the graph.
 NODE_NAMES = {"sim": "heli_sim", "controller": "heli_controller", "quantizer": "heli_quantizer",
               "driver": "heli_driver", "recorder": "heli_recorder", "live": "heli_foxglove"}
+#: The recorder's second node, whose subscriptions read the loop (its measurement subscription, last,
+#: tells the orchestrator and the plant that the bag will hold the first measurement).
+READER_NODE = f"{NODE_NAMES['recorder']}_reader"
 
 #: Who publishes each topic the loop nodes subscribe to (keys of TOPICS -> keys of NODE_NAMES), in
 #: the sim graph; the hardware graph's plant is the driver (heli_bringup.graphs says it per graph and

@@ -75,6 +75,7 @@ def loop_reader_spec(default: str = "reliable"):
     """The ``loop_reader`` parameter of a loop node: its loop subscriptions' QoS (interface.LOOP_READERS); the
     driver, which runs in real time only, defaults to best_effort."""
     from heli_msgs_py.interface import LOOP_READERS
+
     from .params import ParamSpec
 
     return ParamSpec("loop_reader", default, "QoS of the loop subscriptions: reliable (lockstep needs every "
@@ -86,6 +87,7 @@ def expected_spec(plant: str = "sim"):
     """The ``expected_publishers`` parameter of a loop node; by default the loop of LOOP_PUBLISHERS
     with ``plant`` (a key of NODE_NAMES: sim or driver) publishing the measurements."""
     from heli_msgs_py.interface import LOOP_PUBLISHERS, expected_text
+
     from .params import ParamSpec
 
     return ParamSpec("expected_publishers", expected_text({**LOOP_PUBLISHERS, "joint_states": plant}),

@@ -9,8 +9,9 @@ from collections import Counter
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from .counts import FINAL_KEY
 from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS, InvalidMessage
+
+from .counts import FINAL_KEY
 from .stats import Window
 
 __all__ = ["Health", "Window", "HOST_KEY"]

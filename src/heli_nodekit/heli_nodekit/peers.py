@@ -86,6 +86,7 @@ class LimitChain:
     def rule(self, old: dict, new: dict) -> None:
         """Refuse a change of this node's limit that would put it above a later one or below an earlier one."""
         from heli_msgs_py.interface import parse_expected
+
         from .params import ParamError
 
         mine = new[self.param]

@@ -30,17 +30,17 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from . import dds
+from .exit_codes import Exit
 from .params import ParamError
 
-__all__ = ["run_nodes", "main_for", "StartupError", "EXIT_STARTUP"]
+__all__ = ["run_nodes", "main_for", "StartupError"]
 
 #: Exit code of a node that could not start (a bad start-up value, the board or its SDK missing).
-EXIT_STARTUP = 2
 
 
 #: s the way out waits, in all, for the readers to acknowledge the nodes' last messages (_wait_acked):
 #: a recorder starved by a loaded machine may be seconds behind a lockstep plant; within the 5 s the
-#: orchestrator gives a node between SIGTERM and SIGKILL (heli_bringup.orchestrate.Child.grace).
+#: orchestrator gives a node between SIGTERM and SIGKILL (heli_bringup.orchestrate.plan.ChildSpec.grace).
 ACK_WAIT = 4.0
 
 
@@ -59,7 +59,7 @@ def _wait_acked(nodes, budget: float = ACK_WAIT) -> None:
 
 class StartupError(RuntimeError):
     """A node cannot start (bad configuration, hardware missing): reported in one line, exit code 2
-    (``EXIT_STARTUP``)."""
+    (``Exit.USAGE``)."""
 
 
 def _executor(kind: str):
@@ -114,7 +114,7 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
         pass
     except (StartupError, ParamError, InvalidParameterTypeException, InvalidParameterValueException) as e:
         print(f"error: {e}", file=sys.stderr, flush=True)  # a bad start-up value or missing hardware
-        code = EXIT_STARTUP
+        code = Exit.USAGE
     finally:
         for n in nodes:
             if getattr(n, "health", None) is not None:

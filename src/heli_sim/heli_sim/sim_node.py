@@ -35,11 +35,12 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, PROGRESS, QUANTIZED, TOPICS,
+                                    fill_joint_state, make_joint_state, stamp_from_ns)
+from heli_nodekit.exit_codes import Exit
 from heli_nodekit.guard import PublisherGuard, expected_spec
 from heli_nodekit.health import Health, Window
 from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, PROGRESS, QUANTIZED, TOPICS,
-                                    fill_joint_state, make_joint_state, stamp_from_ns)
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import main_for
 
@@ -158,7 +159,7 @@ class SimNode(Node):
         self.k += 1
         if not math.isfinite(sum(self.x.tolist())):  # NaN or inf anywhere
             self.get_logger().error(f"plant state diverged at t = {self.k * self.T:.3f} s: {self.x}")
-            self.finished, self.exit_code = True, 3
+            self.finished, self.exit_code = True, Exit.DIVERGED
             return
         if self.duration > 0.0 and self.k * self.T >= self.duration - 1e-12:
             self.get_logger().info(f"finished {self.duration:g} s of plant time ({self.k} steps)")

@@ -18,8 +18,8 @@ from functools import partial
 
 from heli_control.controller_node import ControllerNode
 from heli_control.quantizer_node import QuantizerNode
-from heli_nodekit.intra import IntraProcessBus
 from heli_driver.driver_node import DriverNode
+from heli_nodekit.intra import IntraProcessBus
 from heli_nodekit.runner import run_nodes
 
 

@@ -1,0 +1,57 @@
+"""``heli``: the project's command (a console entry point; ``scripts/heli`` bootstraps the venv and runs it).
+
+    heli demo                      case 2 IRLC through the graph (lockstep), recorded; metrics and figures
+    heli batch [options]           batch reproduction of Section IV (no ROS)
+    heli run sim|hardware ...      the simulated graph, or the Aero 2 graph (--emulated: the emulated board)
+    heli report | rerun | replay BAG, heli bag info | recover BAG
+    heli bench [--quick] [--json FILE]   the performance targets (instead: --soak MINUTES, or --faults: stalls)
+    heli param list|get|set|dump NODE ...; heli arm | disarm | reset | zero-encoders
+
+One module per verb (``verbs/``, as ros2cli's ``verb/``), each parsing its own options and calling the
+library; what they share is in ``api``.  Nothing outside this package imports it.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from heli_nodekit.exit_codes import Exit
+
+from .api import build_parser
+from .verbs import bag, batch, bench, demo, driver, limit, nodes, param, replay, report, rerun, rig, run, status, sweep
+
+__all__ = ["main", "parser", "VERBS"]
+
+#: The verbs, in --help order.
+VERBS = (demo, batch, sweep, run, report, rerun, replay, bag, bench, param, status, rig, nodes, limit, driver)
+
+
+def parser():
+    """The ``heli`` parser (every verb)."""
+    return build_parser(VERBS)
+
+
+def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # `heli bag info ... | head`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+
+
+def _main(argv) -> int:
+    from heli_bag.storage import BagError
+
+    from ..paths import ConfigNotFound
+    from ..services import ServiceError
+
+    args = parser().parse_args(argv)
+    try:
+        code = args.func(args)
+        sys.stdout.flush()  # here, not at exit: a reader that left (| head) is a BrokenPipeError for main()
+        return int(code)
+    except (BagError, ValueError, ConfigNotFound, FileNotFoundError, ServiceError) as e:
+        print(f"heli: {e}", file=sys.stderr)
+        return Exit.USAGE

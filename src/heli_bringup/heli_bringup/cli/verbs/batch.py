@@ -1,0 +1,56 @@
+"""``heli batch``: the paper's Section IV reproduced by the batch loop (no ROS)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from heli_control.controllers import CONTROLLERS
+from heli_nodekit.exit_codes import Exit
+from heli_sim.model import PRESETS, VOLTAGE_LIMIT
+from heli_sim.sensor import SENSORS
+
+from ..api import add_report_options, duration, voltage
+
+NAME = "batch"
+HELP = "batch reproduction of the paper's Section IV (no ROS)"
+
+
+def add_arguments(b) -> None:
+    b.add_argument("--case", type=int, choices=(1, 2), default=2, help="uncertainty case")
+    b.add_argument("--controller", choices=(*CONTROLLERS, "all"), default="all", help="controller(s) to run")
+    b.add_argument("--duration", type=duration, default=30.0, help="simulated seconds")
+    b.add_argument("--voltage-limit", type=voltage, default=VOLTAGE_LIMIT, help="V before the quantizer; inf for none")
+    b.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="plant parameters")
+    b.add_argument("--sensor", choices=tuple(SENSORS), default=None,
+                   help="what the controller measures: ideal (the exact state) or aero2 (the rig's encoders and "
+                        "software tachometer); default: the preset's (paper: ideal, aero2: aero2)")
+    b.add_argument("--set", nargs="+", default=[], metavar="heli_controller.PARAM=VALUE", dest="sets",
+                   help="IRLC/ANNC/RLC parameters, as for run --set, e.g. heli_controller.angle_filter_bandwidth=5.0")
+    b.add_argument("--out", help="output directory (default: runs/batch-case<N>-<time>/ in the current directory)")
+    add_report_options(b, batch=True)
+
+
+def main(args) -> int:
+    from heli_control.experiment import Scenario
+
+    from ...batch import controller_overrides, run_batch
+    from ...paths import new_run_dir
+    from ...results import limit_text
+    from ...tables import format_table
+
+    names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration, voltage_limit=args.voltage_limit,
+                        sensor=args.sensor)
+    out = Path(args.out) if args.out else new_run_dir(f"batch-case{args.case}-")
+    try:
+        overrides = controller_overrides(args.sets)
+    except ValueError as e:
+        print(f"heli batch: {e}", file=sys.stderr)
+        return Exit.USAGE
+    rows, paths = run_batch(names, scenario, out, windows=args.windows, overrides=overrides)
+    print(f"case {args.case}, preset {args.preset}, sensor {scenario.sensor_model().name}, {args.duration:g} s, "
+          f"voltage limit {limit_text(args.voltage_limit)}")
+    print(format_table(rows))
+    print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
+    return Exit.OK if all(r["finite"] for r in rows) else Exit.FAILED

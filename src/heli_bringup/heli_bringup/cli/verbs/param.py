@@ -1,0 +1,65 @@
+"""``heli param list|get|set|dump NODE``: a running node's parameters through its standard services (like
+ros2 param)."""
+
+from __future__ import annotations
+
+import sys
+
+from heli_nodekit.exit_codes import Exit
+
+from ..api import add_domain, add_timeout, sub_parser
+
+NAME = "param"
+HELP = "a running node's parameters (like ros2 param), through its standard services"
+
+
+def add_arguments(pa) -> None:
+    ps = pa.add_subparsers(dest="param_cmd", required=True, metavar="ACTION")
+    for name, text in (("list", "the node's parameter names"), ("get", "parameter values"),
+                       ("set", "set one parameter live (the node may refuse, with its reason)"),
+                       ("dump", "every parameter, as a params file (YAML)")):
+        q = sub_parser(ps, name, help=text)
+        q.add_argument("node", help="node name, e.g. heli_controller")
+        add_timeout(q, 5.0)
+        add_domain(q)
+        if name == "list":
+            q.add_argument("--describe", action="store_true", help="with descriptions and allowed ranges")
+        elif name == "get":
+            q.add_argument("names", nargs="+", metavar="NAME")
+        elif name == "set":
+            q.add_argument("name")
+            q.add_argument("value", help="YAML, as ros2 param set takes it: 0.05, true, \"[12.0, 12.0]\"")
+
+
+def main(args) -> int:
+    import yaml
+
+    from ...services import ServiceClient
+
+    with ServiceClient(timeout=args.timeout, domain=args.domain) as c:
+        if args.param_cmd == "list":
+            names = c.list_parameters(args.node)
+            if args.describe:
+                for name, d in c.describe(args.node, names).items():
+                    ro = " (read-only)" if d.read_only else ""
+                    print(f"  {name}{ro}: {d.description}  {d.additional_constraints}".rstrip())
+            else:
+                print("\n".join(f"  {n}" for n in names))
+        elif args.param_cmd == "get":
+            values = c.get_parameters(args.node, args.names)
+            missing = [n for n, v in values.items() if v is None]
+            for n, v in values.items():
+                if v is not None:
+                    print(f"{n}: {v}" if len(args.names) > 1 else v)
+            if missing:
+                print(f"heli: {args.node} has no parameter {', '.join(missing)}", file=sys.stderr)
+                return Exit.USAGE
+        elif args.param_cmd == "set":
+            r = c.set_parameter(args.node, args.name, args.value)
+            if not r.successful:
+                print(f"heli: {args.node} refused {args.name}: {r.reason or 'no reason given'}", file=sys.stderr)
+                return Exit.FAILED
+            print(f"Set parameter {args.name} successful")
+        else:  # dump
+            print(yaml.safe_dump(c.dump(args.node), sort_keys=False), end="")
+    return Exit.OK

@@ -1,0 +1,74 @@
+"""``heli replay``: a bag's messages republished with their recorded spacing (optionally to Foxglove)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from heli_nodekit import dds
+from heli_nodekit.exit_codes import Exit
+
+from ...graphs import LIVE
+from ..api import add_domain, add_live, live_line, open_bag, rate, seconds
+
+NAME = "replay"
+HELP = "republish a bag's messages with their recorded spacing"
+
+
+def add_arguments(pl) -> None:
+    pl.add_argument("bag")
+    pl.add_argument("--rate", type=rate, default=1.0, help="speed factor")
+    pl.add_argument("--topics", nargs="+", default=[], help="only these topics (default: all)")
+    pl.add_argument("--loop", action="store_true", help="start again at the end")
+    pl.add_argument("--clock", action="store_true", help="publish the bag's time on /clock (100 Hz)")
+    pl.add_argument("--wait-for-subscribers", type=seconds, default=0.0, metavar="S",
+                    help="wait up to S seconds for a subscriber on every topic before starting")
+    add_domain(pl, "to replay into")
+    add_live(pl)
+
+
+def main(args) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from heli_bag.player import PlayOptions, play
+    from heli_bag.storage import read_info
+
+    opt = PlayOptions(rate=args.rate, topics=args.topics, loop=args.loop, clock=args.clock,
+                      wait_for_subscribers=args.wait_for_subscribers)
+    if args.domain is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain)  # this process is the player: read at rclpy.init
+    bag = open_bag(args.bag)
+    read_info(bag)  # a bad bag is refused before anything is created
+    live = None
+    if args.live is not None:  # the live view beside the player: Foxglove shows the replayed topics
+        print(live_line(args.live_host, args.live), flush=True)
+        from ...procs import die_with_parent, stop_process
+
+        live = subprocess.Popen([sys.executable, "-m", LIVE.module, "--ros-args", "-p",
+                                 f"port:={args.live}", "-p", f"host:={args.live_host}"], preexec_fn=die_with_parent)
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    dds.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("heli_player")
+    try:
+        t0 = time.monotonic()
+        done = play(node, bag, opt, stop)
+        late = done.late.summary_ms("late", with_max=True)
+        behind = (f"; sent after their time by p50 {late['late_ms_p50']:.2f}, p99 {late['late_ms_p99']:.2f}, "
+                  f"max {late['late_ms_max']:.2f} ms" if late else "")
+        print(f"heli: replayed {done.sent} messages in {time.monotonic() - t0:.2f} s"
+              f"{' (stopped)' if stop.is_set() else ''}{behind}", flush=True)
+        time.sleep(0.2)  # reliable delivery of the last messages
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        if live is not None:
+            stop_process(live, grace=10.0)
+        for s, h in old.items():
+            signal.signal(s, h)
+    return Exit.OK

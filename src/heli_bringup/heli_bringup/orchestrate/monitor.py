@@ -1,0 +1,154 @@
+"""The orchestrator's own node: discovery, the nodes' /diagnostics for the status line, foreign nodes
+and publishers, arming the driver."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+from heli_msgs_py.interface import READER_NODE
+from heli_nodekit import dds
+
+from ..graphs import RECORDER
+from ..services import call_with_resend
+
+__all__ = ["Monitor"]
+
+
+class Monitor:
+    """The orchestrator's own node: discovery and /diagnostics for the status line."""
+
+    def __init__(self, arm_client: bool = False, env: dict | None = None, name: str = "heli_orchestrator"):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.experimental import EventsExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+
+        saved = dict(os.environ)
+        # rcl reads the domain and discovery range at init, Fast DDS its transport profile when the first
+        # node creates the participant: the run's environment holds until then
+        os.environ.update(env or {})
+        try:
+            dds.init(signal_handler_options=SignalHandlerOptions.NO)
+            self.node = rclpy.create_node(name)
+        finally:
+            os.environ.clear()
+            os.environ.update(saved)
+        self.rclpy = rclpy
+        self.status: dict[str, dict[str, str]] = {}
+        self.heard: dict[str, float] = {}  # node -> when its last /diagnostics arrived (monotonic)
+        self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
+        self._arm = None
+        if arm_client:  # made before the executor spins: one added later from this thread was never answered
+            from std_srvs.srv import SetBool
+
+            self._arm = self.node.create_client(SetBool, "/heli_driver/arm")
+        self.ex = EventsExecutor()
+        self.ex.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.rclpy.ok():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def _on_diag(self, msg) -> None:
+        now = time.monotonic()
+        for s in msg.status:
+            self.status[s.name] = {kv.key: kv.value for kv in s.values}
+            self.heard[s.name] = now
+
+    def spin(self, seconds: float) -> None:
+        time.sleep(seconds)  # callbacks run on the monitor's own thread
+
+    def arm_driver(self, timeout: float) -> str:
+        """Call /heli_driver/arm (std_srvs/SetBool, true), as a user would; returns the refusal or ""."""
+        from std_srvs.srv import SetBool
+
+        end = time.monotonic() + timeout
+        while not self._arm.service_is_ready():
+            if time.monotonic() > end:
+                return "the driver's arm service did not appear"
+            time.sleep(0.02)
+        result = call_with_resend(self._arm, SetBool.Request(data=True), end, lambda: time.sleep(0.02))  # idempotent
+        if result is None:
+            return "no answer from the driver's arm service"
+        return "" if result.success else result.message
+
+    def wait_for_recorder(self, timeout: float) -> bool:
+        """A recorder in the graph (on either side of a split graph) subscribes to the measurements last,
+        once it has the loop's publishers and their parameters: wait for that before arming, so the bag has
+        the first measurement (the driver waits for the match itself: MatchHold).  False: timed out."""
+        from heli_msgs_py.interface import TOPICS
+
+        end = time.monotonic() + timeout
+        while RECORDER.name in self.node.get_node_names() and not any(
+                i.node_name == READER_NODE for i in self.node.get_subscriptions_info_by_topic(TOPICS["joint_states"])):
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.05)
+        return True
+
+    def discovered(self, names) -> bool:
+        have = set(self.node.get_node_names())
+        return all(n in have for n in names)
+
+    def others(self, names, expected: dict[str, str] | None = None) -> list[str]:
+        """What in the domain is not this run's: nodes called ``names`` (before the start: every
+        such node is another graph's), and publishers on the loop topics other than ``expected``'s
+        (``{topic: node}``; None before the start: any publisher there)."""
+        from heli_msgs_py.interface import LOOP_PUBLISHERS, TOPICS
+        from heli_nodekit.guard import UNKNOWN
+
+        found = []
+        me = self.node.get_name()
+        found += [f"node {n}" for n in sorted(set(self.node.get_node_names()) & set(names)) if n != me]
+        for key in LOOP_PUBLISHERS:
+            topic = TOPICS[key]
+            infos = self.node.get_publishers_info_by_topic(topic)
+            if expected is not None and len(infos) > 1:  # another graph's node of the same name
+                found.append(f"{len(infos)} publishers on {topic} ({', '.join(sorted(i.node_name for i in infos))})")
+            for info in infos:
+                if info.node_name.startswith(UNKNOWN):
+                    continue  # not discovered yet: the nodes' own guards settle it
+                if expected is None or info.node_name != expected.get(topic) or info.node_namespace != "/":
+                    found.append(f"{info.node_namespace.rstrip('/')}/{info.node_name} publishing {topic}".lstrip("/"))
+        return sorted(set(found))
+
+    def preflight(self, names, seconds: float, expected: dict[str, str] | None = None) -> list[str]:
+        """Look at the domain for up to ``seconds`` (discovery of existing nodes takes 0.1-3 s here);
+        ``expected``: the loop topics' publishers that may be there already (the other side of --only)."""
+        end = time.monotonic() + seconds
+        while True:
+            found = self.others(names, expected)
+            if found or time.monotonic() >= end:
+                return found
+            time.sleep(0.1)
+
+    def line(self) -> str:
+        sim = self.status.get("heli_sim") or self.status.get("heli_driver", {})
+        ctl = self.status.get("heli_controller", {})
+        if not sim:
+            return "waiting for the plant's diagnostics..."
+        stale = float(sim.get("stale_fraction", "0")) * 100
+        period = (f"  period p50/p99 {sim['period_ms_p50']}/{sim['period_ms_p99']} ms"
+                  if "period_ms_p99" in sim else "")
+        rate = float(sim.get("steps_per_s", sim.get("loop_rate_hz", "0")))
+        armed = "" if "armed" not in sim else ("armed  " if sim["armed"] == "True" else "DISARMED  ")
+        trip = f"TRIPPED: {sim['trip']}  " if sim.get("trip", "-") != "-" else ""
+        return (f"{trip}{armed}t = {float(sim.get('sim_time', '0')):7.2f} s  {rate:7.0f} steps/s  "
+                f"|z1| = {ctl.get('abs_z1_pitch', '?')} / {ctl.get('abs_z1_yaw', '?')} rad  "
+                f"stale {stale:.2f} %{period}  "
+                f"rejected {sum(int(s.get('rejected_total', '0')) for s in self.status.values())}")
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.ex.remove_node(self.node)
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
