@@ -11,6 +11,7 @@ import sys
 import time
 
 from conftest import BASE_DOMAIN, HELI, ROOT
+from heli_nodekit.exit_codes import Exit
 from rosutil import Graph, NodeProc, Proc, RosProbe
 
 DRIVER = "heli_driver.driver_node"
@@ -207,7 +208,7 @@ def test_hung_board_lets_the_hil_watchdog_turn_outputs_off(tmp_path):
           f"{(e['board_ns'] - last_write) * 1e-6:.1f} ms after the last write (emulation {late * 1e3:.1f} ms behind)")
     assert abs(gap - 0.1) < 1e-6, f"expired {gap * 1e3:.3f} ms after the last reload (timeout 100 ms)"
     assert e["reloaded_ns"] >= last_write  # the reload came with (after) the last write
-    assert code == 4 and "the board stopped answering" in n.output()
+    assert code == Exit.BOARD and "the board stopped answering" in n.output()
 
 
 def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
@@ -394,14 +395,14 @@ def _armed_at(events) -> int:
 
 def test_composed_hardware_an_exception_in_the_controller_gives_zero_volts_and_amplifiers_off(tmp_path):
     """Composed, the controller runs on the board loop's thread: its exception ends the loop, and the
-    board is closed with 0 V, amplifiers off (exit 5, the traceback in the log)."""
+    board is closed with 0 V, amplifiers off (Exit.LOOP_CRASH, the traceback in the log)."""
     p, trace = _composed_fault("raise", tmp_path)
     try:
         code = _exit_code(p, 60)
     finally:
         p.stop()
     events = _trace(trace)
-    assert code == 5 and "injected controller bug" in p.output(), p.output()[-3000:]
+    assert code == Exit.LOOP_CRASH and "injected controller bug" in p.output(), p.output()[-3000:]
     armed = _armed_at(events)  # the trace has a line per output *change*: the last change to a voltage <= 2 s
     last_volts = max(e["board_ns"] for e in events if e["event"] == "write_analog" and e["analog"] != [0.0, 0.0])
     assert 0.5 < (last_volts - armed) * 1e-9 < 2.5  # commands for 1000 steps (2 s), then none

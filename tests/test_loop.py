@@ -111,7 +111,7 @@ def test_a_trip_disarms_through_the_hook_and_latches():
 
 def test_a_trip_ends_a_run_with_a_duration_unless_told_to_wait():
     """With a duration a trip ends the loop (exit 3, board closed); end_on_trip=False keeps it running."""
-    from heli_driver.loop import EXIT_TRIPPED
+    from heli_nodekit.exit_codes import Exit
 
     for end_on_trip in (True, False):
         loop, board, log, _ = _loop(lambda ns, q: np.array([0.0, 0.0]), duration=5.0, end_on_trip=end_on_trip)
@@ -124,7 +124,7 @@ def test_a_trip_ends_a_run_with_a_duration_unless_told_to_wait():
             time.sleep(0.01)
         time.sleep(0.2)
         if end_on_trip:
-            assert loop.finished and loop.exit_code == EXIT_TRIPPED and not board.is_open
+            assert loop.finished and loop.exit_code == Exit.TRIPPED and not board.is_open
             assert any(text.startswith("the run ends: tripped (pitch") for _lvl, text in log), log
         else:
             assert not loop.finished and board.is_open and not board.amplifiers
@@ -159,7 +159,7 @@ def test_a_read_refused_by_an_expired_watchdog_takes_the_trip_path_and_its_exit_
     """The card may refuse the read, not the write, once the watchdog expired ("prevents further access to the
     hardware"): the same trip as a refused write -- 0 V and the amplifiers LOW after the clear, latched, exit 3 --
     not the I/O-error exit (4)."""
-    from heli_driver.loop import EXIT_TRIPPED
+    from heli_nodekit.exit_codes import Exit
 
     board = EmulatedAero2Board(reads_blocked=True)
     steps = []
@@ -172,7 +172,7 @@ def test_a_read_refused_by_an_expired_watchdog_takes_the_trip_path_and_its_exit_
     loop, log = _armed_loop(board, written=written)
     loop.start()
     assert _until(lambda: loop.finished), log
-    assert loop.exit_code == EXIT_TRIPPED and "HIL watchdog expired" in loop.safety.trip, (loop.exit_code, log)
+    assert loop.exit_code == Exit.TRIPPED and "HIL watchdog expired" in loop.safety.trip, (loop.exit_code, log)
     assert "task_read refused" in loop.safety.trip
     assert board.card.analog_out.tolist() == [0.0, 0.0] and board.card.digital_out.tolist() == [0, 0]
     assert not board.is_open and board.card.violations == []

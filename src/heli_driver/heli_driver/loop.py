@@ -288,7 +288,7 @@ class BoardLoop:
         self.board.set_led(LED["tripped"])
 
     def _ends_on_trip(self) -> bool:
-        """After a trip: tell the node (disarmed); a run with a duration ends here (exit 3)."""
+        """After a trip: tell the node (disarmed); a run with a duration ends here (Exit.TRIPPED)."""
         self.hooks.disarmed()
         if self.end_on_trip:
             self.hooks.log("error", f"the run ends: tripped ({self.safety.trip})")
@@ -364,7 +364,7 @@ class BoardLoop:
     def supervise(self) -> None:
         """The software check that the board still answers: a loop without a sample for
         ``stall_timeout`` (``DISARMED_STALL`` while disarmed: nothing is applied, and a busy start-up
-        can hold the loop thread for a moment) ends the driver (exit 4); without a HIL watchdog, it
+        can hold the loop thread for a moment) ends the driver (Exit.BOARD); without a HIL watchdog, it
         writes 0 V itself."""
         if self.finished or self._stop.is_set():
             return

@@ -9,7 +9,7 @@ quantize, write in one thread, as ros2_control runs a hardware interface.  Obser
 process (recorder, ros2 topic echo, Foxglove) get every loop message over DDS.
 
 Safety in this shape (tests/test_driver.py): an exception in the controller or the quantizer ends
-the board loop (0 V, amplifiers off, board closed, exit 5), a silent controller meets the command
+the board loop (0 V, amplifiers off, board closed, Exit.LOOP_CRASH), a silent controller meets the command
 watchdog and a stalled process the HIL watchdog.
 """
 
