@@ -7,6 +7,9 @@ import pytest
 
 from conftest import BASE_DOMAIN
 from heli_bringup import bench
+from heli_bringup.bench.ring import round_trip
+from heli_bringup.bench.runs import median_of
+from heli_bringup.bench.soak import per_minute
 
 
 def _graph(steps=500.0, fresh=99.7, jitter=0.1):
@@ -86,9 +89,9 @@ def test_verdicts_follow_the_targets():
 def test_a_median_row_keeps_every_run_s_losses():
     """A repeated recorded row is its median run, but a loss in any run stays in its ``lost``."""
     runs = [{**_graph(500.0, f), "lost": n} for f, n in ((97.2, 0), (96.1, 4), (98.0, 0))]
-    row = bench._median_of(runs)
+    row = median_of(runs)
     assert row["fresh_pct"] == 97.2 and row["fresh_pct_runs"] == [97.2, 96.1, 98.0] and row["lost"] == 4
-    assert "lost" not in bench._median_of([_graph(), _graph(), _graph()])
+    assert "lost" not in median_of([_graph(), _graph(), _graph()])
 
 
 def test_table_has_every_graph_and_target():
@@ -111,7 +114,7 @@ def test_table_has_every_graph_and_target():
 
 def test_round_trip_between_two_processes():
     assert os.environ["ROS_DOMAIN_ID"] == str(BASE_DOMAIN)  # the child inherits this run's domain
-    r = bench._round_trip(1.0)
+    r = round_trip(1.0)
     assert r["round_trips"] > 100 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
     assert r["lockstep_ceiling_steps_per_s"] == pytest.approx(1e6 / (1.5 * r["rtt_us_p50"]))
 
@@ -119,7 +122,7 @@ def test_round_trip_between_two_processes():
 def test_the_loop_s_ring_of_three_processes():
     """The lockstep ceiling, measured: a JointState and two arrays around three processes (two children,
     both reaped)."""
-    r = bench._round_trip(1.0, hops=3, kinds=("joint_state", "array", "array"), loop_writers=True)
+    r = round_trip(1.0, hops=3, kinds=("joint_state", "array", "array"), loop_writers=True)
     assert r["round_trips"] > 50 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
     assert r["steps_per_s"] == pytest.approx(1e6 / r["rtt_us_p50"])
 
@@ -151,7 +154,7 @@ def _soak_bag(path):
 
 def test_soak_figures_per_minute_from_the_bag(tmp_path):
     _soak_bag(tmp_path / "bag")
-    minutes, sizes = bench._per_minute(tmp_path / "bag")
+    minutes, sizes = per_minute(tmp_path / "bag")
     assert [(m["minute"], m["fresh"], m["stale"]) for m in minutes] == [(0, 29990, 10), (1, 29970, 30), (2, 14985, 15)]
     assert minutes[1]["fresh_pct"] == pytest.approx(99.9)
     assert len(sizes) == 3 and sizes[0] > 200_000 and sizes[2] < sizes[0]  # 120, 120 and 60 messages of 2 kB

@@ -69,3 +69,23 @@ def test_periodic_housekeeping_waits_for_the_answer_and_owns_gc():
         gc.enable()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_a_param_spec_coerces_a_yaml_or_json_value_to_its_declared_type():
+    """One home for "a YAML/JSON number -> the declared type" (--set, params files, sweep axes)."""
+    from heli_nodekit.params import ParamError, ParamSpec
+
+    gain = ParamSpec("k1", (10.0, 10.0), "gains")
+    assert gain.coerce([12, 3.5]) == (12.0, 3.5) and all(type(v) is float for v in gain.coerce([12, 3]))
+    assert ParamSpec("rate_hz", 500.0, "").coerce(1000) == 1000.0
+    assert ParamSpec("case", 2, "").coerce(1.0) == 1 and type(ParamSpec("case", 2, "").coerce(1.0)) is int
+    assert ParamSpec("armed", False, "").coerce(True) is True
+    for spec, value, why in ((gain, "abc", "k1 needs a list, e.g. [10.0, 10.0], got 'abc'"),
+                             (gain, [1, "x"], "k1 needs a number, got 'x'"),
+                             (ParamSpec("case", 2, ""), 1.5, "case needs an integer, got 1.5"),
+                             (ParamSpec("case", 2, ""), True, "case needs an integer, got True"),
+                             (ParamSpec("armed", False, ""), 1, "armed needs true or false, got 1"),
+                             (ParamSpec("rate_hz", 500.0, ""), True, "rate_hz needs a number, got True")):
+        with pytest.raises(ParamError) as e:
+            spec.coerce(value)
+        assert str(e.value) == why

@@ -27,7 +27,7 @@ def _heli(args, cwd, **kw):
     ("disturbance_amplitude=-1,2", "axis disturbance_amplitude: disturbance_amplitude must be in [0, 100], got -1.0"),
     ("k1=[[1,1],[-5,1]]", "axis k1: k1 must be in [0, 10000], got -5.0"),
     ("uncertainty=-2:0:3", "axis uncertainty: uncertainty must be in [-0.95, 2], got -2.0"),
-    ("lambda_a=abc", "axis lambda_a: 'abc' is not a number"),
+    ("lambda_a=abc", "axis lambda_a: lambda_a needs a number, got 'abc'"),
     ("no_such_thing=1,2", "no scenario value or IRLC parameter 'no_such_thing'"),
     ("preset=paper,mars", "axis preset: preset must be one of paper, aero2, got 'mars'"),
     ("uncertainty=0:1:x", "the number of points in '0:1:x' is not an integer"),

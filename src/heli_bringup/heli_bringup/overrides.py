@@ -44,24 +44,12 @@ def _check(node: str, name: str, value, spec, where: str):
                 raise ValueError(f"{where}: {node}.{name} must be true or false, got {value!r}")
             return value
         raise ValueError(f"{where}: {node} has no parameter {name!r}")
-    default = spec.default
-    want = type(default[0]) if isinstance(default, tuple) and default else type(default)
-    items = value if isinstance(default, tuple) else [value]
-    if isinstance(default, tuple) and not isinstance(value, list):
-        raise ValueError(f"{where}: {node}.{name} needs a list, e.g. {list(default)}, got {value!r}")
-    fixed = []
-    for v in items:
-        if want is float and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)  # 12 for a double: what the user meant (ROS itself would refuse it)
-        if type(v) is not want:
-            raise ValueError(f"{where}: {node}.{name} needs a {want.__name__}, got {v!r}")
-        fixed.append(v)
-    value = fixed if isinstance(default, tuple) else fixed[0]
     try:
+        value = spec.coerce(value)  # 12 for a double: what the user meant (ROS itself would refuse it)
         spec.check(value)
     except ValueError as e:
         raise ValueError(f"{where}: {node}.{e}") from None
-    return value
+    return list(value) if isinstance(value, tuple) else value
 
 
 def resolve(graph, config_dir: Path, files: list[str], sets: dict[str, list[tuple[str, str]]],

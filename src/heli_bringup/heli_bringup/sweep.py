@@ -96,36 +96,10 @@ def _spec(name: str) -> ParamSpec:
     return specs[name]
 
 
-def _typed(spec: ParamSpec, value, axis: str):
-    """``value`` as the spec's type (an integer for a float is the float), or ValueError naming the axis."""
-    d = spec.default
-    number = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if isinstance(d, tuple):
-        if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                            for v in value):
-            raise ValueError(f"sweep: axis {axis}: {value!r} is not a list of numbers")
-        return tuple(float(v) for v in value) if isinstance(d[0], float) else tuple(value)
-    if isinstance(d, bool):
-        if not isinstance(value, bool):
-            raise ValueError(f"sweep: axis {axis}: {value!r} is not true/false")
-        return value
-    if isinstance(d, float):
-        if not number:
-            raise ValueError(f"sweep: axis {axis}: {value!r} is not a number")
-        return float(value)
-    if isinstance(d, int):
-        if not number or float(value) != int(value):
-            raise ValueError(f"sweep: axis {axis}: {value!r} is not an integer")
-        return int(value)
-    if not isinstance(value, str):
-        raise ValueError(f"sweep: axis {axis}: {value!r} is not text")
-    return value
-
-
 def _checked(spec: ParamSpec, value, axis: str):
-    value = _typed(spec, value, axis)
+    """``value`` as the spec's type, checked, or ValueError naming the axis."""
     try:
-        v = spec.check(value)
+        v = spec.check(spec.coerce(value))
     except ValueError as e:
         raise ValueError(f"sweep: axis {axis}: {e}") from None
     return tuple(v) if isinstance(v, list) else v

@@ -21,6 +21,10 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 __all__ = ["ParamSpec", "declare", "LiveParams", "ParamError"]
 
 
+#: What a value of each type is called in a refusal.
+_KINDS = {float: "a number", int: "an integer", bool: "true or false", str: "text"}
+
+
 class ParamError(ValueError):
     """A parameter value refused; the message names the parameter and what is allowed."""
 
@@ -37,6 +41,27 @@ class ParamSpec:
     length: int | None = None  # required array length
     #: a further rule: the value -> "" (accepted) or why it is refused (e.g. a script's syntax)
     validate: Any = None
+
+    def coerce(self, value) -> Any:
+        """A YAML or JSON value as this parameter's declared type (tuples for arrays): a whole number for a
+        double is the double and a whole double for an integer the integer (what a person means by 12 or a
+        grid's 3.0); any other type is refused (:class:`ParamError`, naming what it needs)."""
+        d = self.default
+        if isinstance(d, tuple):
+            if not isinstance(value, (list, tuple)):
+                raise ParamError(f"{self.name} needs a list, e.g. {list(d)}, got {value!r}")
+            return tuple(self._coerce_scalar(v, type(d[0]) if d else float) for v in value)
+        return self._coerce_scalar(value, type(d))
+
+    def _coerce_scalar(self, v, want: type):
+        number = isinstance(v, (int, float)) and not isinstance(v, bool)
+        if want is float and number:
+            return float(v)
+        if want is int and number and float(v).is_integer():
+            return int(v)
+        if type(v) is not want:
+            raise ParamError(f"{self.name} needs {_KINDS.get(want, want.__name__)}, got {v!r}")
+        return v
 
     def check(self, value) -> Any:
         """The value in Python form (tuples for arrays), or :class:`ParamError`."""
