@@ -141,12 +141,12 @@ def test_the_first_answers_wait_until_every_known_reader_matched_the_writers():
         deadline = time.monotonic() + 10.0
         while not all(ctrl.count_subscribers(t) for t in topics) and time.monotonic() < deadline:
             time.sleep(0.01)
-        ctrl._match._wait = quant._match._wait = 0.5
+        ctrl.match._wait = quant.match._wait = 0.5
         measurement_zero()
-        assert answered == [] and ctrl.steps == 0 and ctrl._match.held == 1
+        assert answered == [] and ctrl.steps == 0 and ctrl.match.held == 1
         time.sleep(0.6)
         measurement_zero()  # the controller's wait is over: it answers, the quantizer holds
-        assert answered == [] and ctrl.steps == 1 and quant._match.held == 1
+        assert answered == [] and ctrl.steps == 1 and quant.match.held == 1
         time.sleep(0.6)
         measurement_zero()  # a repeat: the same command again, which the quantizer now answers
         assert answered == [0] and ctrl.duplicates == 1 and ctrl.steps == 1

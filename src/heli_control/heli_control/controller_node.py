@@ -13,18 +13,15 @@ import time
 from dataclasses import dataclass, fields
 
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.interface import (APPLIED, COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS,
+from heli_msgs_py.interface import (APPLIED, COMMAND, LOOP_READERS, LOOP_WRITER_QOS, QUANTIZED, TOPICS,
                                     ArrayLayout, InvalidMessage, fill_joint_state, make_joint_state, read_joint_state)
 from heli_msgs_py.stamps import BELIEVED, REPEAT, SWITCHED, Lateness, StampGate
-from heli_nodekit.guard import PublisherGuard, expected_spec, loop_reader_spec
-from heli_nodekit.health import Health
-from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_nodekit.params import LiveParams, ParamSpec
-from heli_nodekit.peers import LimitChain
+from heli_nodekit.guard import expected_spec, loop_reader_spec
+from heli_nodekit.loop_node import LoopNode
+from heli_nodekit.params import ParamSpec
 from heli_nodekit.runner import main_for
 from heli_sim.model import PRESETS
 
@@ -105,13 +102,14 @@ def build_config(v: dict) -> Config:
                   v["resume_ramp"], v["max_measurement_age"], int(v["max_resume_gap"] * 1e9))
 
 
-class ControllerNode(Node):
+class ControllerNode(LoopNode):
+    """Reads the measurements, answers each with the controller's command (and publishes the reference and the
+    controller's internals), stamped as the measurement it answers."""
+
     def __init__(self, bus=None, **kwargs):
-        super().__init__(NODE_NAMES["controller"], **kwargs)
-        self.limit_chain = LimitChain(self, "controller")
-        self.live = LiveParams(self, controller_specs(), build_config, rule=self.limit_chain.rule)
-        self.health = Health(self)
-        self.guard = PublisherGuard(self, "controller", self.live.values["expected_publishers"])
+        super().__init__("controller", bus, **kwargs)
+        self.live_parameters(controller_specs(), build_config)
+        self.watch_publishers(self.live.values["expected_publishers"])
         self._apply(self.live.snapshot, new_instance=True)
         self._last_ns: int | None = None
         self.gate = StampGate(self.cfg.max_step_gap_ns)
@@ -133,21 +131,16 @@ class ControllerNode(Node):
 
         self._cmd = COMMAND.make()
         self._ref = make_joint_state()
-        sent = self.health.published
-        qos = LOOP_WRITER_QOS
-        self._pub_cmd = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_command"], qos, sent, bus)
-        self._pub_ref = LoopPublisher(self, JointState, TOPICS["reference"], qos, sent, bus)
-        self._pub_state = LoopPublisher(self, Float64MultiArray, TOPICS["controller_state"], qos, sent, bus)
+        self._pub_cmd = self.loop_publisher(Float64MultiArray, "voltage_command")
+        self._pub_ref = self.loop_publisher(JointState, "reference")
+        self._pub_state = self.loop_publisher(Float64MultiArray, "controller_state")
         self._applied = APPLIED.make()
         self._pub_applied = self.create_publisher(Float64MultiArray, TOPICS["parameters_applied"], LOOP_WRITER_QOS)
-        self._match = MatchHold(self, (self._pub_cmd, self._pub_ref, self._pub_state))
         reader = LOOP_READERS[self.live.values["loop_reader"]]
-        loop_subscription(self, JointState, TOPICS["joint_states"], self._on_joint_state, reader, bus)
+        self.loop_subscription(JointState, "joint_states", self._on_joint_state, reader)
         if self.live.values["watch_quantizer"]:  # which measurements the quantizer answered (a stall opens the loop)
-            loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_quantized, reader, bus)
-        # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
-        # housekeeping then runs on this node's timer, not in the loop
-        self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))
+            self.loop_subscription(Float64MultiArray, "voltage_quantized", self._on_quantized, reader)
+        self.report_every(1.0)
 
     def _apply(self, cfg: Config, new_instance: bool) -> None:
         if new_instance:
@@ -192,9 +185,7 @@ class ControllerNode(Node):
         return self._closed_ns is not None and ns - self._closed_ns > self.cfg.max_step_gap_ns
 
     def _on_joint_state(self, msg: JointState) -> None:
-        if not self._match.ready():  # the first answer waits for every reader of it (MatchHold)
-            return
-        parsed = self.health.parse(TOPICS["joint_states"], self._read, msg)
+        parsed = self.take("joint_states", self._read, msg)
         if parsed is None:
             return
         ns, pos, vel, verdict, late = parsed
@@ -237,14 +228,7 @@ class ControllerNode(Node):
             self._open = True
             self.open_steps += 1
             dt = 0.0
-        if self._rejoin is not None:
-            ref = self._rejoin(t, self.cfg.reference)
-            self._ref_t = self._rejoin.tau(t)
-            if self._rejoin.done(t):
-                self._lag, self._rejoin = self._rejoin.lag, None
-        else:
-            self._ref_t = t - self._lag
-            ref = self.cfg.reference(self._ref_t)
+        ref = self._reference(t)
         y = np.array([pos[0], pos[1], vel[0], vel[1]])
         u = self.ctrl.update(t, dt, y, ref)
         if not (math.isfinite(u[0]) and math.isfinite(u[1])):  # never publish it: 0 V, the plant's safe input
@@ -257,6 +241,18 @@ class ControllerNode(Node):
         self._pub_state.publish(self.state_layout.fill(self._state, internals, ns))
         self._z1_abs = (abs(internals[0]), abs(internals[1]))
         self.health.answered()
+
+    def _reference(self, t: float):
+        """x_d at step time ``t``: on the way back after a stall (Rejoin), else the trajectory behind by the
+        stalls' pauses."""
+        if self._rejoin is not None:
+            ref = self._rejoin(t, self.cfg.reference)
+            self._ref_t = self._rejoin.tau(t)
+            if self._rejoin.done(t):
+                self._lag, self._rejoin = self._rejoin.lag, None
+            return ref
+        self._ref_t = t - self._lag
+        return self.cfg.reference(self._ref_t)
 
     def _restart(self, why: str) -> None:
         """A fresh controller (fresh estimates and weights) with the reference from t = 0, rejoined from the
@@ -284,20 +280,12 @@ class ControllerNode(Node):
         self.get_logger().warning(f"{why} (a stall): resuming at t = {t:.3f} s, learned weights kept, filters "
                                   f"restarted, the reference from x_d({tau0:.3f} s) over {ramp:g} s")
 
-    def _diagnostics(self) -> None:
-        self.guard.check()
+    def diagnostics(self) -> dict:
         nonfinite = self.nonfinite + getattr(self.ctrl, "nonfinite", 0)  # the node's and the core's
-        self.health.publish({**self.guard.diagnostics(), "controller": self.cfg.controller, "steps": self.steps,
-                             "duplicates": self.duplicates,
-                             "held_for_readers": self._match.held, "restarts": self.restarts,
-                             "resumes": self.resumes, "late_not_answered": self.late,
-                             "open_loop_steps": self.open_steps,
-                             "nonfinite_steps": nonfinite,
-                             "abs_z1_pitch": self._z1_abs[0],
-                             "abs_z1_yaw": self._z1_abs[1]})
-
-    def on_shutdown(self) -> None:
-        self._diagnostics()  # a final report with the final counts
+        return {"controller": self.cfg.controller, "steps": self.steps, "duplicates": self.duplicates,
+                "restarts": self.restarts, "resumes": self.resumes, "late_not_answered": self.late,
+                "open_loop_steps": self.open_steps, "nonfinite_steps": nonfinite,
+                "abs_z1_pitch": self._z1_abs[0], "abs_z1_yaw": self._z1_abs[1]}
 
 
 main = main_for(ControllerNode)

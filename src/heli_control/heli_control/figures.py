@@ -49,20 +49,15 @@ def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "", labels
     suffix = f" — {title}" if title else ""
     paths = []
 
-    fig, axs = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, layout="constrained")
     ref = runs[0]
-    for i, ax in enumerate(axs):
+
+    def bounds(ax, i):
         ax.plot(ref.t, ref.xd[:, i], "k--", lw=1.2, label="$x_d$", zorder=3)
         ax.axhline(ref.kc[i], color="r", lw=0.9, ls=":", label="$\\pm K_c$")
         ax.axhline(-ref.kc[i], color="r", lw=0.9, ls=":")
-        for tr, lab in zip(runs, labels):
-            ax.plot(tr.t, tr.x[:, i], lw=0.9, label=lab)
-        ax.set_ylabel(f"{AXES[i]} (rad)")
-        ax.grid(alpha=0.3)
-    axs[-1].set_xlabel("t (s)")
-    _legend_below(fig, axs)
-    fig.suptitle(f"Tracking{suffix}", fontsize=11)
-    paths.append(_save(fig, out_dir / "tracking.png", plt))
+
+    paths.append(_per_axis(plt, runs, labels, lambda tr, i: tr.x[:, i], lambda i: f"{AXES[i]} (rad)",
+                           f"Tracking{suffix}", out_dir / "tracking.png", bounds))
 
     fig, axs = plt.subplots(2, len(runs), figsize=(max(4.2 * len(runs), 7.5), 6.5), sharex=True, sharey="row",
                             squeeze=False, layout="constrained")
@@ -84,17 +79,26 @@ def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "", labels
     fig.suptitle(f"Input u and quantized input H(u){suffix}", fontsize=11)
     paths.append(_save(fig, out_dir / "inputs.png", plt))
 
+    paths.append(_per_axis(plt, runs, labels, lambda tr, i: tr.x[:, i] - tr.xd[:, i],
+                           lambda i: f"$z_{{1{i + 1}}}$ = {AXES[i]} $- x_d$ (rad)", f"Tracking errors{suffix}",
+                           out_dir / "errors.png"))
+    return paths
+
+
+def _per_axis(plt, runs, labels, value, ylabel, title: str, path: Path, extra=None) -> Path:
+    """One panel per axis (pitch, yaw), every run's ``value(tr, i)`` overlaid; ``extra(ax, i)`` adds to a panel."""
     fig, axs = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, layout="constrained")
     for i, ax in enumerate(axs):
+        if extra is not None:
+            extra(ax, i)
         for tr, lab in zip(runs, labels):
-            ax.plot(tr.t, tr.x[:, i] - tr.xd[:, i], lw=0.9, label=lab)
-        ax.set_ylabel(f"$z_{{1{i + 1}}}$ = {AXES[i]} $- x_d$ (rad)")
+            ax.plot(tr.t, value(tr, i), lw=0.9, label=lab)
+        ax.set_ylabel(ylabel(i))
         ax.grid(alpha=0.3)
     axs[-1].set_xlabel("t (s)")
     _legend_below(fig, axs)
-    fig.suptitle(f"Tracking errors{suffix}", fontsize=11)
-    paths.append(_save(fig, out_dir / "errors.png", plt))
-    return paths
+    fig.suptitle(title, fontsize=11)
+    return _save(fig, path, plt)
 
 
 def write_rerun_figure(t, u_recorded, u_rerun, path: Path, title: str = "", changes: str = "") -> Path:

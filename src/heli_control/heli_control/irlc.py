@@ -133,6 +133,18 @@ ANNC_OVERRIDES = {"use_critic": False}
 RLC_OVERRIDES = {"cost": "quadratic", "barrier": False}
 
 
+def _estimate(index: int, doc: str) -> property:
+    """One adaptive estimate of the controller's state vector, as a float attribute."""
+
+    def get(self) -> float:
+        return float(self._est[index])
+
+    def set_(self, value: float) -> None:
+        self._est[index] = value
+
+    return property(get, set_, doc=doc)
+
+
 class IRLCController:
     """IRLC (and its ANNC/RLC variants) behind ``reset()`` / ``update(t, dt, y, ref)``.
 
@@ -182,21 +194,8 @@ class IRLCController:
         self._saved = (self.Wc.copy(), self.Wa.copy(), self._nu_prev.copy(), self._est.copy())  # guarded_step scratch
         self.nonfinite = 0  # steps refused for a non-finite result (0 V returned, learning undone)
 
-    @property
-    def kappa(self) -> float:
-        return float(self._est[EST_KAPPA])
-
-    @kappa.setter
-    def kappa(self, value: float) -> None:
-        self._est[EST_KAPPA] = value
-
-    @property
-    def zeta(self) -> float:
-        return float(self._est[EST_ZETA])
-
-    @zeta.setter
-    def zeta(self, value: float) -> None:
-        self._est[EST_ZETA] = value
+    kappa = _estimate(EST_KAPPA, "kappa-hat, its adaptive law (38)")
+    zeta = _estimate(EST_ZETA, "zeta-hat, its adaptive law (39)")
 
     def internals(self) -> np.ndarray:
         """Values named by :data:`INTERNAL_LABELS` after the last update."""

@@ -5,16 +5,13 @@ from __future__ import annotations
 import math
 import time
 
-from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.interface import COMMAND, LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, TOPICS
+from heli_msgs_py.interface import COMMAND, LOOP_READERS, QUANTIZED
 from heli_msgs_py.stamps import Lateness
-from heli_nodekit.guard import PublisherGuard, expected_spec, loop_reader_spec
-from heli_nodekit.health import Health
-from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_nodekit.params import LiveParams, ParamSpec
-from heli_nodekit.peers import LimitChain
+from heli_nodekit.guard import expected_spec, loop_reader_spec
+from heli_nodekit.loop_node import LoopNode
+from heli_nodekit.params import ParamSpec
 from heli_nodekit.runner import main_for
 from heli_sim.model import VOLTAGE_LIMIT
 
@@ -41,31 +38,25 @@ def _build(v: dict) -> HysteresisQuantizer:
     return HysteresisQuantizer(v["delta"], v["u_min"], mode=v["mode"], limit=v["limit"])
 
 
-class QuantizerNode(Node):
+class QuantizerNode(LoopNode):
+    """Reads the controller's commands, answers each with H(u), stamped as the measurement it answers."""
+
     def __init__(self, bus=None, **kwargs):
-        super().__init__(NODE_NAMES["quantizer"], **kwargs)
-        self.limit_chain = LimitChain(self, "quantizer")
-        self.live = LiveParams(self, quantizer_specs(), _build, rule=self.limit_chain.rule)
+        super().__init__("quantizer", bus, **kwargs)
+        self.live_parameters(quantizer_specs(), _build)
         self.quantizer = self.live.snapshot
-        self.health = Health(self)
-        self.guard = PublisherGuard(self, "quantizer", self.live.values["expected_publishers"])
+        self.watch_publishers(self.live.values["expected_publishers"])
         self.steps = 0
         self.late = 0  # commands not answered: a backlog older than max_command_age (after this node stalled)
         self._lateness = Lateness()
         self._out = QUANTIZED.make()
-        self._pub = LoopPublisher(self, Float64MultiArray, TOPICS["voltage_quantized"], LOOP_WRITER_QOS,
-                                  self.health.published, bus)
-        self._match = MatchHold(self, (self._pub,))
-        loop_subscription(self, Float64MultiArray, TOPICS["voltage_command"], self._on_command,
-                          LOOP_READERS[self.live.values["loop_reader"]], bus)
-        # a threaded bus (the composed hardware graph) calls the loop callbacks on the board loop's thread:
-        # housekeeping then runs on this node's timer, not in the loop
-        self.health.periodic(1.0, self._diagnostics, in_slack=not getattr(bus, "threaded", False))
+        self._pub = self.loop_publisher(Float64MultiArray, "voltage_quantized")
+        self.loop_subscription(Float64MultiArray, "voltage_command", self._on_command,
+                               LOOP_READERS[self.live.values["loop_reader"]])
+        self.report_every(1.0)
 
     def _on_command(self, msg: Float64MultiArray) -> None:
-        if not self._match.ready():  # the first answer waits for every reader of it (MatchHold)
-            return
-        parsed = self.health.parse(TOPICS["voltage_command"], self._read_command, msg)
+        parsed = self.take("voltage_command", self._read_command, msg)
         if parsed is None:
             return
         u, ns = parsed
@@ -84,15 +75,10 @@ class QuantizerNode(Node):
     def _read_command(msg):
         return COMMAND.read(msg, bound=TABLE_MAX)  # beyond the level table: no controller meant it
 
-    def _diagnostics(self) -> None:
+    def diagnostics(self) -> dict:
         q = self.quantizer
-        self.guard.check()
-        self.health.publish({**self.guard.diagnostics(), "steps": self.steps, "held_for_readers": self._match.held,
-                             "late_not_answered": self.late, "delta": q.delta, "u_min": q.u_min,
-                             "output_changes_pitch": q.changes[0], "output_changes_yaw": q.changes[1]})
-
-    def on_shutdown(self) -> None:
-        self._diagnostics()  # a final report with the final counts
+        return {"steps": self.steps, "late_not_answered": self.late, "delta": q.delta, "u_min": q.u_min,
+                "output_changes_pitch": q.changes[0], "output_changes_yaw": q.changes[1]}
 
 
 main = main_for(QuantizerNode)

@@ -25,7 +25,6 @@ from collections import deque
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -33,11 +32,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from heli_msgs_py.interface import (LOOP_READERS, LOOP_WRITER_QOS, NODE_NAMES, QUANTIZED, RIG_STATE_HZ, RIG_STATE_TOPIC,
                                     TOPICS, fill_joint_state, make_joint_state)
-from heli_nodekit.guard import PublisherGuard, expected_spec, loop_reader_spec
-from heli_nodekit.health import Health
-from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
-from heli_nodekit.params import LiveParams, ParamSpec
-from heli_nodekit.peers import LimitChain
+from heli_nodekit.guard import expected_spec, loop_reader_spec
+from heli_nodekit.loop_node import LoopNode
+from heli_nodekit.params import ParamSpec
 from heli_nodekit.runner import StartupError, main_for
 from heli_sim.model import PRESETS
 
@@ -144,17 +141,16 @@ def command_source(remote_nodes: str) -> str:
     return f" from {quantizer}"
 
 
-class DriverNode(Node):
+class DriverNode(LoopNode):
+    """The Aero 2: its board loop (heli_driver.loop) reads, checks and writes on its own thread; this node
+    publishes the measurements, hands it the quantized commands, and offers arm, reset and zero-encoders."""
+
     def __init__(self, bus=None, **kwargs):
-        super().__init__(NODE_NAMES["driver"], **kwargs)
         if bus is not None and not bus.threaded:
             raise StartupError("heli_driver: a composed driver needs a threaded bus (its loop drains it)")
-        self._bus = bus
-        self.limit_chain = LimitChain(self, "driver")
-        self.live = LiveParams(self, driver_specs(), _limits, rule=self.limit_chain.rule)
-        p = self.live.values
-        self.health = Health(self, hardware_id="aero2")
-        self.guard = PublisherGuard(self, "driver", p["expected_publishers"])
+        super().__init__("driver", bus, hardware_id="aero2", **kwargs)
+        p = self.live_parameters(driver_specs(), _limits).values
+        self.watch_publishers(p["expected_publishers"])
         self.declare_parameter("armed", False, ParameterDescriptor(
             description="amplifiers on and commands applied (refused while a trip is latched)"))
         self.add_on_set_parameters_callback(self._on_set_armed)
@@ -193,13 +189,9 @@ class DriverNode(Node):
                               rig_every=round(p["rate_hz"] / RIG_STATE_HZ))
         for note in board.notes:
             self.get_logger().warning(note)
-        self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], LOOP_WRITER_QOS, self.health.published,
-                                     bus)
-        self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
-                                      LOOP_READERS[p["loop_reader"]], bus)
-        # the first measurement waits for every reader the graph knows to match (a recorder on another host
-        # matched the writer after the driver had armed and lost its first 0.29 s)
-        self._match = MatchHold(self, (self._pub_js,))
+        self._pub_js = self.loop_publisher(JointState, "joint_states")
+        self._sub = self.loop_subscription(Float64MultiArray, "voltage_quantized", self._on_command,
+                                           LOOP_READERS[p["loop_reader"]])
         self.create_service(SetBool, "~/arm", self._srv_arm)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(Trigger, "~/zero_encoders", self._srv_zero)
@@ -207,7 +199,7 @@ class DriverNode(Node):
         self.create_timer(0.01, self.loop.supervise, clock=wall)
         self.create_timer(0.1, self._guard, clock=wall)
         self.create_timer(0.02, self._write_logs, clock=wall)
-        self.health.periodic(1.0, self._diagnostics, clock=wall, in_slack=False)  # the loop has its own thread
+        self.report_every(1.0, clock=wall, in_slack=False)  # the loop has its own thread
         # the loop starts with the executor, not here: the runner's start-up work (the other nodes, a full
         # garbage collection, the executor) holds the GIL for up to ~100 ms under load, and an armed loop
         # thread kept from its board that long meets the watchdogs before its first command
@@ -230,16 +222,17 @@ class DriverNode(Node):
     # -- the loop's hooks (loop thread) ----------------------------------------------------
     def _publish(self, ns: int, position, velocity) -> None:
         self._pub_js.publish(fill_joint_state(self._js, ns, position, velocity))  # counts it
-        if self._bus is not None:  # composed: controller and quantizer answer now, on this thread
-            self._bus.drain()
+        if self.bus is not None:  # composed: controller and quantizer answer now, on this thread
+            self.bus.drain()
 
     def _publish_rig(self, position, velocity) -> None:
         """The attitude for a person (RIG_STATE_TOPIC), stamped with this node's clock: not a loop message."""
         self._pub_rig.publish(fill_joint_state(self._rig_js, self.get_clock().now().nanoseconds, position, velocity))
 
     def _may_publish(self) -> bool:
+        # the first measurement waits for every reader the graph knows to match (MatchHold)
         return (self._pub_js.get_subscription_count() >= self.wait_for and self._sub.get_publisher_count() >= 1
-                and self._match.ready())
+                and self.ready())
 
     def _log(self, level: str, text: str) -> None:
         """Queued, written by the executor: rclpy's logger looks up its caller's source (inspect): 0.6 ms a
@@ -317,19 +310,19 @@ class DriverNode(Node):
         response.success, response.message = True, "encoders zeroed: the current attitude is pitch = yaw = 0"
         return response
 
-    def _diagnostics(self) -> None:
+    def report(self) -> None:
+        """The loop's values; ERROR while a trip is latched or the loop has ended on a failure."""
         loop = self.loop
         level = DiagnosticStatus.ERROR if loop.safety.trip or loop.exit_code else None
-        self.health.publish({**loop.diagnostics(), **self.guard.diagnostics(), "held_for_readers": self._match.held},
-                            level=level,
-                            message=loop.safety.trip or loop.board_status)
+        self.health.publish({**loop.diagnostics(), **self.guard.diagnostics(), "held_for_readers": self.match.held},
+                            level=level, message=loop.safety.trip or loop.board_status)
 
     def on_shutdown(self) -> None:
         self.loop.stop()
         self._write_logs()
-        if self._bus is not None:
-            self._bus.send_deferred()  # what the last step published for observers
-        self._diagnostics()
+        if self.bus is not None:
+            self.bus.send_deferred()  # what the last step published for observers
+        self.report()
 
 
 main = main_for(DriverNode)

@@ -30,17 +30,16 @@ import time
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from heli_msgs_py.interface import (CONTROL_QOS, LOOP_WRITER_QOS, NODE_NAMES, PROGRESS, QUANTIZED, TOPICS,
-                                    fill_joint_state, make_joint_state, stamp_from_ns)
+from heli_msgs_py.interface import (CONTROL_QOS, PROGRESS, QUANTIZED, TOPICS, fill_joint_state, make_joint_state,
+                                    stamp_from_ns)
 from heli_nodekit.exit_codes import Exit
-from heli_nodekit.guard import PublisherGuard, expected_spec
-from heli_nodekit.health import Health, Window
-from heli_nodekit.intra import LoopPublisher, MatchHold, loop_subscription
+from heli_nodekit.guard import expected_spec
+from heli_nodekit.health import Window
+from heli_nodekit.loop_node import LoopNode
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import main_for
 
@@ -78,9 +77,12 @@ def sim_specs() -> list[ParamSpec]:
     ]
 
 
-class SimNode(Node):
+class SimNode(LoopNode):
+    """The plant: integrates the model over each period with the held quantized command and publishes the
+    measurement (lockstep: when the command for the last one came; real time: on its timer)."""
+
     def __init__(self, bus=None, **kwargs):
-        super().__init__(NODE_NAMES["sim"], **kwargs)
+        super().__init__("sim", bus, **kwargs)
         p = declare(self, sim_specs())
         amp = p["disturbance_amplitude"]
         self.plant = make_plant(p["preset"], p["case"], None if amp < 0 else amp)
@@ -96,8 +98,7 @@ class SimNode(Node):
         self.recorder_waits = 0
         self._held_since = 0.0
         self.recorder_wait_s = 0.0
-        self.health = Health(self)
-        self.guard = PublisherGuard(self, "sim", p["expected_publishers"])
+        self.watch_publishers(p["expected_publishers"])
 
         self.k = -1  # step index of the published measurement; -1: not started
         self.x = np.zeros(4)  # x(0) = 0 (Section IV)
@@ -120,13 +121,9 @@ class SimNode(Node):
 
         self._js = make_joint_state()
         self._clock_msg = ClockMsg()
-        sent = self.health.published
-        self._pub_js = LoopPublisher(self, JointState, TOPICS["joint_states"], LOOP_WRITER_QOS, sent, bus)
-        self._pub_clock = (LoopPublisher(self, ClockMsg, TOPICS["clock"], LOOP_WRITER_QOS, sent) if self.lockstep
-                           else None)
-        self._sub = loop_subscription(self, Float64MultiArray, TOPICS["voltage_quantized"], self._on_command,
-                                      CONTROL_QOS, bus)
-        self._match = MatchHold(self, (self._pub_js, self._pub_clock))
+        self._pub_js = self.loop_publisher(JointState, "joint_states")
+        self._pub_clock = self.loop_publisher(ClockMsg, "clock", intra=False) if self.lockstep else None
+        self._sub = self.loop_subscription(Float64MultiArray, "voltage_quantized", self._on_command, CONTROL_QOS)
         if self._window_ns is not None:
             self.create_subscription(Float64MultiArray, TOPICS["recorder_progress"], self._on_progress, CONTROL_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # the plant is the time source: never sim time
@@ -134,7 +131,7 @@ class SimNode(Node):
             self.create_timer(0.05, self._lockstep_watchdog, clock=wall)
         else:
             self.create_timer(self.T, self._tick, clock=wall)
-        self.health.periodic(1.0, self._diagnostics, clock=wall)
+        self.report_every(1.0, clock=wall, in_slack=True)
 
     # -- both modes ---------------------------------------------------------------------
     def _ready(self) -> bool:
@@ -143,7 +140,7 @@ class SimNode(Node):
         # and every reader the graph knows on the plant's topics has matched them (MatchHold): next to a
         # CPU hog a recorder's /clock reader matched ~1 s after its measurement reader, and the first 428
         # /clock messages of a lockstep recording were lost.
-        return self._match.ready()
+        return self.ready()
 
     def _publish(self) -> None:
         ns = self.k * self.period_ns
@@ -245,23 +242,19 @@ class SimNode(Node):
             self.resends += 1
             self._publish()
 
-    def _diagnostics(self) -> None:
-        self.guard.check()
+    def diagnostics(self) -> dict:
         steps = max(self.k, 0)
         wall = (self._finished_wall or time.monotonic()) - self._started_wall if self._started_wall else 0.0
         values = {"sim_time": steps * self.T, "steps": steps, "steps_per_s": steps / wall if wall > 0 else 0.0,
                   "fresh": self.fresh, "stale": self.stale,
                   "stale_fraction": self.stale / max(self.fresh + self.stale, 1),
                   "resends": self.resends, "unexpected_commands": self.unexpected,
-                  "mode": "lockstep" if self.lockstep else "realtime", **self.guard.diagnostics()}
+                  "mode": "lockstep" if self.lockstep else "realtime"}
         if self._window_ns is not None:
             values.update(recorder_waits=self.recorder_waits, recorder_wait_s=self.recorder_wait_s)
         values.update(self._periods.summary_ms("period", with_max=True))
         values.update(self._latency.summary_ms("latency"))
-        self.health.publish(values)
-
-    def on_shutdown(self) -> None:
-        self._diagnostics()  # a final report
+        return values
 
 
 main = main_for(SimNode)
