@@ -31,11 +31,9 @@ import errno
 import functools
 import os
 import time
-from operator import itemgetter
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -44,10 +42,11 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from heli_msgs_py.interface import (CONTROL_QOS, LOOP_TOPICS, NODE_NAMES, PROGRESS, READER_NODE, RECORD_QOS,
-                                    TOPIC_TYPES, TOPICS, leading_stamp, message_class, take_all)
+                                    TOPIC_TYPES, TOPICS, leading_stamp)
 from heli_nodekit.counts import PublishedCounts, missing
 from heli_nodekit.exit_codes import Exit
 from heli_nodekit.health import Health
+from heli_nodekit.observer import RawReader, fetch_parameters, parameter_clients
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import StartupError, main_for
 
@@ -143,9 +142,8 @@ class RecorderNode(Node):
         self._clock_topic = TOPICS["clock"] if TOPICS["clock"] in names else None
         self._sim_ns = None
         # the subscriptions' node: never spun, so no executor callback runs per message (_take reads them)
-        self._reader = Node(READER_NODE, context=self.context, use_global_arguments=False,
-                            start_parameter_services=False, enable_rosout=False)
-        self._subs = {}
+        self._reader = RawReader(self, READER_NODE)
+        self._subs = self._reader.subs
         self._types: dict[str, str] = {}
         self._handles = {}
         self._snapshot_nodes = [n.strip() for n in p["snapshot_nodes"].split(",") if n.strip()]
@@ -177,8 +175,7 @@ class RecorderNode(Node):
         if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
             qos.durability = DurabilityPolicy.TRANSIENT_LOCAL  # get what they published before we came
         self._types[topic] = type_name
-        self._subs[topic] = self._reader.create_subscription(message_class(type_name), topic, _untaken, qos,
-                                                             raw=True)
+        self._reader.subscribe(topic, type_name, qos)
 
     def _channel(self, topic: str):
         """The bag channel, made on the first message: by then the publishers (and their QoS) are known."""
@@ -241,9 +238,7 @@ class RecorderNode(Node):
         self._snapshot_started = time.monotonic()
         for node in sorted(nodes & set(self._snapshot_nodes)):
             self._snapshot_waiting.add(node)
-            lister = self.create_client(ListParameters, f"/{node}/list_parameters")
-            getter = self.create_client(GetParameters, f"/{node}/get_parameters")
-            self._param_clients.append((node, lister, getter))
+            self._param_clients.append((node, *parameter_clients(self, node)))
         return True
 
     def _snapshot_poll(self) -> None:
@@ -252,16 +247,10 @@ class RecorderNode(Node):
             node, lister, getter = entry
             if lister.service_is_ready() and getter.service_is_ready():
                 self._param_clients.remove(entry)
-                lister.call_async(ListParameters.Request()).add_done_callback(
-                    functools.partial(self._on_list, node, getter))
+                fetch_parameters(lister, getter, functools.partial(self._on_values, node))
 
-    def _on_list(self, node, getter, future) -> None:
-        names = sorted(future.result().result.names)
-        getter.call_async(GetParameters.Request(names=names)).add_done_callback(
-            functools.partial(self._on_values, node, names))
-
-    def _on_values(self, node, names, future) -> None:
-        values = {n: _yaml_value(parameter_value_to_python(v)) for n, v in zip(names, future.result().values)}
+    def _on_values(self, node, names, values) -> None:
+        values = {n: _yaml_value(parameter_value_to_python(v)) for n, v in zip(names, values)}
         self.bag.add_metadata(f"{PARAMETERS_RECORD}/{node}", values)
         self.bag.custom_data[f"{PARAMETERS_RECORD}/{node}"] = yaml.safe_dump(
             {n: yaml.safe_load(v) for n, v in values.items()}, default_flow_style=True).strip()
@@ -270,12 +259,7 @@ class RecorderNode(Node):
     # -- hot path ---------------------------------------------------------------------------
     def _take(self) -> None:
         """Everything the subscriptions hold, in receive order across the topics, into the bag."""
-        batch = []
-        for topic, sub in self._subs.items():
-            batch += [(info["received_timestamp"] or time.time_ns(), info["source_timestamp"], topic, data)
-                      for data, info in take_all(sub)]
-        batch.sort(key=itemgetter(0))  # stable: each topic stays in its order
-        for received_ns, source_ns, topic, data in batch:
+        for received_ns, source_ns, topic, data in self._reader.take():
             self._on_message(topic, data, received_ns, source_ns)
 
     def _log_time(self, topic: str, data: bytes, received_ns: int) -> int:
@@ -387,12 +371,8 @@ class RecorderNode(Node):
         self.get_logger().info(f"closed {self.bag.bag_dir} ({self.received} messages)")
 
     def destroy_node(self) -> None:
-        self._reader.destroy_node()
+        self._reader.destroy()
         super().destroy_node()
-
-
-def _untaken(_msg) -> None:
-    """The reader's subscriptions have no executor: RecorderNode._take reads them."""
 
 
 main = main_for(RecorderNode)

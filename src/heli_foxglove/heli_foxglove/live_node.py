@@ -36,14 +36,15 @@ import time
 
 import foxglove
 from foxglove.websocket import Capability, ConnectionGraph, StatusLevel
-from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rcl_interfaces.srv import SetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from heli_msgs_py.interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp, message_class, take_all
+from heli_msgs_py.interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp
 from heli_msgs_py.schema import message_definition
 from heli_nodekit.health import Health
+from heli_nodekit.observer import RawReader, fetch_parameters, parameter_clients
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import main_for
 
@@ -142,20 +143,17 @@ class LiveNode(Node):
         # parameters: node -> {name: (value, ros type)}, replaced whole by each answer (SDK thread reads it)
         self._params: dict[str, dict[str, tuple[object, Parameter.Type]]] = {}
         self._asking: dict[str, float] = {}  # node -> when its refresh was asked
-        self._param_services = {n: (self.create_client(ListParameters, f"/{n}/list_parameters"),
-                             self.create_client(GetParameters, f"/{n}/get_parameters"),
-                             self.create_client(SetParameters, f"/{n}/set_parameters")) for n in self._nodes}
+        self._param_services = {n: (*parameter_clients(self, n),
+                                    self.create_client(SetParameters, f"/{n}/set_parameters")) for n in self._nodes}
         self._lock = threading.Lock()
         self.left_out: set[str] = set()  # nodes that did not answer in time
         self.forwarded = 0
         self.sets = self.refused = 0
         # channels and their subscriptions (on a node no executor spins: _take reads them)
-        self._reader = Node(f"{NODE_NAMES['live']}_reader", context=self.context, use_global_arguments=False,
-                            start_parameter_services=False, enable_rosout=False)
+        self._reader = RawReader(self, f"{NODE_NAMES['live']}_reader")
         self._channels: dict[str, foxglove.Channel] = {}
         self._types: dict[str, str] = {}
-        self._subs: dict[str, object] = {}
-        self._clock_sub = None
+        self._subs = self._reader.subs  # topic -> subscription (/clock's from the start in lockstep)
         self._sim_ns: int | None = None
         self._sdk_log = _route_sdk_log(self)
         self.server = foxglove.start_server(
@@ -182,28 +180,24 @@ class LiveNode(Node):
             schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
             self._channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
             self._types[topic] = type_name
-        if self._clock_sub is None and TOPICS["clock"] in self._channels:  # lockstep: the plant's time
-            self._clock_sub = self._reader.create_subscription(message_class("rosgraph_msgs/msg/Clock"),
-                                                               TOPICS["clock"], _untaken, RECORD_QOS, raw=True)
+        clock = TOPICS["clock"]
+        if clock not in self._subs and clock in self._channels:  # lockstep: the plant's time
+            self._reader.subscribe(clock, "rosgraph_msgs/msg/Clock", RECORD_QOS)
         for topic, ch in self._channels.items():
             watched = ch.has_sinks()
-            if watched and topic not in self._subs and topic != TOPICS["clock"]:
-                self._subs[topic] = self._reader.create_subscription(message_class(self._types[topic]), topic,
-                                                                     _untaken, _qos_for(topic), raw=True)
+            if topic == clock:
+                continue
+            if watched and topic not in self._subs:
+                self._reader.subscribe(topic, self._types[topic], _qos_for(topic))
             elif not watched and topic in self._subs:
-                self._reader.destroy_subscription(self._subs.pop(topic))
+                self._reader.unsubscribe(topic)
         self._publish_graph(graph)
 
     def _take(self) -> None:
         """Forward what the subscriptions hold in receive order; in lockstep a message's log time is the
         plant time of the last /clock received before it (as the recorder stamps it)."""
-        batch = []
-        subs = list(self._subs.items()) + ([(TOPICS["clock"], self._clock_sub)] if self._clock_sub else [])
-        for topic, sub in subs:
-            batch += [(info["received_timestamp"] or time.time_ns(), topic, data) for data, info in take_all(sub)]
-        batch.sort(key=lambda m: m[0])  # stable: each topic stays in its order
         clock = TOPICS["clock"]
-        for received_ns, topic, data in batch:
+        for received_ns, _source_ns, topic, data in self._reader.take():
             if topic == clock:
                 ns = leading_stamp(data)
                 self._sim_ns = self._sim_ns if ns is None else ns
@@ -211,7 +205,7 @@ class LiveNode(Node):
                     continue
             self._channels[topic].log(data, log_time=self._sim_ns if self._sim_ns is not None else received_ns)
             self.forwarded += 1
-        if self._clock_sub is not None and self._sim_ns is not None:
+        if clock in self._subs and self._sim_ns is not None:
             self.server.broadcast_time(self._sim_ns)
 
     def _publish_graph(self, graph: dict) -> None:
@@ -246,16 +240,10 @@ class LiveNode(Node):
                                               f"{self._timeout:g} s: left out until it does")
                 continue
             self._asking[node] = now
-            lister.call_async(ListParameters.Request()).add_done_callback(
-                lambda fut, node=node, getter=getter: self._on_list(node, getter, fut))
+            fetch_parameters(lister, getter, lambda names, values, node=node: self._on_values(node, names, values))
 
-    def _on_list(self, node, getter, fut) -> None:
-        names = sorted(fut.result().result.names)
-        getter.call_async(GetParameters.Request(names=names)).add_done_callback(
-            lambda f: self._on_values(node, names, f))
-
-    def _on_values(self, node, names, fut) -> None:
-        table = {n: (parameter_value_to_python(v), Parameter.Type(v.type)) for n, v in zip(names, fut.result().values)}
+    def _on_values(self, node, names, values) -> None:
+        table = {n: (parameter_value_to_python(v), Parameter.Type(v.type)) for n, v in zip(names, values)}
         with self._lock:
             old = self._params.get(node, {})
             self._params[node] = table
@@ -337,7 +325,7 @@ class LiveNode(Node):
 
     def destroy_node(self) -> None:
         logging.getLogger("foxglove").removeHandler(self._sdk_log)
-        self._reader.destroy_node()
+        self._reader.destroy()
         super().destroy_node()
 
 
@@ -345,10 +333,6 @@ def _qos_for(topic: str):
     """Best effort for the loop's topics (no acknowledgements asked of their writers); /diagnostics and the
     other transient-local ones as the recorder reads them."""
     return RECORD_QOS if topic in (TOPICS["diagnostics"], TOPICS["parameter_events"]) else LIVE_QOS
-
-
-def _untaken(_msg) -> None:
-    """The reader's subscriptions have no executor: LiveNode._take reads them."""
 
 
 main = main_for(LiveNode)
