@@ -417,3 +417,34 @@ def test_installed_packages_run_from_another_directory_with_their_installed_conf
     assert f"config from {config}" in run.stdout
     bags = list((work / "runs").glob("*/metadata.yaml"))
     assert len(bags) == 1 and (bags[0].parent / "report" / "metrics.json").is_file()
+
+
+#: What the size rules leave out: the numba kernel (one compiled function on purpose) and the emulated HIL
+#: (it mirrors one documented API, call for call).
+LONG_FUNCTION_OK = {"heli_control.irlc_kernel.irlc_step"}
+LONG_MODULE_OK = {"heli_driver.emulated_hil"}
+MAX_FUNCTION_LINES = 80
+MAX_MODULE_LINES = 500
+
+
+def _function_sizes() -> list[tuple[int, str]]:
+    out = []
+    for name, f in ALL.items():
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                out.append((node.end_lineno - node.lineno + 1, f"{name}.{node.name}"))
+    return sorted(out, reverse=True)
+
+
+def test_no_function_is_over_80_lines_and_no_module_over_500():
+    sizes = _function_sizes()
+    print("\n[house] the ten largest functions: " + ", ".join(f"{n} {q}" for n, q in sizes[:10]))
+    assert [(n, q) for n, q in sizes if n > MAX_FUNCTION_LINES and q not in LONG_FUNCTION_OK] == []
+    long = {name: len(f.read_text().splitlines()) for name, f in ALL.items()}
+    assert {m: n for m, n in long.items() if n > MAX_MODULE_LINES and m not in LONG_MODULE_OK} == {}
+
+
+def test_the_size_rule_measures_a_function_from_def_to_its_last_line():
+    src = "def f():\n" + "    x = 1\n" * 85 + "\n\ndef g():\n    return 2\n"
+    sizes = sorted(n.end_lineno - n.lineno + 1 for n in ast.walk(ast.parse(src)) if isinstance(n, ast.FunctionDef))
+    assert sizes == [2, 86]

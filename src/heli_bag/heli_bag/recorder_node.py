@@ -1,13 +1,12 @@
 """heli_recorder: records the graph's topics into a rosbag2-compatible MCAP bag (heli_bag.storage).
 
-Messages are taken serialized and go to the bag undecoded.  The hot path avoids the executor:
-the subscriptions belong to a second node, ``heli_recorder_reader``, that no executor spins, and a
-wall timer (``take_period``, 50 ms) takes everything they hold, merges the topics by receive time
-and writes it — one wake-up per 50 ms instead of an executor callback per message (which cost a
-third of a core at 500 Hz).  Times, as rosbag2 records them: ``log_time`` is the rmw receive
-timestamp (sim time when ``use_sim_time`` is set: the plant time of the last /clock message
-received before it, when /clock is recorded, else the node's clock), ``publish_time`` the rmw
-source timestamp (both from the message info that ``take_message`` returns).
+Messages are taken serialized and go to the bag undecoded.  The hot path avoids the executor: the
+subscriptions belong to a second node, ``heli_recorder_reader``, that no executor spins, and a wall timer
+(``take_period``, 50 ms) takes everything they hold, merges the topics by receive time and writes it — one
+wake-up per 50 ms instead of an executor callback per message (docs/design-notes.md).  Times, as rosbag2
+records them: ``log_time`` is the rmw receive timestamp (sim time when ``use_sim_time`` is set: the plant
+time of the last /clock message received before it, when /clock is recorded, else the node's clock),
+``publish_time`` the rmw source timestamp (both from the message info that ``take_message`` returns).
 
 Start-up order, so that no step of the loop goes unrecorded: subscribe to the
 loop topics; once they and the plant have publishers, snapshot the parameters of
@@ -209,8 +208,7 @@ class RecorderNode(Node):
         if self._gate_open_at is not None:
             # the publishers match this reader a moment later: a writer sends only to readers it has matched,
             # and only its own process can tell when it has (the plant checks its writers, heli_sim.sim_node
-            # _ready); the others get GATE_SETTLE s (0.3 s once lost a composed lockstep run's first 269
-            # answers on a loaded machine)
+            # _ready); the others get GATE_SETTLE s (docs/design-notes.md "First messages and matching")
             return time.monotonic() - self._gate_open_at >= GATE_SETTLE
         for topic in self._loop & set(self._pending):
             self._subscribe(topic, self._pending.pop(topic))

@@ -235,8 +235,8 @@ class DriverNode(LoopNode):
                 and self.ready())
 
     def _log(self, level: str, text: str) -> None:
-        """Queued, written by the executor: rclpy's logger looks up its caller's source (inspect): 0.6 ms a
-        line, 27-90 ms for the first one, which was the loop's first armed step ("armed")."""
+        """Queued, written by the executor: rclpy's logger is too slow for the loop thread (0.6 ms a line,
+        27-90 ms the first; docs/design-notes.md)."""
         self._logs.append((level, text))
 
     def _write_logs(self) -> None:

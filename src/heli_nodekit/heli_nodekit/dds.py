@@ -1,16 +1,9 @@
 """The middleware settings every process of the graph starts with: DDS over UDP, never Fast DDS's
 shared memory (SHM).
 
-Why.  Fast DDS 2.14 (the Jazzy wheels' rmw_fastrtps) health-checks a peer's SHM port the first time it
-sends to it, that is whenever a participant appears (a node, ``ros2 topic echo``, a test probe).  The
-check fails while the peer's listener is idle between the SHM watchdog's pass and the listener's next
-wake-up, and then sleeps ``healthy_check_timeout_ms / 3`` = 333 ms before looking again
-(eProsima/Fast-DDS#6535) -- on the discovery thread, holding the writer's and the participant's send
-locks.  A publish in that window waits for the lock, and rclpy holds the GIL while it publishes, so
-every thread of the process stops: seen here as the driver process frozen for 333-341 ms (the HIL
-watchdog expired, outputs off) when a participant appeared 1.4 s after arming, and 200-333 ms freezes
-at start-up (a parameter request of the driver waiting behind the same lock; README "Tests").  UDP
-has no such check: a send to a new peer is a ``sendto``.
+Why.  Fast DDS 2.14 checks a peer's SHM port the first time it sends to it, and a failed check holds the
+send locks for 333 ms while rclpy holds the GIL: the whole process freezes (the driver's HIL watchdog
+expired that way).  UDP has no such check (docs/design-notes.md, "The middleware").
 
 How.  ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes rmw_fastrtps add an SHM transport whatever
 the environment says, so that range becomes ``SYSTEM_DEFAULT`` with the Fast DDS profile next to this

@@ -136,11 +136,11 @@ class MatchHold:
     them, so that the first message reaches every reader (a recorder's included).
 
     Discovery announces a reader before every writer has matched it, and a writer skips (or loses) what it
-    publishes to a reader it has not matched: next to a CPU hog a composed lockstep recording lost its first
-    269 commands that way.  The plant waits before its first measurement; the controller and the quantizer
-    do not answer until ready, and the plant's resend of x(0) (or the driver's next sample) asks again.  A
-    reader that never matches (incompatible QoS) is waited for ``wait`` s, then named in a warning.  Once
-    ready, always ready: the hold is for the start only."""
+    publishes to a reader it has not matched (docs/design-notes.md, "First messages and matching").  The
+    plant waits before its first measurement; the controller and the quantizer do not answer until ready,
+    and the plant's resend of x(0) (or the driver's next sample) asks again.  A reader that never matches
+    (incompatible QoS) is waited for ``wait`` s, then named in a warning.  Once ready, always ready: the
+    hold is for the start only."""
 
     def __init__(self, node, writers, wait: float = MATCH_WAIT):
         self._node, self._writers, self._wait = node, [w for w in writers if w is not None], wait

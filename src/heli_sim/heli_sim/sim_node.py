@@ -137,9 +137,8 @@ class SimNode(LoopNode):
     def _ready(self) -> bool:
         if self._pub_js.get_subscription_count() < self.wait_for or self._sub.get_publisher_count() < 1:
             return False
-        # and every reader the graph knows on the plant's topics has matched them (MatchHold): next to a
-        # CPU hog a recorder's /clock reader matched ~1 s after its measurement reader, and the first 428
-        # /clock messages of a lockstep recording were lost.
+        # and every reader the graph knows on all the plant's topics has matched them (MatchHold; docs/
+        # design-notes.md "First messages and matching")
         return self.ready()
 
     def _publish(self) -> None:

@@ -120,6 +120,6 @@ def round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = No
 
 if __name__ == "__main__":  # "python -m heli_bringup.bench.ring echo ...": another process of the ring
     if sys.argv[1:2] != ["echo"] or len(sys.argv) != 8:
-        sys.exit("usage: python -m heli_bringup.bench.ring echo SECONDS TOPIC_IN TOPIC_OUT KIND_IN KIND_OUT LOOP_WRITER "
-                 "(run by heli bench)")
+        sys.exit("usage: python -m heli_bringup.bench.ring echo SECONDS TOPIC_IN TOPIC_OUT KIND_IN KIND_OUT "
+                 "LOOP_WRITER (run by heli bench)")
     _echo(float(sys.argv[2]), *sys.argv[3:7], sys.argv[7] == "1")
