@@ -385,7 +385,7 @@ def test_internal_labels_name_what_the_kernel_writes_under_them():
 
 
 def test_installed_packages_run_from_another_directory_with_their_installed_config(tmp_path):
-    """A non-editable install (what colcon build and pip install do) of the five packages into a fresh
+    """A non-editable install (what colcon build and pip install do) of the eight packages into a fresh
     prefix, run from a directory outside the checkout: the config comes from the prefix's
     share/heli_bringup/config, the run writes its bag under ./runs of that directory."""
     prefix = tmp_path / "prefix"
