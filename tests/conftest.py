@@ -27,6 +27,34 @@ from heli_nodekit import dds  # noqa: E402
 dds.apply()  # the probes of this process and every process a test starts: UDP, as the graph's own
 
 
+#: Each test module's tier (pytest.ini's markers), in the order scripts/test runs them: a new module must be
+#: named here (collection fails otherwise), so no test falls outside every tier.
+TIERS = {
+    "unit": ("test_bag_format", "test_batch", "test_bench", "test_board", "test_cli_args", "test_front_door",
+             "test_house", "test_irlc", "test_lint", "test_loop", "test_model", "test_no_rclpy", "test_orchestrate",
+             "test_pages", "test_quantizer", "test_rbf", "test_safety", "test_sensor", "test_stamps", "test_sweep",
+             "test_two_hosts_plan"),
+    "node": ("test_fuzz", "test_interface", "test_intra", "test_resume"),
+    "realtime": ("test_rig_check",),
+    "graph": ("test_bag", "test_checklist", "test_cli", "test_dds", "test_dds_ring", "test_demo", "test_driver",
+              "test_graph", "test_integrity", "test_live", "test_live_graph", "test_stalls"),
+    "install": ("test_install",),
+    "root": ("test_two_hosts",),
+}
+TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark each test with its module's tier, and run the tiers in TIERS's order (the fast one first)."""
+    order = list(TIERS)
+    unknown = sorted({item.module.__name__ for item in items if item.module.__name__ not in TIER_OF})
+    if unknown:
+        raise pytest.UsageError(f"tests/conftest.py TIERS names no tier for {', '.join(unknown)}")
+    for item in items:
+        item.add_marker(getattr(pytest.mark, TIER_OF[item.module.__name__]))
+    items.sort(key=lambda item: order.index(TIER_OF[item.module.__name__]))
+
+
 def assert_metrics_equal(m: dict, b: dict, rel: float, abs_: float) -> None:
     """Every metric of ``b`` (a batch run's) equal in ``m`` (a report's); the wall time per step is not in a bag."""
     import math
@@ -53,3 +81,12 @@ def fresh_emulated_boards():
     yield
     emulated_hil._OPEN_BOARDS.clear()
     emulated_hil._LEFT_EXPIRED.clear()
+
+
+def heli_in_process(capsys, *argv) -> tuple[int, str, str]:
+    """``heli ARGV`` in this process: (exit code, stdout, stderr)."""
+    from heli_bringup.cli import main
+
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err

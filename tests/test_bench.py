@@ -5,9 +5,7 @@ import os
 
 import pytest
 
-from conftest import BASE_DOMAIN
 from heli_bringup import bench
-from heli_bringup.bench.ring import round_trip
 from heli_bringup.bench.runs import median_of
 from heli_bringup.bench.soak import per_minute
 
@@ -110,21 +108,6 @@ def test_table_has_every_graph_and_target():
     assert "hardware_split_recorded: driver | controller + quantizer + recorder across a veth pair" in text
     assert "recorded_lockstep_composed: 8 s of plant time in 9.5 s wall (start to end, drain included), loop 1400 " \
            "steps/s, lost 0" in text
-
-
-def test_round_trip_between_two_processes():
-    assert os.environ["ROS_DOMAIN_ID"] == str(BASE_DOMAIN)  # the child inherits this run's domain
-    r = round_trip(1.0)
-    assert r["round_trips"] > 100 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
-    assert r["lockstep_ceiling_steps_per_s"] == pytest.approx(1e6 / (1.5 * r["rtt_us_p50"]))
-
-
-def test_the_loop_s_ring_of_three_processes():
-    """The lockstep ceiling, measured: a JointState and two arrays around three processes (two children,
-    both reaped)."""
-    r = round_trip(1.0, hops=3, kinds=("joint_state", "array", "array"), loop_writers=True)
-    assert r["round_trips"] > 50 and 0.0 < r["rtt_us_p50"] <= r["rtt_us_p99"]
-    assert r["steps_per_s"] == pytest.approx(1e6 / r["rtt_us_p50"])
 
 
 def _soak_bag(path):

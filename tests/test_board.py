@@ -8,11 +8,11 @@ import time
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.usefixtures("fresh_emulated_boards")
-
 from heli_driver.board import Aero2Board, BoardError, QuanserAero2Board, WatchdogExpired
 from heli_driver.emulated_hil import EmulatedAero2Board, EmulatedHIL, EmulatedHILError
 from heli_driver.hil_facts import ALL_ENCODERS
+
+pytestmark = pytest.mark.usefixtures("fresh_emulated_boards")
 
 
 def _board(**kw) -> Aero2Board:

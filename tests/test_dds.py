@@ -25,7 +25,8 @@ RANGE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
      {RANGE: "SUBNET", "ROS_STATIC_PEERS": "10.0.0.2", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}),
     ({RANGE: "LOCALHOST", "ROS_STATIC_PEERS": "10.0.0.2"}, {RANGE: "LOCALHOST", "ROS_STATIC_PEERS": "10.0.0.2"}),
     ({RANGE: "OFF"}, {RANGE: "OFF"}),
-    ({RANGE: "LOCALHOST", "FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {RANGE: "LOCALHOST", "FASTDDS_BUILTIN_TRANSPORTS": "SHM"}),
+    ({RANGE: "LOCALHOST", "FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {RANGE: "LOCALHOST",
+                                                                 "FASTDDS_BUILTIN_TRANSPORTS": "SHM"}),
     ({"FASTRTPS_DEFAULT_PROFILES_FILE": "/lab/fastdds.xml"}, {"FASTRTPS_DEFAULT_PROFILES_FILE": "/lab/fastdds.xml"}),
 ])
 def test_the_transport_rule_and_a_users_own_choice_wins(env, want):

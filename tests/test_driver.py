@@ -98,9 +98,10 @@ def _last_status(bag, node: str) -> dict[str, str]:
 
 
 def _emulated_graph(trace, *sets: str) -> Graph:
-    """The emulated hardware graph in separate processes (60 s), tracing the board's outputs to ``trace``.  The attitude trips at
-    their widest: these tests are about the watchdogs and exits, and on a loaded machine late commands can
-    swing the emulated body past the default 0.5 rad (a trip would end the run before the test's event)."""
+    """The emulated hardware graph in separate processes (60 s), tracing the board's outputs to ``trace``.  The
+    attitude trips at their widest: these tests are about the watchdogs and exits, and on a loaded machine late
+    commands can swing the emulated body past the default 0.5 rad (a trip would end the run before the test's
+    event)."""
     return Graph("--emulated", "--separate", "--duration", "60", "--set", f"heli_driver.emulated_trace={trace}",
                  "heli_driver.pitch_limit=1.2", "heli_driver.yaw_limit=3.2", *sets, target="hardware",
                  domain=BASE_DOMAIN + 2)

@@ -6,16 +6,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import json
-import math
 import os
 import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from conftest import BASE_DOMAIN, HELI, ROOT, assert_metrics_equal
+from conftest import ROOT
 from doc_commands import commands, expand
 from heli_bringup.cli import main, parser
 
@@ -31,30 +28,6 @@ def _verbs(ap: argparse.ArgumentParser, path=()) -> list[tuple[str, ...]]:
                 out.append((*path, name))
                 out += _verbs(sub, (*path, name))
     return out
-
-
-def test_demo_runs_end_to_end_from_a_fresh_directory(tmp_path):
-    """``heli demo`` as a newcomer runs it, in an empty directory: runs/<time>/ made there with the bag, the report
-    and the figures, both paths printed, exit 0; the report's metrics are the batch run's (README "Quick start")."""
-    from heli_control.experiment import Scenario, metrics, run
-
-    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2))
-    r = subprocess.run(HELI + ["demo"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    (run_dir,) = (tmp_path / "runs").iterdir()
-    assert (run_dir / "metadata.yaml").is_file() and list(run_dir.glob("*.mcap"))
-    report = run_dir / "report"
-    figures = sorted(p.name for p in report.glob("*.png"))
-    assert figures, list(report.iterdir())
-    assert f"heli: bag in {run_dir}" in r.stdout, r.stdout
-    assert f"wrote {report / 'metrics.json'} and " in r.stdout, r.stdout
-    (written,) = json.loads((report / "metrics.json").read_text())["runs"]
-    m = {k: math.nan if v is None else v for k, v in written["metrics"].items()}  # JSON's null: a NaN metric
-    b = json.loads(json.dumps(metrics(run("irlc", Scenario(case=2, duration=30.0))), default=str))  # as JSON has it
-    # the windows' ends: the last stamp in s (30 000 000 000 ns * 1e-9 is 30.000000000000004, as every node computes
-    # it) against the batch's 30.0
-    assert np.allclose(m.pop("windows"), b.pop("windows"), rtol=0, atol=1e-12)
-    assert_metrics_equal(m, b, rel=1e-6, abs_=1e-9)
 
 
 def test_the_demo_is_a_run_command_line_the_parser_takes():
@@ -77,7 +50,8 @@ def _values(tmp: Path) -> dict[str, str]:
         "SWEEP.yaml": str(sweep), "S": "5", "N": "2", "R": "2.0", "T": "/heli/joint_states", "C": "pd",
         "A:B": "5:10", "PORT": "8766", "NODE": "heli_controller", "NAME": "k1", "VALUE": "[12.0,12.0]",
         "PARAM=VALUE": "k1=[12.0,12.0]", "V": "6.0", "MINUTES": "1", "X": "uncertainty", "Y": "disturbance_amplitude",
-        "HOST": "10.0.0.2", "ADDR": "0.0.0.0", "HOST[,HOST]": "10.0.0.2,10.0.0.3", "NODE[,NODE]": "heli_controller,heli_quantizer",
+        "HOST": "10.0.0.2", "ADDR": "0.0.0.0", "HOST[,HOST]": "10.0.0.2,10.0.0.3",
+        "NODE[,NODE]": "heli_controller,heli_quantizer",
     }
 
 

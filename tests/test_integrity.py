@@ -137,7 +137,8 @@ def test_rerun_takes_every_step_the_controller_answered_even_one_the_quantizer_d
     _mode, bag = lockstep_bag
 
     def drop(topic, data, decode):  # the quantizer's answers to six measurements, t = 2.000 s to 2.010 s
-        return topic == TOPICS["voltage_quantized"] and 2.0e9 <= QUANTIZED.read(decode(data, Float64MultiArray))[1] <= 2.01e9
+        return topic == TOPICS["voltage_quantized"] and 2.0e9 <= QUANTIZED.read(decode(data,
+                                                                                       Float64MultiArray))[1] <= 2.01e9
 
     unanswered = tmp_path / "unanswered"
     assert _copy_without(bag, unanswered, drop) == {TOPICS["voltage_quantized"]: 6}

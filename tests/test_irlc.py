@@ -167,7 +167,8 @@ def test_input_limit_and_anti_windup():
     kappa_off = off.internals[:, labels.index("kappa_hat")]
     assert kappa_on.max() <= 1.0 + 1e-12
     assert kappa_off.max() > 1.5
-    assert on.internals[:, labels.index("actor_weight_norm")].max() < off.internals[:, labels.index("actor_weight_norm")].max()
+    assert on.internals[:, labels.index("actor_weight_norm")].max() < off.internals[:,
+                                                                                    labels.index("actor_weight_norm")].max()
 
 
 @pytest.mark.parametrize("name, value", [

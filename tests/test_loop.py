@@ -81,7 +81,8 @@ def test_a_late_loop_takes_the_newest_sample_instead_of_answering_the_backlog():
     assert gaps.max() >= 25, gaps.max()  # the overrun's samples were passed over in one go
     # ~31 samples missed by the overrun (the board's clock went on), each counted stale; more on a loaded machine
     # (a 1 ms sleep can take 2): how many is not this test's point (answering the backlog, nothing was skipped)
-    assert loop.skipped >= 25 and loop.fresh + loop.stale == 500 and loop.stale >= loop.skipped, (loop.fresh, loop.stale)
+    assert loop.skipped >= 25 and loop.fresh + loop.stale == 500 and loop.stale >= loop.skipped, (loop.fresh,
+                                                                                                  loop.stale)
 
 
 def test_disarmed_loop_publishes_nothing_and_stop_turns_everything_off():

@@ -84,7 +84,8 @@ def test_hysteresis_switch_points_differ(mode):
 
 
 def test_relay_holds_inside_band_literal_toggles():
-    """Noise inside one band: the relay reading never switches, the literal one does (docs/algorithm.md, Hysteresis quantizer)."""
+    """Noise inside one band: the relay reading never switches, the literal one does (docs/algorithm.md,
+    Hysteresis quantizer)."""
     rng = np.random.default_rng(0)
     seq = 5.0 + 0.02 * rng.standard_normal(1000)
     relay = HysteresisQuantizer(0.025, 0.6, mode="relay")

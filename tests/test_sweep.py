@@ -13,6 +13,7 @@ import time
 
 import pytest
 
+from conftest import heli_in_process as heli
 from heli_bringup.sweep import JOURNAL, Sweep, disturbance_bound, jobs_of, parse_axis, run_job, run_sweep
 
 SHORT = {"duration": 3.0}  # plant seconds: the tests check the machinery, not the envelope
@@ -32,12 +33,12 @@ def _heli(args, cwd, **kw):
     ("preset=paper,mars", "axis preset: preset must be one of paper, aero2, got 'mars'"),
     ("uncertainty=0:1:x", "the number of points in '0:1:x' is not an integer"),
 ])
-def test_a_value_outside_its_range_is_refused_before_any_job_starts_naming_it(axis, says, tmp_path):
+def test_a_value_outside_its_range_is_refused_before_any_job_starts_naming_it(axis, says, tmp_path, capsys):
     with pytest.raises(ValueError) as e:
         parse_axis(axis)
     assert says in str(e.value)
-    r = _heli(["sweep", "--grid", axis, "--out", str(tmp_path / "out")], tmp_path)
-    assert r.returncode == 2 and says in r.stderr and not (tmp_path / "out").exists(), r.stderr
+    code, _out, err = heli(capsys, "sweep", "--grid", axis, "--out", str(tmp_path / "out"))
+    assert code == 2 and says in err and not (tmp_path / "out").exists(), err
 
 
 def test_an_initial_state_outside_the_constraint_set_is_refused():

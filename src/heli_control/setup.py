@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",
-    description="IRLC controller (critic and actor RBF networks, IBLF), hysteresis quantizer, baselines, and their thin rclpy nodes.",
+    description="IRLC controller (critic and actor RBF networks, IBLF), hysteresis quantizer, baselines, and "
+                "their thin rclpy nodes.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -56,7 +56,8 @@ def layout() -> dict:
     panels["Plot!weights"] = _plot("weight norms", [
         _path("controller_state", _state("critic_weight_norm"), "|W_c|"),
         _path("controller_state", _state("actor_weight_norm"), "|W_a|")])
-    panels["DiagnosticSummary!diagnostics"] = {"foxglovePanelTitle": "diagnostics", "topicToRender": TOPICS["diagnostics"],
+    panels["DiagnosticSummary!diagnostics"] = {"foxglovePanelTitle": "diagnostics",
+                                               "topicToRender": TOPICS["diagnostics"],
                                                "minLevel": 0, "pinnedIds": [], "hardwareIdFilter": ""}
     panels["Parameters!parameters"] = {"foxglovePanelTitle": "parameters (set them here)"}
 

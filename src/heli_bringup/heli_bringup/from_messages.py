@@ -24,7 +24,8 @@ from heli_control.reference import SineReference
 from heli_msgs_py.interface import COMMAND, QUANTIZED, TOPICS, ArrayLayout, InvalidMessage, read_joint_state
 from heli_nodekit.counts import missing
 
-__all__ = ["trajectory_from_messages", "messages_from_bag", "answered_steps", "scenario_from_parameters", "trajectory_from_bag",
+__all__ = ["trajectory_from_messages", "messages_from_bag", "answered_steps", "scenario_from_parameters",
+           "trajectory_from_bag",
            "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS",
            "loop_stamps"]
 

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 from heli_nodekit import dds
 
-__all__ = ["ServiceClient", "ServiceError", "call_with_resend", "SetResult", "DRIVER_SERVICES", "graph_nodes", "NodeStatus",
+__all__ = ["ServiceClient", "ServiceError", "call_with_resend", "SetResult", "DRIVER_SERVICES", "graph_nodes",
+           "NodeStatus",
            "StatusWatcher"]
 
 #: ``heli <verb>`` -> (driver service, type, request data); the driver is heli_driver.driver_node.
@@ -123,7 +124,8 @@ class ServiceClient:
         """``{name: ParameterDescriptor}``."""
         from rcl_interfaces.srv import DescribeParameters
 
-        res = self.call(DescribeParameters, f"/{node}/describe_parameters", DescribeParameters.Request(names=list(names)))
+        res = self.call(DescribeParameters, f"/{node}/describe_parameters",
+                        DescribeParameters.Request(names=list(names)))
         return {n: d for n, d in zip(names, res.descriptors)}
 
     def set_parameter(self, node: str, name: str, text: str) -> SetResult:

@@ -39,7 +39,8 @@ def _legend_below(fig, axs) -> None:
                fontsize=8, frameon=False)
 
 
-def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "", labels: list[str] | None = None) -> list[Path]:
+def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "",
+                  labels: list[str] | None = None) -> list[Path]:
     """Write tracking.png, inputs.png and errors.png with ``runs`` overlaid (named by ``labels``, default
     their controllers); returns the paths."""
     plt = _pyplot()

@@ -9,7 +9,8 @@ ANNC and RLC baselines (docs/algorithm.md, "Baselines"):
 * an input limit with anti-windup (docs/algorithm.md, "Input limit and anti-windup").
 
 Every number the paper leaves open is a named field of :class:`IRLCParams`.  This module holds
-the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled; ``guarded_step`` makes it all or nothing).
+the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled; ``guarded_step`` makes
+it all or nothing).
 """
 
 from __future__ import annotations
@@ -106,7 +107,8 @@ class IRLCParams:
         if len(self.critic_counts) != 4 or len(self.critic_half_ranges) != 4:
             raise ControllerConfigError("critic_counts and critic_half_ranges need 4 entries (X_c = [x1, z1])")
         if len(self.actor_counts) != 6 or len(self.actor_half_ranges) != 6:
-            raise ControllerConfigError("actor_counts and actor_half_ranges need 6 entries (X_a = [x1, x2, alpha1_dot])")
+            raise ControllerConfigError("actor_counts and actor_half_ranges need 6 entries "
+                                        "(X_a = [x1, x2, alpha1_dot])")
         if min(self.critic_counts + self.actor_counts) < 1:
             raise ControllerConfigError("centre counts must be >= 1")
         return self
@@ -259,7 +261,8 @@ PARAM_DOCS: dict[str, str] = {
     "barrier_ratio_max": "|x1i|/Kci is saturated here inside the barrier term",
     "voltage_limit": "input limit applied before the quantizer, V (inf: none)",
     "anti_windup": "freeze growth of adaptive estimates while saturated",
-    "angle_filter_bandwidth": "complementary filter on the measured angle (encoder counts), rad/s (0: off; not in the paper)",
+    "angle_filter_bandwidth": "complementary filter on the measured angle (encoder counts), rad/s (0: off; not in "
+                              "the paper)",
     "velocity_filter_tau": "low-pass time constant on the measured rate, s (0: off; not in the paper)",
     "velocity_model_aid": "the rate filter predicts each step with the nominal model under the last command "
                           "(not in the paper)",

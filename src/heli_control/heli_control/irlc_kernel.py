@@ -17,7 +17,8 @@ import math
 import numpy as np
 from numba import float64, njit, types
 
-__all__ = ["CFG_FIELDS", "pack", "irlc_step", "guarded_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV", "INTERNAL_LABELS"]
+__all__ = ["CFG_FIELDS", "pack", "irlc_step", "guarded_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV",
+           "INTERNAL_LABELS"]
 
 #: The numbers of IRLCParams the step reads, in the order of the packed vector ``c``.
 CFG_FIELDS = ("k1_p", "k1_y", "k2_p", "k2_y", "kc_p", "kc_y", "cost_threshold", "integration_interval",
@@ -86,7 +87,8 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
     kappa, zeta = est[EST_KAPPA], est[EST_ZETA]
 
     guard = 0.0
-    if c[BARRIER] > 0.0:  # K_ci^2 z_1i / (K_ci^2 - x_1i^2) of (33)/(37), guarded (docs/algorithm.md, "IBLF and virtual control")
+    # K_ci^2 z_1i / (K_ci^2 - x_1i^2) of (33)/(37), guarded (docs/algorithm.md, "IBLF and virtual control")
+    if c[BARRIER] > 0.0:
         r0, r1 = abs(th) / c[KCP], abs(ph) / c[KCY]
         if max(r0, r1) >= c[RATIO_MAX]:
             guard = 1.0

@@ -30,7 +30,8 @@ def quantizer_specs() -> list[ParamSpec]:
         loop_reader_spec(),
         ParamSpec("max_command_age", 0.0, "real time: a command arriving this much later than the stream's best is "
                   "a stale backlog, not answered, s (0: answer every one, as lockstep needs)", lo=0.0, hi=10.0),
-        ParamSpec("limit", VOLTAGE_LIMIT, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6, hi=math.inf),
+        ParamSpec("limit", VOLTAGE_LIMIT, "output cap, V (the controller's voltage_limit; inf: none)", lo=1e-6,
+                  hi=math.inf),
     ]
 
 

@@ -596,7 +596,8 @@ class EmulatedHIL:
         _check("channels", channels, np.uint32, num_channels)
         _check("digital states", states, np.int32, num_channels)
         if np.any(states[:num_channels] == 2):
-            raise EmulatedHILError(-QERR_DIGITAL_EXPIRATION_STATE_TRISTATE_INVALID, "digital outputs may only be set high or low on watchdog expiration")
+            raise EmulatedHILError(-QERR_DIGITAL_EXPIRATION_STATE_TRISTATE_INVALID,
+                                   "digital outputs may only be set high or low on watchdog expiration")
         self.wd_digital = states[:num_channels].copy()
 
     def watchdog_set_other_expiration_state(self, channels, num_channels, values) -> None:

@@ -214,7 +214,8 @@ class LiveNode(Node):
             if topic not in graph:
                 continue
             pubs = sorted({i.node_name for i in self.get_publishers_info_by_topic(topic)})
-            subs = sorted({i.node_name for i in self.get_subscriptions_info_by_topic(topic)} - {f"{NODE_NAMES['live']}_reader"})
+            readers = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+            subs = sorted(readers - {f"{NODE_NAMES['live']}_reader"})
             g.set_published_topic(topic, pubs)
             g.set_subscribed_topic(topic, subs)
         self.server.publish_connection_graph(g)

@@ -25,8 +25,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from . import JOINT_NAMES
 
 __all__ = [
-    "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES", "InvalidMessage",
-    "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS", "LIVE_QOS", "message_class", "stamp_ns",
+    "TOPICS", "TOPIC_TYPES", "LOOP_TOPICS", "CONTROL_QOS", "MONITOR_QOS", "DIAGNOSTICS_QOS", "JOINT_NAMES",
+    "InvalidMessage", "ArrayLayout", "COMMAND", "QUANTIZED", "PROGRESS", "APPLIED", "LOOP_WRITER_QOS", "RECORD_QOS",
+    "LIVE_QOS", "message_class", "stamp_ns",
     "REALTIME_LOOP_QOS", "LOOP_READERS",
     "stamp_from_ns", "make_joint_state", "fill_joint_state", "leading_stamp", "take_all",
     "read_joint_state", "NODE_NAMES", "LOOP_PUBLISHERS", "expected_text", "parse_expected", "GUARDED_TOPICS",

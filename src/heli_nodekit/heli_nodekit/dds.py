@@ -78,7 +78,8 @@ def udp_ports(domain: int, participants: int = 20) -> str:
     d0..d3 = 0, 10, 1, 11), for ``participants`` processes on a host -- what a lab's firewall must let through."""
     base = 7400 + 250 * domain
     return (f"UDP {base} and {base + 1} (discovery and user multicast, group 239.255.0.1), "
-            f"{base + 10}-{base + 11 + 2 * (participants - 1)} (unicast, two per process, for {participants} processes)")
+            f"{base + 10}-{base + 11 + 2 * (participants - 1)} (unicast, two per process, for {participants} "
+            f"processes)")
 
 
 def apply(environ=os.environ) -> None:

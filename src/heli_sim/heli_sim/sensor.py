@@ -121,7 +121,8 @@ class Sensor:
             a = float(x[i]) + (self._rng.normal(0.0, self.model.angle_noise) if self.model.angle_noise else 0.0)
             ac = a * cpr[i] / (2.0 * math.pi)
             counts.append(math.floor(ac))
-            rates.append(self._tach[i].update(t, ac) if self.model.tachometer else float(x[2 + i]) * cpr[i] / (2 * math.pi))
+            ideal = float(x[2 + i]) * cpr[i] / (2 * math.pi)
+            rates.append(self._tach[i].update(t, ac) if self.model.tachometer else ideal)
         return counts, rates
 
     def measure(self, t: float, x) -> np.ndarray:

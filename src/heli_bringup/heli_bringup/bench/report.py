@@ -21,10 +21,10 @@ def table(res: dict) -> str:
            f"{'lat p50':>8s} {'lat p99':>8s}  CPU % per node"
     lines += [head, "-" * len(head)]
     for key in ("realtime_500_separate", "realtime_500_composed", "realtime_1000_separate", "realtime_1000_composed",
-                "lockstep_separate", "lockstep_composed", "recorder_500", "live_500_separate", "recorded_lockstep_composed",
-                "recorded_lockstep_composed_unpaced", "hardware_separate", "hardware_separate_recorded",
-                "hardware_composed", "hardware_composed_recorded", "hardware_composed_recorded_rt",
-                "hardware_split_recorded"):
+                "lockstep_separate", "lockstep_composed", "recorder_500", "live_500_separate",
+                "recorded_lockstep_composed", "recorded_lockstep_composed_unpaced", "hardware_separate",
+                "hardware_separate_recorded", "hardware_composed", "hardware_composed_recorded",
+                "hardware_composed_recorded_rt", "hardware_split_recorded"):
         g = res.get(key, {})
         if "skipped" in g:
             lines.append(f"{key:34s} skipped: {g['skipped']}")
@@ -43,11 +43,13 @@ def table(res: dict) -> str:
     for key in ("lockstep_separate", "lockstep_composed"):
         lines.append(f"{key}: {res[key]['ratio_to_real_time']:.2f} x real time")
     rt = res["dds_round_trip"]
-    lines.append(f"rclpy round trip between two processes (nothing computed): p50 {fmt(rt['rtt_us_p50'], '{:.0f}')} us, "
+    lines.append(f"rclpy round trip between two processes (nothing computed): "
+                 f"p50 {fmt(rt['rtt_us_p50'], '{:.0f}')} us, "
                  f"p99 {fmt(rt['rtt_us_p99'], '{:.0f}')} us -> lockstep ceiling in separate processes "
                  f"1 / (1.5 RTT) = {fmt(rt['lockstep_ceiling_steps_per_s'], '{:.0f}')} steps/s")
     ring = res["dds_ring"]
-    lines.append(f"the loop's ring, three processes (JointState -> array -> array, the loop's writers, nothing computed): "
+    lines.append(f"the loop's ring, three processes (JointState -> array -> array, the loop's writers, "
+                 f"nothing computed): "
                  f"p50 {fmt(ring['rtt_us_p50'], '{:.0f}')} us, p99 {fmt(ring['rtt_us_p99'], '{:.0f}')} us -> "
                  f"lockstep ceiling {fmt(ring['steps_per_s'], '{:.0f}')} steps/s")
     lines.append("")

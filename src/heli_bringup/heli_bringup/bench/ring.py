@@ -110,7 +110,8 @@ def round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = No
             stop_process(child, signal.SIGTERM, 10.0)
     us = np.array(rtt) * 1e6
     p50 = float(np.percentile(us, 50)) if len(us) else math.nan
-    out = {"round_trips": len(us), "rtt_us_p50": p50, "rtt_us_p99": float(np.percentile(us, 99)) if len(us) else math.nan}
+    p99 = float(np.percentile(us, 99)) if len(us) else math.nan
+    out = {"round_trips": len(us), "rtt_us_p50": p50, "rtt_us_p99": p99}
     if hops == 2:
         out["lockstep_ceiling_steps_per_s"] = 1e6 / (1.5 * p50)
     else:

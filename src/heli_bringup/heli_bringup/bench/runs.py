@@ -35,7 +35,8 @@ def graph_run(duration: float, lockstep: bool, composed: bool, rate: float = 500
     fresh, stale = f("fresh"), f("stale")
     out = {"exit_code": code, "steps_per_s": f("steps_per_s"),
            "fresh_pct": 100.0 * fresh / (fresh + stale) if fresh + stale > 0 else math.nan,
-           "period_ms_p50": f("period_ms_p50"), "period_ms_p99": f("period_ms_p99"), "period_ms_max": f("period_ms_max"),
+           "period_ms_p50": f("period_ms_p50"), "period_ms_p99": f("period_ms_p99"),
+           "period_ms_max": f("period_ms_max"),
            "latency_ms_p50": f("latency_ms_p50"), "latency_ms_p99": f("latency_ms_p99"),
            "cpu_pct": {k: 100.0 * v for k, v in result.get("cpu", {}).items()},
            "rss_mb": {k: list(v) for k, v in result.get("rss_mb", {}).items()},
@@ -208,7 +209,8 @@ def _split(duration: float) -> dict:
     fresh, stale = f("fresh"), f("stale")
     return {"exit_code": max(codes, key=abs), "steps_per_s": f("loop_rate_hz"),
             "fresh_pct": 100.0 * fresh / (fresh + stale) if fresh + stale > 0 else math.nan,
-            "period_ms_p50": f("period_ms_p50"), "period_ms_p99": f("period_ms_p99"), "period_ms_max": f("period_ms_max"),
+            "period_ms_p50": f("period_ms_p50"), "period_ms_p99": f("period_ms_p99"),
+           "period_ms_max": f("period_ms_max"),
             "latency_ms_p50": f("latency_ms_p50"), "latency_ms_p99": f("latency_ms_p99"), "cpu_pct": {},
             "budget_ms": {k: f(k) for k in sorted(sim) if k.split("_ms_")[0] in ("published", "answered", "written")},
             "lost": sum(p - r for p, r in counts.values()), "wall_s": time.monotonic() - t0}

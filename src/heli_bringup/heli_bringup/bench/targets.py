@@ -26,10 +26,13 @@ TARGETS = {
         f"{r['controllers']['batch_30s_wall_s']:.2f} s", r["controllers"]["batch_30s_wall_s"] <= 1.0),
     "recorder: no losses": lambda r: (f"{r['recorder_500']['lost']} lost", r["recorder_500"]["lost"] == 0),
     "recorder at 500 Hz, every topic: <= 10 % of a core": lambda r: (
-        f"{r['recorder_500']['cpu_pct']['heli_recorder']:.1f} %", r["recorder_500"]["cpu_pct"]["heli_recorder"] <= 10.0),
+        f"{r['recorder_500']['cpu_pct']['heli_recorder']:.1f} %",
+        r["recorder_500"]["cpu_pct"]["heli_recorder"] <= 10.0),
     "hardware composed + recorder: fresh >= 99.5 %, latency p99 <= 1 ms": lambda r: (
-        f"{r['hardware_composed_recorded']['fresh_pct']:.2f} %, {r['hardware_composed_recorded']['latency_ms_p99']:.3f} ms",
-        r["hardware_composed_recorded"]["fresh_pct"] >= 99.5 and r["hardware_composed_recorded"]["latency_ms_p99"] <= 1.0),
+        f"{r['hardware_composed_recorded']['fresh_pct']:.2f} %, "
+        f"{r['hardware_composed_recorded']['latency_ms_p99']:.3f} ms",
+        r["hardware_composed_recorded"]["fresh_pct"] >= 99.5
+        and r["hardware_composed_recorded"]["latency_ms_p99"] <= 1.0),
     "hardware composed + recorder, --rt: fresh >= 99.5 %, latency p99 <= 1 ms": lambda r: (
         f"{r['hardware_composed_recorded_rt']['fresh_pct']:.2f} %, "
         f"{r['hardware_composed_recorded_rt']['latency_ms_p99']:.3f} ms",
@@ -38,7 +41,8 @@ TARGETS = {
     "hardware separate + recorder: fresh >= 97 %": lambda r: (
         f"{r['hardware_separate_recorded']['fresh_pct']:.2f} %", r["hardware_separate_recorded"]["fresh_pct"] >= 97.0),
     "live view: fresh within 0.5 points of the run without it (500 Hz separate, one client on every channel)":
-        lambda r: (f"{r['live_500_separate']['fresh_pct']:.2f} % against {r['realtime_500_separate']['fresh_pct']:.2f} %",
+        lambda r: (f"{r['live_500_separate']['fresh_pct']:.2f} % against "
+                   f"{r['realtime_500_separate']['fresh_pct']:.2f} %",
                    r["live_500_separate"]["fresh_pct"] >= r["realtime_500_separate"]["fresh_pct"] - 0.5),
     "two hosts (split hardware graph + recorder): fresh within 2 points of the one-host separate graph, no losses":
         lambda r: (f"{r['hardware_split_recorded']['fresh_pct']:.2f} % against "
