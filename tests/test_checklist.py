@@ -1,4 +1,4 @@
-"""The README's first-run checklist is a test: its commands, as written, in order, against the emulated board.
+"""docs/aero2.md's first-run checklist is a test: its commands, as written, in order, against the emulated board.
 
 What a rehearsal adds, and nothing else: ``--emulated`` for the rig check and the run, and for the run a hand on the
 body (``heli_driver.emulated_hand``: nose up and yaw turned while disarmed, then level and let go) and no
@@ -29,8 +29,8 @@ REHEARSAL = {
 
 
 def checklist() -> list[list[str]]:
-    """The argument lists of the README's "First-run checklist" code block, in order."""
-    text = (ROOT / "README.md").read_text()
+    """The argument lists of docs/aero2.md's "First-run checklist" code block, in order."""
+    text = (ROOT / "docs" / "aero2.md").read_text()
     section = text[text.index("### First-run checklist"):]
     block = section[section.index("```sh") + 5:]
     block = block[:block.index("```")]

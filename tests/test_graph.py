@@ -207,7 +207,7 @@ def test_the_plant_starts_once_every_known_reader_has_matched_it():
 
 def test_lockstep_puts_only_the_recorder_on_sim_time(tmp_path):
     """Lockstep: the recorder runs on /clock; the controller and quantizer are driven by the measurements'
-    stamps (README, "Timing modes") unless the user asks for sim time."""
+    stamps (docs/graph.md, "Timing modes") unless the user asks for sim time."""
     from heli_bringup.orchestrate import RunOptions, plan
 
     def args(opt):

@@ -84,8 +84,8 @@ def test_exit_codes_have_one_meaning_each():
                                                   Exit.BAG_IO}  # the nodes' own: never the command's
 
 
-def test_the_readmes_exit_code_table_is_the_modules():
-    text = (ROOT / "README.md").read_text()
+def test_the_graph_pages_exit_code_table_is_the_modules():
+    text = (ROOT / "docs" / "graph.md").read_text()
     m = re.search(r"<!-- exit-codes:[^>]*-->\n(.*?)\n<!-- /exit-codes -->", text, re.S)
-    assert m, "README.md has no generated exit-code table"
+    assert m, "docs/graph.md has no generated exit-code table"
     assert m.group(1) == markdown_table()

@@ -85,7 +85,7 @@ def test_strays_anywhere_never_lock_the_genuine_stream_out(strays):
 
 def test_a_stray_as_the_second_message_costs_three():
     """Before the stream's step is known (its second message) a stray a few periods ahead is believed, and
-    the genuine messages up to its stamp are lost: three here (README, "Topics"). Found by the property test."""
+    the genuine messages up to its stamp are lost: three here (docs/graph.md, "Topics"). Found by the property test."""
     g = StampGate(GAP)
     v = feed(g, [0, 3 * T, T, 2 * T, 3 * T, 4 * T])
     assert v == [BELIEVED, BELIEVED, UNCONFIRMED, UNCONFIRMED, REPEAT, BELIEVED]

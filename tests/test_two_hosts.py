@@ -1,4 +1,4 @@
-"""Two PCs, one graph (README "Two PCs"): ``heli run ... --only``, discovery settings, and the hardware graph
+"""Two PCs, one graph (docs/networking.md "Two PCs"): ``heli run ... --only``, discovery settings, and the hardware graph
 split across two network namespaces joined by a veth pair (heli_bringup.netns) -- real networking between
 the driver's "host" and the controller's, so a link can go down under an armed helicopter.
 
@@ -154,7 +154,7 @@ def test_the_link_down_for_300_ms_gives_zero_volts_then_a_latched_trip_naming_it
                     "--set", f"heli_driver.emulated_trace={trace}", "heli_driver.pitch_limit=1.2",
                     "heli_driver.yaw_limit=3.2", "heli_driver.brake_time=0.0", domain=BASE_DOMAIN)
         drv.wait_for("heli: driver armed", timeout=60)
-        # the check command of README "Two PCs", on the driver's host: it sees the other host's nodes
+        # the check command of docs/networking.md "Two PCs", on the driver's host: it sees the other host's nodes
         # listening 10 s, not the default 3: a loaded fresh-clone run had not yet discovered heli_controller at 3 s
         look = Proc([*hosts.prefix("a"), sys.executable, "-m", "heli_bringup", "nodes", "--domain", str(BASE_DOMAIN),
                      "--discovery", "subnet", "--timeout", "10"], env=SUBNET_ENV)

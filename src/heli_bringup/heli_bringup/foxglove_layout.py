@@ -2,7 +2,7 @@
 fact (topics, the controller's internal labels, the constraint Kc), so the file cannot drift from them:
 ``python -m heli_bringup.foxglove_layout`` rewrites it, and a test checks the shipped file equals this.
 
-Panels (README, "Live view"): pitch and yaw against x_d, each plot's y range ±Kc (the IBLF constraint: the
+Panels (docs/live-view.md, "Live view"): pitch and yaw against x_d, each plot's y range ±Kc (the IBLF constraint: the
 trace must stay inside the plot); u and H(u) per axis; z1; the adaptive estimates κ̂, ζ̂; the critic and
 actor weight norms; the diagnostics; the parameter panel.  Every plot's x axis is the message's log time:
 plant time in lockstep (the live view broadcasts it), the receive time in real time.

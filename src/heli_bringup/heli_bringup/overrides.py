@@ -17,13 +17,14 @@ import yaml
 from heli_msgs_py.interface import NODE_NAMES
 from heli_nodekit.peers import VOLTAGE_LIMITS
 
-__all__ = ["parse_value", "resolve", "check_limits", "EXTRA_PARAMETERS"]
+__all__ = ["parse_value", "resolve", "check_limits", "node_specs", "EXTRA_PARAMETERS"]
 
 #: Parameters a node has besides its spec: rclpy's use_sim_time on all; the driver's armed.
 EXTRA_PARAMETERS = {"use_sim_time": False, "armed": False}
 
 
-def _specs(node_def) -> dict:
+def node_specs(node_def) -> dict:
+    """``{name: ParamSpec}`` of a graph node (``NodeDef.specs``: "module:function")."""
     module, _, func = node_def.specs.partition(":")
     return {s.name: s for s in getattr(importlib.import_module(module), func)()}
 
@@ -57,7 +58,7 @@ def resolve(graph, config_dir: Path, files: list[str], sets: dict[str, list[tupl
     """``{node: {param: value}}`` after config files, ``files`` and ``sets`` (``{node: [(param, text)]}``);
     ``extra``: what the orchestrator itself sets (case, duration, ...).  Raises ValueError."""
     defs = {n.name: n for n in graph}
-    specs = {name: _specs(d) for name, d in defs.items() if d.specs}
+    specs = {name: node_specs(d) for name, d in defs.items() if d.specs}
     values: dict[str, dict] = {name: {} for name in defs}
 
     def apply(node, name, value, where):

@@ -451,7 +451,7 @@ def bound_text(sweep: Sweep) -> str:
 
 
 # -- the named studies -----------------------------------------------------------------------------
-#: ``heli sweep --study NAME``: the axes and controllers of a named study (README reports robustness).
+#: ``heli sweep --study NAME``: the axes and controllers of a named study (docs/batch-and-sweeps.md reports robustness).
 STUDIES = {
     "robustness": Sweep(axes=(
         Axis("uncertainty", tuple(round(-0.6 + 0.1 * i, 12) for i in range(13))),

@@ -160,7 +160,7 @@ def window_tag(a: float, b: float) -> str:
 
 
 def metrics(tr: Trajectory, kc: tuple[float, float] | None = None, windows=None) -> dict:
-    """The batch metrics of one run (see README, "Batch reproduction"); ``windows`` as for
+    """The batch metrics of one run (see docs/batch-and-sweeps.md, "Batch reproduction"); ``windows`` as for
     :func:`metric_windows`.  ``steps`` and ``steps_<window>`` say over how many samples each is taken."""
     kc = np.asarray(kc if kc is not None else tr.kc)
     z1 = tr.x[:, :2] - tr.xd

@@ -44,7 +44,7 @@ from .hil_facts import (ALL_ENCODERS, AMPLIFIERS, BOARD_TYPE, CURRENTS, DIGITAL_
                         HARDWARE_CLOCK_0, INFINITE, LEDS, MOTORS, OVERWRITE_ON_OVERFLOW, QERR_HIL_WATCHDOG_CLEAR,
                         QERR_HIL_WATCHDOG_STOP, TACHOMETERS, hil_error_code)
 
-#: LED colours (R, G, B); see README, "Running on the Aero 2".
+#: LED colours (R, G, B); see docs/aero2.md, "Running on the Aero 2".
 LED = {"standby": (1.0, 1.0, 0.0), "armed": (0.0, 1.0, 0.0), "holding": (1.0, 0.4, 0.0),
        "tripped": (1.0, 0.0, 1.0), "stopped": (1.0, 0.0, 0.0), "watchdog": (0.0, 0.0, 1.0)}
 
@@ -53,7 +53,7 @@ _INSTALL_HINT = (
     "configure Quanser's apt repository (wget https://repo.quanser.com/debian/release/config/configure_repo.sh; "
     "run it) and `sudo apt-get install quanser-sdk python3-quanser-apis`; on Windows install QUARC or the Quanser "
     "SDK and `pip install` the quanser_api wheels from %QUARC_DIR%\\python (QUARC) or %QSDK_DIR%python (the "
-    "Quanser SDK alone). See README, \"Running on the Aero 2\". "
+    "Quanser SDK alone). See docs/aero2.md. "
     "Without hardware use the emulated board (scripts/heli run hardware --emulated).")
 
 

@@ -1,6 +1,6 @@
 """The rig check: the guided first contact with an Aero 2, before any closed loop (free of ROS).
 
-Run once per rig and after every re-cabling (``heli rig check``; README "Running on the Aero 2"), like Quanser's
+Run once per rig and after every re-cabling (``heli rig check``; docs/aero2.md "Running on the Aero 2"), like Quanser's
 hardware-interfacing lab but scripted.  With the graph stopped (the check opens the board itself):
 
 1. ``board``: open it as the driver does (board.py's start-up sequence); what it found (watchdog, notes).
@@ -192,7 +192,7 @@ class RigCheck:
         except BoardError as e:
             done = {s.name for s in self.steps}
             here = next(n for n in STEPS if n not in done)
-            self._add(here, False, f"board error: {e}", advice="outputs off; see README 'Running on the Aero 2'")
+            self._add(here, False, f"board error: {e}", advice="outputs off; see docs/aero2.md 'Running on the Aero 2'")
         finally:
             self.found["close"] = self.board.close() if self.board.is_open else []
         done = {s.name for s in self.steps}

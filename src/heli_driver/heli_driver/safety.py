@@ -17,7 +17,7 @@ apply (:class:`Output`).  Precedence, highest first:
    (:func:`brake`: ``a = -brake_gain * v`` through the nominal ``B``, toward no pose), then 0 V
    (amplifiers stay enabled).  ``brake_time = 0`` is stop category 0: 0 V at once.  Why: 0 V
    lets the Aero 2 coast on its inertia, and from the tracked reference a 1 s coast leaves the
-   pitch bound at about a third of the phases, a 3 s one at most (README, "Stalls").  Unless
+   pitch bound at about a third of the phases, a 3 s one at most (docs/aero2.md, "Stalls").  Unless
    ``command_loss_trip`` is set (> 0): a command stream that was established since arming and
    has then been silent for that long latches a trip (a lost link to a controller on another
    host must not hand the helicopter back to it by itself when the link returns);

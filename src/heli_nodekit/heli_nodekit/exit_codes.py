@@ -2,7 +2,7 @@
 
 The orchestrator reads a node's code (10-19) and answers with the command's (0-9) — ``heli run``
 documents only those; a node's own code shows in its line "node <name> exited with code <code>".
-The README's table is this module's :func:`markdown_table` (tests/test_house.py compares them).
+docs/graph.md's table is this module's :func:`markdown_table` (tests/test_orchestrate.py compares them).
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ _MEANINGS = {
 
 
 def markdown_table() -> str:
-    """The README's exit-code table."""
+    """docs/graph.md's exit-code table."""
     rows = ["| code | name | meaning |", "|---|---|---|"]
     rows += [f"| {e.value} | `{e.name}` | {e.meaning} |" for e in Exit]
     return "\n".join(rows)

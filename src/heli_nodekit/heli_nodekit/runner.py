@@ -2,7 +2,7 @@
 ExternalShutdownException end it; ``finally`` destroys the nodes and shuts down.
 
 rclpy 7.1.6's ``EventsExecutor.spin()`` runs no callback at all (a 500 Hz timer
-never fires and SIGINT does not stop it; README "The graph: running it"), while
+never fires and SIGINT does not stop it; docs/graph.md "The graph: running it"), while
 ``spin_once`` works and holds 500 Hz; so the loop spins once at a time.
 
 SIGINT and SIGTERM end the loop with the context still valid, so every node

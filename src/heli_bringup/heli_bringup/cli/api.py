@@ -114,7 +114,7 @@ def add_timeout(p, default: float, text: str = "seconds to wait for the node's s
 
 
 def add_network(p, discovery_default: str = "the environment's") -> None:
-    """--discovery and --peers: how this host finds the others (README 'Two PCs')."""
+    """--discovery and --peers: how this host finds the others (docs/networking.md 'Two PCs')."""
     p.add_argument("--discovery", choices=("subnet", "localhost"),
                    help=f"ROS_AUTOMATIC_DISCOVERY_RANGE of every process (default: {discovery_default})")
     p.add_argument("--peers", type=hosts, default=(), metavar="HOST[,HOST]",
@@ -123,8 +123,8 @@ def add_network(p, discovery_default: str = "the environment's") -> None:
 
 def add_live(p) -> None:
     p.add_argument("--live", nargs="?", type=port, const=LIVE_PORT, metavar="PORT",
-                   help=f"serve the graph to Foxglove (heli_foxglove) on PORT (default {LIVE_PORT}); README "
-                        f"'Live view'")
+                   help=f"serve the graph to Foxglove (heli_foxglove) on PORT (default {LIVE_PORT}); "
+                        f"docs/live-view.md")
     p.add_argument("--live-host", default="127.0.0.1", metavar="ADDR",
                    help="the live view's bind address (default 127.0.0.1: this machine only; 0.0.0.0: the lab network)")
 

@@ -114,7 +114,7 @@ def _node_items(opt: RunOptions, graph, here, elsewhere, sets: dict[str, list[st
         base["heli_driver"] += [f"remote_nodes:={','.join(elsewhere)}",
                                 f"command_loss_trip:={SPLIT_COMMAND_LOSS_TRIP!r}"]
     # lockstep: the plant is the time source and the recorder runs on /clock (log time = sim time); the
-    # controller and quantizer are driven by the measurements' stamps (README "Timing modes")
+    # controller and quantizer are driven by the measurements' stamps (docs/graph.md "Timing modes")
     expected = f"expected_publishers:={expected_publishers(graph)}"
     return {n.name: base[n.name] + [expected] + sets.get(n.name, []) for n in graph}
 

@@ -1,4 +1,4 @@
-"""``heli nodes``: the nodes this host sees in the domain, and the host each runs on (README "Two PCs")."""
+"""``heli nodes``: the nodes this host sees in the domain, and the host each runs on (docs/networking.md "Two PCs")."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def add_arguments(nd) -> None:
 
 
 def main(args) -> int:
-    """Which nodes this host sees in the domain, and on which host each runs (README "Two PCs")."""
+    """Which nodes this host sees in the domain, and on which host each runs (docs/networking.md "Two PCs")."""
     from ...orchestrate import RunOptions, network_line, ros_environment
     from ...services import graph_nodes
 
@@ -40,7 +40,7 @@ def main(args) -> int:
             missing = [n.name for n in nodes if n.name not in names]
             print(f"heli: the {graph} graph: " + (f"missing {', '.join(missing)}" if missing else "every node seen"))
     if not found:
-        print("heli: no node seen (same ROS_DOMAIN_ID and discovery on both hosts? firewall: README 'Two PCs')",
+        print("heli: no node seen (same ROS_DOMAIN_ID and discovery on both hosts? firewall: docs/networking.md 'Two PCs')",
               file=sys.stderr)
         return Exit.FAILED
     return Exit.OK

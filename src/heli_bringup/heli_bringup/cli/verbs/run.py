@@ -48,7 +48,7 @@ def _common(p, nodes: str) -> None:
     add_network(p, "the environment's; a whole sim graph: localhost")
     p.add_argument("--only", type=node_list, default=(), metavar="NODE[,NODE]",
                    help=f"start only these nodes (of {nodes}, heli_foxglove); the others run on another host "
-                        f"(README 'Two PCs')")
+                        f"(docs/networking.md 'Two PCs')")
     add_live(p)
     p.add_argument("--preflight", type=seconds, default=2.0, metavar="S",
                    help="look this long for another graph in the domain before starting; refuse if one is "
@@ -65,7 +65,7 @@ def _hardware(hw) -> None:
                             "process of its own)")
     shape.add_argument("--separate", action="store_true",
                        help="driver, controller and quantizer each in its own process (misses more deadlines: "
-                            "README 'Performance')")
+                            "docs/performance.md 'Performance')")
     hw.add_argument("--duration", type=armed_duration, default=0.0,
                     help="seconds of armed time, then stop (0: until Ctrl-C)")
     hw.add_argument("--emulated", action="store_true",
@@ -77,7 +77,7 @@ def _hardware(hw) -> None:
                              "hand while disarmed, then heli arm)")
     hw.add_argument("--hold", action="store_true",
                     help="the first arming on a new rig: hold pitch = yaw = 0 (reference amplitude 0) instead of "
-                         "following the reference; README 'First-run checklist'")
+                         "following the reference; docs/aero2.md 'First-run checklist'")
     hw.add_argument("--rt", action="store_true",
                     help="real-time settings for the board loop: SCHED_FIFO priority 50, memory locked (a refused "
                          "setting: one line saying which limit to raise, and the run goes on)")

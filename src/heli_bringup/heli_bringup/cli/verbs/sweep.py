@@ -22,7 +22,7 @@ def add_arguments(sw) -> None:
                      help="axes: NAME=a:b:n (n points), NAME=a:b (a range, with --samples), NAME=v1,v2,... or "
                           "NAME=[...] (e.g. x0=[[0,0],[0.25,-0.2]]); a scenario value or an IRLC parameter")
     src.add_argument("--file", help="a YAML sweep file: axes: {NAME: VALUES, ...}, controllers, samples, seed, fixed")
-    src.add_argument("--study", choices=("robustness",), help="a named study (README 'Sweeps')")
+    src.add_argument("--study", choices=("robustness",), help="a named study (docs/batch-and-sweeps.md 'Sweeps')")
     sw.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated controllers")
     sw.add_argument("--samples", type=int, default=0, help="random draws of the range axes (a:b)")
     sw.add_argument("--seed", type=int, default=0, help="the draws' seed")
