@@ -47,7 +47,8 @@ def broken_links(page: Path) -> list[str]:
             path, _, anchor = target.partition("#")
             dest = (page.parent / path).resolve() if path else page
             if not dest.exists():
-                bad.append(f"{page.name}:{n}: {target} (no {dest.relative_to(ROOT) if dest.is_relative_to(ROOT) else dest})")
+                where = dest.relative_to(ROOT) if dest.is_relative_to(ROOT) else dest
+                bad.append(f"{page.name}:{n}: {target} (no {where})")
             elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
                 bad.append(f"{page.name}:{n}: {target} (no heading #{anchor} in {dest.name})")
     return bad

@@ -5,7 +5,7 @@ The stalled controller or quantizer must not trip the rig, and 3 s after the res
 without a stall over the same 2 s window; a stalled driver meets the board's HIL watchdog: a latched trip.
 
 A separate real-time graph on this 2-core machine is load-sensitive (41-99 % of its commands arrive after the
-driver's 1.5 ms wait on a busy day; docs/performance.md "Performance"): its start-up transient alone has tripped a run without
+driver's 1.5 ms wait on a busy day; docs/performance.md): its start-up transient alone has tripped a run without
 any stall.  So a pair whose unstalled or stalled run ended before the stall is measured again (up to three times),
 and the tracking comparison too; a trip *after* a stall fails at once.
 """

@@ -1,4 +1,4 @@
-"""Two PCs, one graph (docs/networking.md "Two PCs"): ``heli run ... --only``, discovery settings, and the hardware graph
+"""Two PCs, one graph (docs/networking.md): ``heli run ... --only``, discovery settings, and the hardware graph
 split across two network namespaces joined by a veth pair (heli_bringup.netns) -- real networking between
 the driver's "host" and the controller's, so a link can go down under an armed helicopter.
 

@@ -2,7 +2,7 @@
 
 Why compiled: the step is about 60 small vector operations on 2- to 256-element arrays; as
 numpy calls each pays its dispatch cost, as one numba function they do not (``heli bench``
-measures the step; docs/performance.md "Performance" has the figures).  The function is compiled at import
+measures the step; docs/performance.md has the figures).  The function is compiled at import
 for one signature and kept in numba's cache (``__pycache__``), so only the first import on a
 machine pays the compile time (``scripts/bootstrap.sh`` does it at set-up).
 

@@ -57,7 +57,7 @@ class PDController:
         return self._internals.copy()
 
     def update(self, t: float, dt: float, y, ref: Reference) -> np.ndarray:
-        """Written with floats: every numpy call on a 2-vector pays its dispatch cost (docs/performance.md "Performance")."""
+        """Written with floats: every numpy call on a 2-vector pays its dispatch cost (docs/performance.md)."""
         p = self.params
         (k10, k11), (k20, k21) = p.k1, p.k2
         th, ph, thd, phd = float(y[0]), float(y[1]), float(y[2]), float(y[3])

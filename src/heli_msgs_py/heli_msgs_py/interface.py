@@ -49,8 +49,9 @@ TOPICS = {
 }
 
 #: The driver's attitude whatever its state -- disarmed (the body moved by hand), armed or tripped -- at
-#: ``RIG_STATE_HZ``, stamped with the driver's clock: for a person checking the encoders (docs/aero2.md), never for the controller (its loop topic is /heli/joint_states).  Not in TOPICS: not recorded, no
-#: loop publisher, no count.
+#: ``RIG_STATE_HZ``, stamped with the driver's clock: for a person checking the encoders (docs/aero2.md), never
+#: for the controller (its loop topic is /heli/joint_states).  Not in TOPICS: not recorded, no loop publisher,
+#: no count.
 RIG_STATE_TOPIC = "/heli/rig/joint_states"
 RIG_STATE_HZ = 50.0
 
@@ -204,7 +205,7 @@ class ArrayLayout:
         """``(values, answered_stamp_ns)``; raises :class:`InvalidMessage` if malformed, or
         ``out_of_range`` if a value's magnitude exceeds ``bound``.
 
-        Plain floats, not numpy: a numpy call on a few elements costs more than the work (docs/performance.md "Performance")."""
+        Plain floats, not numpy: a numpy call on a few elements costs more than the work (docs/performance.md)."""
         data = msg.data
         if len(data) != self.size:
             raise InvalidMessage("wrong_length", f"expected {self.size} elements ({self.label}), got {len(data)}")

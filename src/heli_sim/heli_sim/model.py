@@ -158,7 +158,7 @@ def rk4_step(t: float, x, u, h: float, plant: TruePlant) -> np.ndarray:
     """One classical Runge-Kutta step of length ``h`` with ``u`` held constant (ZOH).
 
     Written with floats (the yaw angle does not enter the dynamics): every numpy call on a
-    4-vector pays its dispatch cost, and a step makes dozens (docs/performance.md "Performance").
+    4-vector pays its dispatch cost, and a step makes dozens (docs/performance.md).
     """
     th, ph, thd, phd = float(x[0]), float(x[1]), float(x[2]), float(x[3])
     vp, vy = float(u[0]), float(u[1])

@@ -99,7 +99,8 @@ class GraphRun:
         found = self.monitor.preflight([*names, self.monitor.node.get_name()], self.opt.preflight, theirs)
         if found:
             raise Refused(f"{network_line(self.env).split(',')[0]} is in use: {', '.join(found)}. Another graph "
-                          f"runs in this domain: pick a free one with --domain N (or ROS_DOMAIN_ID), see docs/networking.md")
+                          f"runs in this domain: pick a free one with --domain N (or ROS_DOMAIN_ID), see "
+                          f"docs/networking.md")
 
     def start_observers(self) -> int:
         """The recorder first, so it hears every node from its first message."""

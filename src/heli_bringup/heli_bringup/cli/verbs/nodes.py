@@ -40,7 +40,8 @@ def main(args) -> int:
             missing = [n.name for n in nodes if n.name not in names]
             print(f"heli: the {graph} graph: " + (f"missing {', '.join(missing)}" if missing else "every node seen"))
     if not found:
-        print("heli: no node seen (same ROS_DOMAIN_ID and discovery on both hosts? firewall: docs/networking.md 'Two PCs')",
+        print("heli: no node seen (same ROS_DOMAIN_ID and discovery on both hosts? firewall: docs/networking.md "
+              "'Two PCs')",
               file=sys.stderr)
         return Exit.FAILED
     return Exit.OK
