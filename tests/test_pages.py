@@ -95,3 +95,37 @@ def test_the_topics_table_names_every_topic_with_its_type():
         if want is not None:
             assert want == f"{pkg}/msg/{name}", topic
         assert message_class(f"{pkg}/msg/{name}") is not None
+
+
+def test_the_performance_page_is_rendered_from_the_bench_results():
+    """Every figure of docs/performance.md's measured part comes from docs/bench/*.json (heli bench --markdown)."""
+    from heli_bringup.bench.page import BEGIN, END, render, results
+
+    bench = ROOT / "docs" / "bench"
+    assert results(bench), "no bench result in docs/bench (heli bench --json docs/bench/<date>-<label>.json)"
+    text = (ROOT / "docs" / "performance.md").read_text()
+    part = text[text.index(BEGIN):text.index(END) + len(END)]
+    assert part == render(bench), "docs/performance.md is stale: heli bench --markdown docs/bench"
+
+
+def test_the_bench_page_renders_a_result_file(tmp_path):
+    """A result written by heli bench --json (here a soak's) becomes a dated section naming its machine."""
+    import json
+
+    from heli_bringup.bench.page import BEGIN, END, render, rewrite
+
+    res = {"soak_minutes": 1.0, "date": "2026-01-02T03:04:05+00:00", "exit_code": 0, "wall_s": 70.0,
+           "minutes": [{"minute": 0, "fresh_pct": 99.9, "stale": 30}], "rss_growth_pct": {"heli_composed": 0.1},
+           "lost": 0, "bag_bytes_per_minute": [6.1e6], "machine": {"cpus": 2, "cpu": "a CPU"}, "cpu_pct": {},
+           "rss_mb": {"heli_composed": [198.0, 198.2]}, "latency_ms_p50": 0.1, "latency_ms_p99": 0.2}
+    (tmp_path / "2026-01-02-soak.json").write_text(json.dumps(res))
+    try:
+        text = render(tmp_path)
+    except KeyError as e:  # the soak table reads a figure this sketch of a result lacks: name it
+        raise AssertionError(f"the soak table needs {e}") from None
+    assert text.startswith(BEGIN) and text.endswith(END)
+    assert "### 2026-01-02: soak, 1 min" in text and "2 CPUs (a CPU)" in text
+    page = tmp_path / "page.md"
+    page.write_text(f"intro\n{BEGIN}\nold\n{END}\nrest\n")
+    assert rewrite(page, tmp_path) and page.read_text() == f"intro\n{text}\nrest\n"
+    assert not rewrite(page, tmp_path)

@@ -1,4 +1,4 @@
-"""The DDS ring: a message through 2-3 processes and back, timed (``python -m heli_bringup.bench.ring echo ...``
+"""The DDS ring: a message through 2-3 processes and back, timed (``python -m heli_bringup.bench.echo ...``
 is another process of the ring)."""
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def _message(kind: str):
     return Float64MultiArray(data=[0.0, 0.0, 0.0, 0.0])
 
 
-def _echo(seconds: float, topic_in: str, topic_out: str, kind_in: str, kind_out: str, loop_writer: bool) -> None:
+def echo_hop(seconds: float, topic_in: str, topic_out: str, kind_in: str, kind_out: str, loop_writer: bool) -> None:
     """A child process of :func:`round_trip`: answer every message on ``topic_in`` with one on
     ``topic_out``, nothing computed."""
     import rclpy
@@ -78,8 +78,9 @@ def round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = No
     from heli_msgs_py.interface import CONTROL_QOS, LOOP_WRITER_QOS
 
     kinds = kinds or ("array",) * hops
-    children = [subprocess.Popen([sys.executable, "-m", __name__, "echo", str(seconds + 30.0), _hop_topic(i),
-                                  _hop_topic((i + 1) % hops), kinds[i - 1], kinds[i], str(int(loop_writers))])
+    children = [subprocess.Popen([sys.executable, "-m", "heli_bringup.bench.echo", "echo", str(seconds + 30.0),
+                                  _hop_topic(i), _hop_topic((i + 1) % hops), kinds[i - 1], kinds[i],
+                                  str(int(loop_writers))])
                 for i in range(1, hops)]
     dds.init()
     try:
@@ -117,10 +118,3 @@ def round_trip(seconds: float, hops: int = 2, kinds: tuple[str, ...] | None = No
     else:
         out["steps_per_s"] = 1e6 / p50
     return out
-
-
-if __name__ == "__main__":  # "python -m heli_bringup.bench.ring echo ...": another process of the ring
-    if sys.argv[1:2] != ["echo"] or len(sys.argv) != 8:
-        sys.exit("usage: python -m heli_bringup.bench.ring echo SECONDS TOPIC_IN TOPIC_OUT KIND_IN KIND_OUT "
-                 "LOOP_WRITER (run by heli bench)")
-    _echo(float(sys.argv[2]), *sys.argv[3:7], sys.argv[7] == "1")

@@ -216,9 +216,29 @@ def _split(duration: float) -> dict:
             "lost": sum(p - r for p, r in counts.values()), "wall_s": time.monotonic() - t0}
 
 
+def machine() -> dict:
+    """The machine a run measured: CPUs and their model, memory, kernel, Python, the host's name."""
+    import platform
+    import socket
+
+    def first(path: str, key: str) -> str:
+        try:
+            return next((line.split(":", 1)[1].strip() for line in open(path) if line.startswith(key)), "")
+        except OSError:
+            return ""
+
+    mem_kb = first("/proc/meminfo", "MemTotal").split()
+    return {"cpus": os.cpu_count(), "cpu": first("/proc/cpuinfo", "model name"), "kernel": platform.release(),
+            "memory_gib": round(int(mem_kb[0]) / 2**20, 1) if mem_kb else None,
+            "python": platform.python_version(), "host": socket.gethostname()}
+
+
 def run_bench(quick: bool = False) -> dict:
+    import datetime
+
     d = 4.0 if quick else 20.0
-    res = {"machine": {"cpus": os.cpu_count()}, "duration_s": d, "quick": quick}
+    res = {"machine": machine(), "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+           "duration_s": d, "quick": quick}
     res["controllers"] = _controllers(2.0 if quick else 10.0)
     res["dds_round_trip"] = round_trip(2.0 if quick else 5.0)
     res["dds_ring"] = round_trip(2.0 if quick else 5.0, hops=3, kinds=("joint_state", "array", "array"),
