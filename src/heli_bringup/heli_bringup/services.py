@@ -81,10 +81,10 @@ class ServiceClient:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self._ctx)
 
-    def spin(self, seconds: float) -> None:
-        """Run the node's callbacks for ``seconds``."""
+    def spin(self, seconds: float, stop=None) -> None:
+        """Run the node's callbacks for ``seconds`` (or until the event ``stop`` is set)."""
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
+        while time.monotonic() < end and not (stop is not None and stop.is_set()):
             self._ex.spin_once(timeout_sec=0.05)
 
     def call(self, srv_type, name: str, request):
@@ -258,11 +258,12 @@ class NodeStatus:
 class StatusWatcher:
     """Every node's latest /diagnostics status in the domain (``heli status``); use as a context manager."""
 
-    def __init__(self, domain: int | None = None):
+    def __init__(self, domain: int | None = None, stop=None):
         from diagnostic_msgs.msg import DiagnosticArray
 
         from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
 
+        self.stop = stop  # a threading.Event that ends any wait (heli status --watch: Ctrl-C)
         self.latest: dict[str, NodeStatus] = {}
         self._client = ServiceClient(domain=domain)
         self._client.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
@@ -301,6 +302,9 @@ class StatusWatcher:
                 out |= (names & plants) or {"a plant"}
         return out
 
+    def _stopped(self) -> bool:
+        return self.stop is not None and self.stop.is_set()
+
     #: s a watcher that has heard no node at all keeps listening (a new process's discovery of a graph on a loaded
     #: machine: a fresh-clone CI run's `heli status --watch 1` heard nothing within its 4 s)
     PATIENCE = 10.0
@@ -313,11 +317,11 @@ class StatusWatcher:
         from heli_msgs_py.interface import NODE_NAMES
 
         start = time.monotonic()
-        self._client.spin(seconds)
+        self._client.spin(seconds, self.stop)
         end = time.monotonic() + seconds
-        while time.monotonic() < end and self.missing():
+        while time.monotonic() < end and self.missing() and not self._stopped():
             self._client.spin(0.1)
-        while not self.latest and time.monotonic() < start + self.PATIENCE:  # nothing at all yet: a loaded machine
-            self._client.spin(0.1)
+        while not self.latest and time.monotonic() < start + self.PATIENCE and not self._stopped():
+            self._client.spin(0.1)  # nothing at all yet: a loaded machine
         order = {n: i for i, n in enumerate(NODE_NAMES.values())}
         return sorted(self.latest.values(), key=lambda st: (order.get(st.name, len(order)), st.name))

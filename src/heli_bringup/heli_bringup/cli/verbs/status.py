@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import signal
 import sys
-import time
+import threading
 
 from heli_nodekit.exit_codes import Exit
 
@@ -52,10 +53,16 @@ def main(args) -> int:
     """Each node's latest /diagnostics, as ``ros2 topic echo /diagnostics`` would show it, without the CLI."""
     from ...services import StatusWatcher
 
-    with StatusWatcher(domain=args.domain) as w:
-        try:
-            while True:
+    # --watch ends with Ctrl-C, quietly: the signal only sets ``stop`` and the loop leaves between two reads (a
+    # KeyboardInterrupt could land anywhere, a callback or the middleware's teardown included)
+    stop = threading.Event()
+    old = signal.signal(signal.SIGINT, lambda *_: stop.set()) if args.watch else None
+    try:
+        with StatusWatcher(domain=args.domain, stop=stop) as w:
+            while not stop.is_set():
                 statuses = w.wait(args.timeout)
+                if stop.is_set():
+                    break
                 if not statuses:
                     print("heli: no node reported on /diagnostics (is a graph running, in this ROS_DOMAIN_ID?)",
                           file=sys.stderr)
@@ -63,7 +70,9 @@ def main(args) -> int:
                 print("\n".join(_status_lines(statuses, args.all)), flush=True)
                 if not args.watch:
                     return Exit.OK
-                time.sleep(args.watch)
-                print(flush=True)
-        except KeyboardInterrupt:  # --watch ends with Ctrl-C, quietly, wherever it was
-            return Exit.OK
+                if not stop.wait(args.watch):
+                    print(flush=True)
+        return Exit.OK
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
