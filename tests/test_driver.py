@@ -404,9 +404,11 @@ def test_composed_hardware_an_exception_in_the_controller_gives_zero_volts_and_a
         p.stop()
     events = _trace(trace)
     assert code == Exit.LOOP_CRASH and "injected controller bug" in p.output(), p.output()[-3000:]
-    armed = _armed_at(events)  # the trace has a line per output *change*: the last change to a voltage <= 2 s
+    armed = _armed_at(events)  # the trace has a line per output *change*
     last_volts = max(e["board_ns"] for e in events if e["event"] == "write_analog" and e["analog"] != [0.0, 0.0])
-    assert 0.5 < (last_volts - armed) * 1e-9 < 2.5  # commands for 1000 steps (2 s), then none
+    # commands flowed (the controller raises after 1000 answers: 2 s on an idle machine, longer on a loaded one,
+    # where samples pass unanswered: no upper bound in board time), then none (below: 0 V, amplifiers off, closed)
+    assert (last_volts - armed) * 1e-9 > 0.5
     last = {e["event"]: e for e in events[-6:]}
     assert events[-1]["event"] == "close" and last["write_analog"]["analog"] == [0.0, 0.0]
     assert last["write_digital"]["digital"] == [0, 0]

@@ -19,6 +19,8 @@ from heli_bringup.stalls import compare, stall_run
 
 ENV = {"ROS_DOMAIN_ID": str(BASE_DOMAIN + 2)}
 ATTEMPTS = 3
+#: A run with more commands late than this (%) is one the machine did not keep up with (docs/performance.md).
+LOST_RUN_STALE_PCT = 50.0
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +56,18 @@ def test_a_stalled_controller_or_quantizer_does_not_trip_and_tracks_again(unstal
 def test_a_stalled_driver_meets_the_hil_watchdog_and_latches_a_trip():
     """The driver stopped past hil_watchdog_timeout (0.1 s): the emulated board puts 0 V out and the amplifiers
     off on its own; resumed, the driver latches the trip naming the watchdog and the run ends (exit 6)."""
+    tries = []
     for _ in range(ATTEMPTS):
         r = stall_run("heli_driver", 0.5, duration=20.0, env=ENV)  # stopped at armed t ~ 6 s: 14 s to spare
-        if r["stalled"]:
+        tries.append({k: r.get(k) for k in ("stalled", "tripped", "stale_pct")})
+        # a run the machine did not keep up with (most commands late: the body drifts to an attitude trip of its
+        # own before or during the stall) says nothing about the watchdog: measured again
+        if r["stalled"] and not (r.get("stale_pct") or 0.0) > LOST_RUN_STALE_PCT:
             break
+    else:
+        if all((t["stale_pct"] or 0.0) > LOST_RUN_STALE_PCT for t in tries):
+            pytest.skip(f"the machine did not keep up with the separate real-time graph in {ATTEMPTS} tries "
+                        f"(stale > {LOST_RUN_STALE_PCT:g} %): {tries}")
     seen = {k: r.get(k) for k in ("stalled", "tripped", "exit_code", "stale_pct", "error", "tail")}
     assert r["stalled"] and r["tripped"].startswith("HIL watchdog expired"), seen
     assert r["exit_code"] != 0, seen  # 6 (a trip ended the run); the outputs were off from 0.1 s on, on the board
