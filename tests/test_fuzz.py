@@ -133,6 +133,11 @@ def test_generated_parameter_values_are_applied_or_refused_by_name(loop, data):
         assert name in res.reason or res.reason.startswith("Wrong parameter type, expected"), (name, value,
                                                                                               res.reason)
         assert node.get_parameter(name).value == before
+    # the ages that skip a late message in real time are off for the check: the genuine stream here comes at
+    # the test's pace, not the plant's (an earlier example's max_measurement_age on a slow machine left every
+    # measurement "late" and unanswered, by design)
+    ctrl.set_parameters([Parameter("max_measurement_age", value=0.0)])
+    quant.set_parameters([Parameter("max_command_age", value=0.0)])
     out["cmd"].clear()
     stamps = _genuine(ctrl, bus, state, 5)
     answered = {COMMAND.read(Float64MultiArray(data=row))[1] for row in out["cmd"]}
