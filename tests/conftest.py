@@ -14,7 +14,12 @@ HELI = [sys.executable, "-m", "heli_bringup"]
 # BASE + 2 for graphs a test kills.  1..99: clear of 0 (the default) and below 102, where a domain's UDP ports
 # (7400 + 250 domain + ...) enter Linux's ephemeral range (32768-60999: any socket may hold one); ROS 2's
 # advice is 0..101, and since the graph's data goes over UDP (heli_nodekit/dds.py) it matters for every message.
-BASE_DOMAIN = 1 + (os.getpid() % 33) * 3
+# Under pytest-xdist (scripts/test runs the graph tier on several workers) the workers of one run take
+# consecutive slots after their controller's, so they never share a domain with each other.
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:])
+_RUN_PID = os.getppid() if "PYTEST_XDIST_WORKER" in os.environ else os.getpid()
+BASE_DOMAIN = 1 + ((_RUN_PID % (33 // _WORKERS)) * _WORKERS + _WORKER) * 3
 os.environ["ROS_DOMAIN_ID"] = str(BASE_DOMAIN)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)

@@ -11,7 +11,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from conftest import BASE_DOMAIN, PLAIN_ENV, ROOT
-from heli_nodekit.dds import LOCALHOST_PROFILE, describe, transport_environment
+from heli_nodekit.dds import LOCALHOST_PROFILE, WRITERS_PROFILE, describe, own_settings_removed, transport_environment
 from rosutil import NodeProc
 
 RANGE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
@@ -20,9 +20,10 @@ RANGE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 @pytest.mark.parametrize("env, want", [
     ({RANGE: "LOCALHOST"}, {RANGE: "SYSTEM_DEFAULT", "FASTRTPS_DEFAULT_PROFILES_FILE": str(LOCALHOST_PROFILE)}),
     ({"ROS_LOCALHOST_ONLY": "1"}, {RANGE: "SYSTEM_DEFAULT", "FASTRTPS_DEFAULT_PROFILES_FILE": str(LOCALHOST_PROFILE)}),
-    ({}, {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}),
+    ({}, {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "FASTRTPS_DEFAULT_PROFILES_FILE": str(WRITERS_PROFILE)}),
     ({RANGE: "SUBNET", "ROS_STATIC_PEERS": "10.0.0.2"},
-     {RANGE: "SUBNET", "ROS_STATIC_PEERS": "10.0.0.2", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}),
+     {RANGE: "SUBNET", "ROS_STATIC_PEERS": "10.0.0.2", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
+      "FASTRTPS_DEFAULT_PROFILES_FILE": str(WRITERS_PROFILE)}),
     ({RANGE: "LOCALHOST", "ROS_STATIC_PEERS": "10.0.0.2"}, {RANGE: "LOCALHOST", "ROS_STATIC_PEERS": "10.0.0.2"}),
     ({RANGE: "OFF"}, {RANGE: "OFF"}),
     ({RANGE: "LOCALHOST", "FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {RANGE: "LOCALHOST",
@@ -32,6 +33,8 @@ RANGE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 def test_the_transport_rule_and_a_users_own_choice_wins(env, want):
     assert transport_environment(env) == want
     assert transport_environment(want) == want  # applying it twice changes nothing (a child of a graph process)
+    left = own_settings_removed(want)  # a child told another range keeps none of this process's own profiles
+    assert left.get("FASTRTPS_DEFAULT_PROFILES_FILE") not in (str(LOCALHOST_PROFILE), str(WRITERS_PROFILE)), left
 
 
 def test_the_line_says_which_transport():
@@ -48,6 +51,19 @@ def test_the_localhost_profile_is_udp_on_loopback_only():
     assert [a.text for a in root.iterfind(".//f:interfaceWhiteList/f:address", ns)] == ["127.0.0.1"]
     assert root.find(".//f:participant/f:rtps/f:useBuiltinTransports", ns).text == "false"
     assert [a.text for a in root.iterfind(".//f:initialPeersList//f:address", ns)] == ["127.0.0.1"]
+
+
+def test_both_profiles_give_every_writer_the_same_100_ms_heartbeat():
+    """A reader acknowledges when a heartbeat asks: Fast DDS's 3 s default made each node's way out wait up to 3 s
+    for its final report's acknowledgement (heli_nodekit/dds.py)."""
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    writers = []
+    for profile in (LOCALHOST_PROFILE, WRITERS_PROFILE):
+        (w,) = ET.parse(profile).getroot().iterfind(".//f:data_writer", ns)
+        assert w.get("is_default_profile") == "true"
+        period = w.find("f:times/f:heartbeatPeriod", ns)
+        writers.append((int(period.find("f:sec", ns).text), int(period.find("f:nanosec", ns).text)))
+    assert writers == [(0, 100_000_000)] * 2
 
 
 #: In a probe script: how many of Fast DDS's shared-memory files its own process maps.

@@ -9,9 +9,16 @@ How.  ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes rmw_fastrtps add an SHM 
 the environment says, so that range becomes ``SYSTEM_DEFAULT`` with the Fast DDS profile next to this
 file (UDPv4 on 127.0.0.1, unicast discovery to 127.0.0.1: the same reach); any other range (SUBNET,
 the default, with or without ROS_STATIC_PEERS) keeps rmw's discovery and gets
-``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``.  Processes with the default Fast DDS settings (a lab user's
-``ros2 topic echo``) still talk to the graph: over UDP, as they would with a process on another host.
+``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` and the profile with only the writers' setting below.  Processes
+with the default Fast DDS settings (a lab user's ``ros2 topic echo``) still talk to the graph: over UDP,
+as they would with a process on another host.
 A user's own ``FASTDDS_BUILTIN_TRANSPORTS`` or Fast DDS profile file is kept as it is.
+
+The writers' heartbeat.  Both profiles make every reliable writer send its heartbeat every 100 ms instead of
+Fast DDS's 3 s: a reader acknowledges what it has when a heartbeat asks, so a node's way out
+(``wait_for_all_acked`` on its final report, heli_nodekit.runner) waited up to 3 s per node for that question
+(1.2-1.8 s measured per node, 4 s of a 2 s lockstep run's 15 s), and a lost last sample is repaired within
+100 ms rather than 3 s.  A heartbeat goes out only while a writer has samples not yet acknowledged.
 """
 
 from __future__ import annotations
@@ -20,11 +27,13 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-__all__ = ["LOCALHOST_PROFILE", "transport_environment", "own_settings_removed", "describe", "udp_ports", "apply",
-           "init"]
+__all__ = ["LOCALHOST_PROFILE", "WRITERS_PROFILE", "transport_environment", "own_settings_removed", "describe",
+           "udp_ports", "apply", "init"]
 
 #: The Fast DDS profile of a LOCALHOST graph without SHM.
 LOCALHOST_PROFILE = Path(__file__).with_name("fastdds_localhost_udp.xml")
+#: ... of any other range: the writers' setting only (rmw's discovery, UDP by FASTDDS_BUILTIN_TRANSPORTS).
+WRITERS_PROFILE = Path(__file__).with_name("fastdds_writers_udp.xml")
 
 _RANGE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 _USER_CHOICES = ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
@@ -48,6 +57,7 @@ def transport_environment(env: Mapping[str, str]) -> dict[str, str]:
         out["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LOCALHOST_PROFILE)
     elif out.get(_RANGE, "SUBNET") in ("", "SUBNET"):
         out["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+        out["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(WRITERS_PROFILE)
     return out
 
 
@@ -55,6 +65,10 @@ def own_settings_removed(env: Mapping[str, str]) -> dict[str, str]:
     """``env`` without what :func:`transport_environment` put there (a copy): a process started by a heli
     process, told another discovery range, must not keep its parent's LOCALHOST profile."""
     out = dict(env)
+    if out.get("FASTRTPS_DEFAULT_PROFILES_FILE") == str(WRITERS_PROFILE):
+        del out["FASTRTPS_DEFAULT_PROFILES_FILE"]
+        if out.get("FASTDDS_BUILTIN_TRANSPORTS") == "UDPv4":
+            del out["FASTDDS_BUILTIN_TRANSPORTS"]
     if out.get("FASTRTPS_DEFAULT_PROFILES_FILE") == str(LOCALHOST_PROFILE):
         del out["FASTRTPS_DEFAULT_PROFILES_FILE"]
         if out.get(_RANGE) == "SYSTEM_DEFAULT":

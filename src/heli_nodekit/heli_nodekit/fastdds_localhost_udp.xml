@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST without Fast DDS's shared-memory transport (heli_nodekit/dds.py
      says why): UDPv4 on the loopback interface only, discovery by unicast to 127.0.0.1, the same range of
-     participants per host (32) as rmw_fastrtps's own LOCALHOST setting. -->
+     participants per host (32) as rmw_fastrtps's own LOCALHOST setting; the writers' heartbeat every 100 ms,
+     as in fastdds_writers_udp.xml. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -23,5 +24,10 @@
         </builtin>
       </rtps>
     </participant>
+    <data_writer profile_name="heli_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>
