@@ -33,17 +33,19 @@ dds.apply()  # the probes of this process and every process a test starts: UDP, 
 
 
 #: Each test module's tier (pytest.ini's markers), in the order scripts/test runs them: a new module must be
-#: named here (collection fails otherwise), so no test falls outside every tier.
+#: named here (collection fails otherwise), so no test falls outside every tier.  scripts/test runs ``node``,
+#: ``graph`` and ``install`` on three workers side by side (nothing there judges the wall clock), ``realtime``
+#: and ``root`` one test at a time with nothing beside them (their figures are the wall clock's).
 TIERS = {
     "unit": ("test_bag_format", "test_batch", "test_bench", "test_board", "test_cli_args", "test_front_door",
              "test_house", "test_irlc", "test_lint", "test_loop", "test_model", "test_no_rclpy", "test_orchestrate",
              "test_pages", "test_quantizer", "test_rbf", "test_safety", "test_sensor", "test_stamps", "test_sweep",
              "test_two_hosts_plan"),
     "node": ("test_fuzz", "test_interface", "test_intra", "test_resume"),
-    "realtime": ("test_rig_check",),
-    "graph": ("test_bag", "test_checklist", "test_cli", "test_dds", "test_dds_ring", "test_demo", "test_driver",
-              "test_graph", "test_integrity", "test_live", "test_live_graph", "test_stalls"),
+    "graph": ("test_bag", "test_cli", "test_dds", "test_dds_ring", "test_demo", "test_graph", "test_integrity",
+              "test_live"),
     "install": ("test_install",),
+    "realtime": ("test_checklist", "test_driver", "test_live_graph", "test_rig_check", "test_stalls"),
     "root": ("test_two_hosts",),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}

@@ -1,7 +1,6 @@
 """The ROS 2 graph through the orchestrator: lockstep = batch, live parameters, failures, bad input."""
 
 import os
-import re
 import signal
 import time
 
@@ -218,42 +217,6 @@ def test_lockstep_puts_only_the_recorder_on_sim_time(tmp_path):
     assert not any("use_sim_time" in a for n in ("heli_controller", "heli_quantizer") for a in kids[n])
     asked = args(RunOptions(lockstep=True, sets=["heli_controller.use_sim_time=true"]))
     assert "use_sim_time:=true" in asked["heli_controller"]
-
-
-def test_a_second_graph_in_the_same_domain_is_refused():
-    """Two graphs in one domain: the second refuses to start (exit 3), naming what it found and how to
-    pick another domain; the first goes on, its nodes naming no foreign publisher."""
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
-
-    domain = BASE_DOMAIN + 2
-    first = Graph("--realtime", "--duration", "60", domain=domain)
-    try:
-        first.wait_for("starting (real time", timeout=60)
-        second = Graph("--lockstep", "--case", "1", "--duration", "10", domain=domain)
-        code = second.proc.wait(60)
-        out = second.output()
-        assert code == 3, out
-        assert "--domain N" in out and ("is in use: " in out or "foreign publisher" in out), out
-        assert re.search(r"(node|publishing|publishers).*heli_(sim|controller|quantizer)", out), out
-        t = RosProbe("second_graph_probe", domain=domain)
-        try:
-            diag = {}
-            t.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"],
-                                       lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values}
-                                                              for s in m.status}), DIAGNOSTICS_QOS)
-            end = time.monotonic() + 20  # discovery of this probe can take seconds
-            while "heli_controller" not in diag:
-                assert time.monotonic() < end, "no diagnostics from the first graph"
-                time.sleep(0.05)
-            assert diag["heli_controller"]["foreign_publishers"] == "-", diag["heli_controller"]
-            assert diag["heli_controller"]["rejected_total"] == "0"
-        finally:
-            t.close()
-        assert first.proc.poll() is None  # the first graph still runs
-    finally:
-        first.stop()
 
 
 def test_a_limit_change_waits_for_a_peer_of_its_graph_not_yet_discovered():

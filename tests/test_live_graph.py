@@ -1,5 +1,6 @@
-"""Live changes and bad input on one running real-time graph (a module of its own: the shared graph runs
-only while these tests do, not next to the other modules' graphs on two cores)."""
+"""Live changes and bad input on a running real-time graph, and a second graph in its domain (the realtime tier:
+these judge a real-time graph's own figures -- no rejection, |z1| -- so they run with nothing beside them on two
+cores; next to three parallel workers a graph rejected 580 late measurements and drifted to |z1| 0.96 rad)."""
 
 import math
 import re
@@ -296,3 +297,39 @@ def test_live_k1_and_delta_change_the_following_steps(realtime_graph):
                 assert _set(t, node, Parameter(name=name, value=value))[0].successful
         finally:
             t.close()
+
+
+def test_a_second_graph_in_the_same_domain_is_refused():
+    """Two graphs in one domain: the second refuses to start (exit 3), naming what it found and how to
+    pick another domain; the first goes on, its nodes naming no foreign publisher."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+
+    domain = BASE_DOMAIN + 2
+    first = Graph("--realtime", "--duration", "60", domain=domain)
+    try:
+        first.wait_for("starting (real time", timeout=60)
+        second = Graph("--lockstep", "--case", "1", "--duration", "10", domain=domain)
+        code = second.proc.wait(60)
+        out = second.output()
+        assert code == 3, out
+        assert "--domain N" in out and ("is in use: " in out or "foreign publisher" in out), out
+        assert re.search(r"(node|publishing|publishers).*heli_(sim|controller|quantizer)", out), out
+        t = RosProbe("second_graph_probe", domain=domain)
+        try:
+            diag = {}
+            t.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"],
+                                       lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values}
+                                                              for s in m.status}), DIAGNOSTICS_QOS)
+            end = time.monotonic() + 20  # discovery of this probe can take seconds
+            while "heli_controller" not in diag:
+                assert time.monotonic() < end, "no diagnostics from the first graph"
+                time.sleep(0.05)
+            assert diag["heli_controller"]["foreign_publishers"] == "-", diag["heli_controller"]
+            assert diag["heli_controller"]["rejected_total"] == "0"
+        finally:
+            t.close()
+        assert first.proc.poll() is None  # the first graph still runs
+    finally:
+        first.stop()
