@@ -45,8 +45,8 @@ def test_param_list_get_set_dump_through_the_standard_services(quantizer, capsys
     assert code == 0 and "successful" in out
     code, out, _ = heli(capsys, "param", "get", "heli_quantizer", "delta")
     assert code == 0 and out.strip() == "0.05"
-    code, _, err = heli(capsys, "param", "set", "heli_quantizer", "delta", "5.0")
-    assert code == 1 and "refused delta: Parameter delta out of range Min: 1e-06, Max: 0.999, value: 5.0" in err
+    code, _, err = heli(capsys, "param", "set", "heli_quantizer", "delta", "5.0")  # as --set refuses it
+    assert code == 2 and "heli param set: heli_quantizer.delta must be in [1e-06, 0.999], got 5.0" in err, err
     code, out, _ = heli(capsys, "param", "set", "heli_quantizer", "u_min", "1")  # an int for a double
     assert code == 0
     code, out, _ = heli(capsys, "param", "dump", "heli_quantizer")
@@ -58,7 +58,8 @@ def test_param_list_get_set_dump_through_the_standard_services(quantizer, capsys
 
 def test_param_verbs_on_a_node_that_is_not_there(capsys):
     code, _, err = heli(capsys, "param", "list", "heli_nobody", "--timeout", "1")
-    assert code == 2 and "no service /heli_nobody/list_parameters" in err
+    assert code == 2 and "no service /heli_nobody/list_parameters within 1 s" in err, err
+    assert f"in ROS_DOMAIN_ID {BASE_DOMAIN}, discovery LOCALHOST (UDP)" in err and "heli nodes" in err, err
 
 
 def test_arm_disarm_zero_reset_through_the_drivers_services(capsys):
@@ -76,8 +77,14 @@ def test_arm_disarm_zero_reset_through_the_drivers_services(capsys):
         assert code == 0 and "encoders zeroed" in out
         code, out, _ = heli(capsys, "reset")
         assert code == 0 and "trip cleared" in out  # nothing latched: a reset is a no-op that succeeds
-        code, _, err = heli(capsys, "param", "set", "heli_driver", "voltage_limit", "30.0")
-        assert code == 1 and "refused voltage_limit: Parameter voltage_limit out of range Min: 0.1, Max: 24.0" in err
+        code, _, err = heli(capsys, "param", "set", "heli_driver", "voltage_limit", "30.0")  # as --set refuses it
+        assert code == 2 and "heli param set: heli_driver.voltage_limit must be in [0.1, 24], got 30.0" in err, err
+        # the node's own refusal, through the same service (what ros2 param set gets): its range and its words
+        from heli_bringup.services import ServiceClient
+
+        with ServiceClient(timeout=10.0) as c:
+            r = c.set_value("heli_driver", "voltage_limit", 30.0)
+        assert not r.successful and "Parameter voltage_limit out of range Min: 0.1, Max: 24.0" in r.reason, r
     finally:
         assert n.stop() == 0, n.output()
 
@@ -136,14 +143,16 @@ def test_the_voltage_limits_cannot_disagree(capsys):
         g.stop()
 
 
-def test_a_graph_stopped_during_start_up_stops_quietly():
-    """Ctrl-C while the nodes are still importing: no KeyboardInterrupt tracebacks from them."""
+@pytest.mark.parametrize("after", [0.0, 0.3])
+def test_a_graph_stopped_during_start_up_stops_quietly(after):
+    """Ctrl-C while the run is still planning (0 s after its start-up lines: before the run's own handlers,
+    which gave a KeyboardInterrupt traceback and exit -2) or while the nodes import: exit 130, no traceback."""
     from rosutil import Graph
 
     g = Graph("--realtime", "--duration", "30", "--preflight", "0", domain=BASE_DOMAIN + 2)
     try:
         g.wait_for("config from", timeout=30)
-        time.sleep(0.3)  # the nodes are being started and import
+        time.sleep(after)  # 0.3: the nodes are being started and import
     finally:
-        code = g.stop()
+        code = g.stop(timeout=90)  # each node stopped in order, within its grace: seconds on a loaded machine
     assert code == 130 and "Traceback" not in g.output() and "KeyboardInterrupt" not in g.output(), g.output()

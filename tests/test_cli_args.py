@@ -49,3 +49,48 @@ def test_a_params_file_with_a_misspelled_node_is_refused(tmp_path, capsys):
     f.write_text("heli_controler:\n  ros__parameters:\n    k1: [12.0, 12.0]\n")
     code, _, err = heli(capsys, "run", "sim", "--params", str(f), "--preflight", "0")
     assert code == 2 and f"--params {f}: no node 'heli_controler' in this graph" in err
+
+
+@pytest.mark.parametrize("name, value, message", [
+    ("k_1", "[10.0, 10.0]", "heli param set: heli_controller has no parameter 'k_1' (did you mean 'k1'?)"),
+    ("k1", "12", "heli param set: heli_controller.k1 needs a list, e.g. [10.0, 10.0], got 12"),
+    ("k1", "[nan, 10.0]", "heli_controller.k1 needs a number, got 'nan' (YAML writes not-a-number .nan and "
+                          "infinity .inf)"),
+    ("k1", "[.nan, 10.0]", "heli_controller.k1 must be in [0, 10000], got nan"),
+])
+def test_a_live_param_set_is_answered_in_the_start_time_checks_words(name, value, message, capsys):
+    """``heli param set`` on a node of the graphs: the typo, the type and the NaN refused as ``--set`` refuses
+    them, before any DDS (no graph runs here: a call that reached the network would fail otherwise)."""
+    code, out, err = heli(capsys, "param", "set", "heli_controller", name, value, "--timeout", "0.1")
+    assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_the_start_time_checks_offer_the_close_name_too(capsys):
+    code, _, err = heli(capsys, "run", "sim", "--set", "heli_quantizer.detla=0.3", "--preflight", "0")
+    assert code == 2 and "has no parameter 'detla' (did you mean 'delta'?)" in err, err
+
+
+def test_a_live_value_is_sent_as_the_declared_type():
+    from heli_bringup.overrides import check_live
+
+    assert check_live("heli_controller", "k1", "[12, 11]") == [12.0, 11.0]
+    assert check_live("heli_quantizer", "delta", "0.3") == 0.3
+    assert check_live("heli_driver", "armed", "true") is True
+    assert check_live("someone_elses_node", "k1", "12") is None  # not ours: its own services judge
+
+
+def test_a_verbs_unknown_option_gets_the_verbs_usage_and_the_close_name(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["batch", "--controllers", "all"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "usage: heli batch" in err, err
+    assert "unrecognized arguments: --controllers (did you mean --controller?) all" in err, err
+
+
+def test_help_says_each_default_once_and_no_empty_ones(capsys):
+    with pytest.raises(SystemExit):
+        main(["report", "--help"])
+    out = capsys.readouterr().out
+    flat = " ".join(out.split())  # argparse wraps the help text
+    assert "(default: the first BAG/report)" in flat and ") (default:" not in flat, flat
+    assert "(default: None)" not in out and "(default: False)" not in out, out

@@ -8,6 +8,7 @@ A refusal is one line naming what is wrong; nothing has started yet.
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import math
 from pathlib import Path
@@ -17,7 +18,7 @@ import yaml
 from heli_msgs_py.interface import NODE_NAMES
 from heli_nodekit.peers import VOLTAGE_LIMITS
 
-__all__ = ["parse_value", "resolve", "check_limits", "node_specs", "EXTRA_PARAMETERS"]
+__all__ = ["parse_value", "resolve", "check_limits", "check_live", "node_specs", "EXTRA_PARAMETERS"]
 
 #: Parameters a node has besides its spec: rclpy's use_sim_time on all; the driver's armed.
 EXTRA_PARAMETERS = {"use_sim_time": False, "armed": False}
@@ -37,20 +38,51 @@ def parse_value(text: str):
         return text
 
 
-def _check(node: str, name: str, value, spec, where: str):
-    """The value as the node will get it, or ValueError (one line)."""
+def _check(node: str, name: str, value, spec, where: str, known=()):
+    """The value as the node will get it, or ValueError (one line); ``known``: the node's parameter names."""
     if spec is None:
         if name in EXTRA_PARAMETERS and (name != "armed" or node == NODE_NAMES["driver"]):
             if not isinstance(value, bool):
                 raise ValueError(f"{where}: {node}.{name} must be true or false, got {value!r}")
             return value
-        raise ValueError(f"{where}: {node} has no parameter {name!r}")
+        raise ValueError(f"{where}: {node} has no parameter {name!r}{_did_you_mean(name, known)}")
     try:
         value = spec.coerce(value)  # 12 for a double: what the user meant (ROS itself would refuse it)
         spec.check(value)
     except ValueError as e:
-        raise ValueError(f"{where}: {node}.{e}") from None
+        raise ValueError(f"{where}: {node}.{e}{_nan_hint(value)}") from None
     return list(value) if isinstance(value, tuple) else value
+
+
+def _did_you_mean(name: str, known) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _nan_hint(value) -> str:
+    """A hint when ``value`` (or an item of it) is text that is a float to Python but not to YAML: nan, inf."""
+    items = value if isinstance(value, (list, tuple)) else [value]
+    for v in items:
+        if isinstance(v, str):
+            try:
+                float(v)
+            except ValueError:
+                continue
+            return " (YAML writes not-a-number .nan and infinity .inf)"
+    return ""
+
+
+def check_live(node: str, name: str, text: str):
+    """``heli param set NODE NAME TEXT`` checked as ``--set`` is, for a node of the graphs (None for any
+    other node: its own services judge): the value to send, of the node's declared type (12 for a double is
+    12.0), or ValueError in the start-time checks' words (the node's cross-parameter rules stay the node's)."""
+    from .graphs import GRAPHS, LIVE, RECORDER
+
+    defs = {d.name: d for g in (*GRAPHS.values(), (RECORDER, LIVE)) for d in g}
+    if node not in defs or not defs[node].specs:
+        return None
+    specs = node_specs(defs[node])
+    return _check(node, name, parse_value(text), specs.get(name), "heli param set", known=specs)
 
 
 def resolve(graph, config_dir: Path, files: list[str], sets: dict[str, list[tuple[str, str]]],
@@ -65,7 +97,7 @@ def resolve(graph, config_dir: Path, files: list[str], sets: dict[str, list[tupl
         if node not in defs:
             raise ValueError(f"{where}: no node {node!r} in this graph (nodes: {', '.join(defs)})")
         if node in specs:
-            value = _check(node, name, value, specs[node].get(name), where)
+            value = _check(node, name, value, specs[node].get(name), where, known=specs[node])
         values[node][name] = value
 
     for d in graph:

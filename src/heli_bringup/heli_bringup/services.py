@@ -8,6 +8,7 @@ reset|zero-encoders`` call the driver's ``~/arm`` (std_srvs/SetBool) and ``~/res
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -65,6 +66,8 @@ class ServiceClient:
         from rclpy.executors import SingleThreadedExecutor
 
         self.timeout = timeout
+        self.where = f"ROS_DOMAIN_ID {domain if domain is not None else os.environ.get('ROS_DOMAIN_ID') or 0}, " \
+                     f"discovery {dds.describe(os.environ)}"
         self._ctx = rclpy.Context()
         dds.init(context=self._ctx, domain_id=domain)
         self.node = rclpy.create_node("heli_cli", context=self._ctx, start_parameter_services=False)
@@ -94,7 +97,8 @@ class ServiceClient:
             end = time.monotonic() + self.timeout
             while not client.service_is_ready():
                 if time.monotonic() > end:
-                    raise ServiceError(f"no service {name} (is the node running, in this ROS_DOMAIN_ID?)")
+                    raise ServiceError(f"no service {name} within {self.timeout:g} s in {self.where} (is the "
+                                       f"node running there? `heli nodes` lists what runs)")
                 self._ex.spin_once(timeout_sec=0.05)
             response = call_with_resend(client, request, end, lambda: self._ex.spin_once(timeout_sec=0.05))
             if response is None:
@@ -131,8 +135,8 @@ class ServiceClient:
     def set_parameter(self, node: str, name: str, text: str) -> SetResult:
         """Set ``name`` from its text (YAML, as ``ros2 param set`` reads it); an integer given for a
         double parameter is sent as a double.  The node's verdict comes back as it gave it."""
-        from rcl_interfaces.msg import Parameter, ParameterType
-        from rcl_interfaces.srv import GetParameters, SetParameters
+        from rcl_interfaces.msg import ParameterType
+        from rcl_interfaces.srv import GetParameters
         from rclpy.parameter import get_parameter_value
 
         value = get_parameter_value(text)
@@ -143,6 +147,19 @@ class ServiceClient:
         elif kind == ParameterType.PARAMETER_DOUBLE_ARRAY and value.type == ParameterType.PARAMETER_INTEGER_ARRAY:
             value.type, value.double_array_value = (ParameterType.PARAMETER_DOUBLE_ARRAY,
                                                     [float(v) for v in value.integer_array_value])
+        return self._set(node, name, value)
+
+    def set_value(self, node: str, name: str, value) -> SetResult:
+        """Set ``name`` to a Python value already of the parameter's type (one request, no lookup)."""
+        from rclpy.parameter import Parameter
+
+        return self._set(node, name, Parameter(name, value=list(value) if isinstance(value, tuple) else value)
+                         .to_parameter_msg().value)
+
+    def _set(self, node: str, name: str, value) -> SetResult:
+        from rcl_interfaces.msg import Parameter
+        from rcl_interfaces.srv import SetParameters
+
         res = self.call(SetParameters, f"/{node}/set_parameters",
                         SetParameters.Request(parameters=[Parameter(name=name, value=value)]))
         r = res.results[0]

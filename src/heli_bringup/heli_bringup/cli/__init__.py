@@ -18,7 +18,7 @@ import sys
 
 from heli_nodekit.exit_codes import Exit
 
-from .api import build_parser
+from .api import build_parser, refuse_unknown
 from .verbs import bag, batch, bench, demo, driver, limit, nodes, param, replay, report, rerun, rig, run, status, sweep
 
 __all__ = ["main", "parser", "VERBS"]
@@ -35,6 +35,9 @@ def parser():
 def main(argv=None) -> int:
     try:
         return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C before a verb's own handling (a run still planning): quietly, as a stop
+        print("\nheli: interrupted", file=sys.stderr)
+        return Exit.INTERRUPTED
     except BrokenPipeError:  # `heli bag info ... | head`: the reader left; say nothing more
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
@@ -47,7 +50,10 @@ def _main(argv) -> int:
     from ..paths import ConfigNotFound
     from ..services import ServiceError
 
-    args = parser().parse_args(argv)
+    args, extra = parser().parse_known_args(argv)
+    if extra:
+        refuse_unknown(args, extra)  # the verb's own usage, not the top level's
+        parser().parse_args(argv)  # (a parser without a verb of its own: argparse's own refusal)
     try:
         code = args.func(args)
         sys.stdout.flush()  # here, not at exit: a reader that left (| head) is a BrokenPipeError for main()

@@ -140,11 +140,35 @@ def add_report_options(p, batch: bool = False) -> None:
 
 # -- the parser ------------------------------------------------------------------------------
 class Formatter(argparse.ArgumentDefaultsHelpFormatter):
-    """--help shows every option's default (except where there is none)."""
+    """--help shows every option's default, once: not where the help already says it, nor for a flag (False)
+    or an option without one (None)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
 
 
 def sub_parser(sub, name: str, **kw) -> argparse.ArgumentParser:
-    return sub.add_parser(name, formatter_class=Formatter, **kw)
+    """A verb's (or an action's) parser; an argument it does not know is refused with its own usage."""
+    p = sub.add_parser(name, formatter_class=Formatter, **kw)
+    p.set_defaults(_parser=p)
+    return p
+
+
+def refuse_unknown(args, extra: list[str]) -> None:
+    """``extra`` (what no parser took) refused by the innermost parser of ``args`` with its own usage, naming
+    the closest option it has (``heli batch --controllers all``: did you mean --controller?)."""
+    import difflib
+
+    parser = getattr(args, "_parser", None)
+    if parser is None:
+        return
+    options = [o for a in parser._actions for o in a.option_strings]
+    hints = [f"{x} (did you mean {close[0]}?)" if (close := difflib.get_close_matches(x.split("=")[0], options, n=1))
+             else x for x in extra]
+    parser.error(f"unrecognized arguments: {' '.join(hints)}")
 
 
 def build_parser(verbs) -> argparse.ArgumentParser:

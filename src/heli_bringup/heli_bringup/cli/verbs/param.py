@@ -34,8 +34,16 @@ def add_arguments(pa) -> None:
 def main(args) -> int:
     import yaml
 
+    from ...overrides import check_live
     from ...services import ServiceClient
 
+    checked = None
+    if args.param_cmd == "set":  # a node of the graphs: refused in the start-time checks' words, before any DDS
+        try:
+            checked = check_live(args.node, args.name, args.value)
+        except ValueError as e:
+            print(f"heli: {e}", file=sys.stderr)
+            return Exit.USAGE
     with ServiceClient(timeout=args.timeout, domain=args.domain) as c:
         if args.param_cmd == "list":
             names = c.list_parameters(args.node)
@@ -55,7 +63,8 @@ def main(args) -> int:
                 print(f"heli: {args.node} has no parameter {', '.join(missing)}", file=sys.stderr)
                 return Exit.USAGE
         elif args.param_cmd == "set":
-            r = c.set_parameter(args.node, args.name, args.value)
+            r = (c.set_parameter(args.node, args.name, args.value) if checked is None
+                 else c.set_value(args.node, args.name, checked))
             if not r.successful:
                 print(f"heli: {args.node} refused {args.name}: {r.reason or 'no reason given'}", file=sys.stderr)
                 return Exit.FAILED

@@ -50,7 +50,7 @@ def main(args) -> int:
     done = len(sw.read_journal(out / sw.JOURNAL))
     print(f"heli: sweep of {len(jobs)} jobs ({', '.join(spec.controllers)}) into {out}"
           + (f"; {done} done before: resuming" if done else "")
-          + (f"; on {args.scheduler}" if args.scheduler else f"; {args.workers or os.cpu_count()} processes"),
+          + (f"; on {args.scheduler}" if args.scheduler else f"; {_processes(args.workers or os.cpu_count())}"),
           flush=True)
     t0 = time.monotonic()
     try:
@@ -71,3 +71,7 @@ def main(args) -> int:
     print(f"heli: {len(rows)} jobs ({failed} failed) in {wall:.1f} s this time; wrote "
           + ", ".join(p.name for p in paths) + f" in {out}")
     return Exit.OK if failed == 0 else Exit.FAILED
+
+
+def _processes(n: int) -> str:
+    return f"{n} process" if n == 1 else f"{n} processes"
