@@ -94,3 +94,14 @@ def test_help_says_each_default_once_and_no_empty_ones(capsys):
     flat = " ".join(out.split())  # argparse wraps the help text
     assert "(default: the first BAG/report)" in flat and ") (default:" not in flat, flat
     assert "(default: None)" not in out and "(default: False)" not in out, out
+
+
+def test_the_command_s_parser_imports_no_compiled_step():
+    """Every ``heli`` call imports the parser of every verb: the compiled IRLC step (numba, ~1 s of a 2-4 s
+    ``heli param get``) is imported by the verbs that run it, not by the parser."""
+    import subprocess
+    import sys
+
+    probe = "import sys, heli_bringup.cli; print(sorted(m for m in ('numba', 'heli_control.irlc') if m in sys.modules))"
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr

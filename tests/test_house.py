@@ -300,7 +300,7 @@ def _line(module: str, text: str) -> int:
 
 
 def test_the_controller_list_is_written_once():
-    """The controller names appear as a literal sequence only in heli_control.controllers."""
+    """The controller names appear as a literal sequence only in heli_control's top (light: a parser imports it)."""
     found = []
     for name, f in ALL.items():
         for node in ast.walk(ast.parse(f.read_text())):
@@ -308,7 +308,7 @@ def test_the_controller_list_is_written_once():
                 items = {e.value for e in node.elts if isinstance(e, ast.Constant)}
                 if {"irlc", "pd"} <= items:
                     found.append(name)
-    assert found == ["heli_control.controllers"]
+    assert found == ["heli_control"]
 
 
 def test_defaults_agree_across_batch_nodes_and_yaml():

@@ -6,6 +6,8 @@ from dataclasses import fields
 
 from heli_sim.model import PlantParams
 
+from . import CONTROLLERS
+
 from .irlc import ANNC_OVERRIDES, INTERNAL_LABELS, RLC_OVERRIDES, ControllerConfigError, IRLCController, IRLCParams
 from .pd import LABELS as PD_LABELS
 from .pd import PDController, PDParams
@@ -13,7 +15,6 @@ from .pd import PDController, PDParams
 __all__ = ["CONTROLLERS", "BASELINE_OVERRIDES", "make_controller", "make_params", "controller_from_params",
            "internal_labels"]
 
-CONTROLLERS = ("irlc", "annc", "rlc", "pd")
 #: The IRLCParams switches that define each baseline (docs/algorithm.md, "Baselines").
 BASELINE_OVERRIDES = {"annc": ANNC_OVERRIDES, "rlc": RLC_OVERRIDES}
 

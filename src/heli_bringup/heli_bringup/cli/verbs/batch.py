@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from heli_control.controllers import CONTROLLERS
+from heli_control import CONTROLLERS
 from heli_nodekit.exit_codes import Exit
 from heli_sim.model import PRESETS, VOLTAGE_LIMIT
 from heli_sim.sensor import SENSORS

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from heli_control.controllers import CONTROLLERS
+from heli_control import CONTROLLERS
 from heli_nodekit.exit_codes import Exit
 
 from ..api import open_bag

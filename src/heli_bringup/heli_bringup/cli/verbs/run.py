@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from heli_control.controllers import CONTROLLERS
+from heli_control import CONTROLLERS
 from heli_nodekit.exit_codes import Exit
 
 from ...graphs import GRAPHS, HOLD_SETS, RECORDER

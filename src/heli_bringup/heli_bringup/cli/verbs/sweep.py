@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from heli_control.controllers import CONTROLLERS
+from heli_control import CONTROLLERS
 from heli_nodekit.exit_codes import Exit
 
 from ..api import workers
