@@ -60,13 +60,13 @@ class RosProbe:
 class Proc:
     """A subprocess with its output collected (stdout and stderr together)."""
 
-    def __init__(self, argv: list[str], domain: int | None = None, env: dict | None = None):
+    def __init__(self, argv: list[str], domain: int | None = None, env: dict | None = None, preexec_fn=None):
         env = dict(os.environ if env is None else env)
         if domain is not None:
             env["ROS_DOMAIN_ID"] = str(domain)
         self.domain = domain
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                     env=env)
+                                     env=env, preexec_fn=preexec_fn)
         self.lines: list[str] = []
         self._t = threading.Thread(target=self._read, daemon=True)
         self._t.start()

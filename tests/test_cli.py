@@ -144,12 +144,19 @@ def test_the_voltage_limits_cannot_disagree(capsys):
 
 
 @pytest.mark.parametrize("after", [0.0, 0.3])
-def test_a_graph_stopped_during_start_up_stops_quietly(after):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_a_graph_stopped_during_start_up_stops_quietly(after, inherited):
     """Ctrl-C while the run is still planning (0 s after its start-up lines: before the run's own handlers,
-    which gave a KeyboardInterrupt traceback and exit -2) or while the nodes import: exit 130, no traceback."""
-    from rosutil import Graph
+    which gave a KeyboardInterrupt traceback and exit -2) or while the nodes import: exit 130, no traceback --
+    also when the process started with SIGINT ignored (a script's background job, a pytest-xdist worker's child:
+    such a run used to lose the signal and run its 30 s, exit 0)."""
+    import signal
 
-    g = Graph("--realtime", "--duration", "30", "--preflight", "0", domain=BASE_DOMAIN + 2)
+    from rosutil import Proc
+
+    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if inherited == "ignored" else None
+    g = Proc([sys.executable, "-m", "heli_bringup", "run", "sim", "--realtime", "--duration", "30", "--preflight",
+              "0"], domain=BASE_DOMAIN + 2, preexec_fn=ignore)
     try:
         g.wait_for("config from", timeout=30)
         time.sleep(after)  # 0.3: the nodes are being started and import

@@ -14,7 +14,9 @@ library; what they share is in ``api``.  Nothing outside this package imports it
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 
 from heli_nodekit.exit_codes import Exit
 
@@ -33,6 +35,11 @@ def parser():
 
 
 def main(argv=None) -> int:
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl-C is a stop from the first instruction on, even when this process was started with SIGINT
+        # ignored (a background job of a script, a pytest-xdist worker's child): a run that ignored it until
+        # its own handlers were up ran on (a fresh-clone test's SIGINT at start-up was lost that way)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl-C before a verb's own handling (a run still planning): quietly, as a stop

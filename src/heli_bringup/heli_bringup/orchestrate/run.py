@@ -24,11 +24,12 @@ from .sides import ORCHESTRATOR, OtherSide, orchestrator_name, other_sides
 __all__ = ["GraphRun", "run_graph", "check_recording"]
 
 
-def run_graph(opt: RunOptions, result: dict | None = None) -> int:
+def run_graph(opt: RunOptions, result: dict | None = None, stops: list[int] | None = None) -> int:
     """Run the graph until the plant finishes, a node dies, or a signal; returns the exit code.
 
-    ``result`` gets the nodes' last /diagnostics values (``status``), CPU and memory per process."""
-    run = GraphRun(opt)
+    ``result`` gets the nodes' last /diagnostics values (``status``), CPU and memory per process; ``stops``:
+    the signals the caller recorded before the run began (any: nothing starts, the run ends as stopped)."""
+    run = GraphRun(opt, stops)
     code = run.run()
     if result is not None:
         result.update(run.result)
@@ -40,7 +41,7 @@ def run_graph(opt: RunOptions, result: dict | None = None) -> int:
 class GraphRun:
     """One run: the plan's children, the orchestrator's node, and what the phases learn on the way."""
 
-    def __init__(self, opt: RunOptions):
+    def __init__(self, opt: RunOptions, stops: list[int] | None = None):
         self.opt = opt
         self.plan = plan(opt)  # ValueError before anything starts
         self.children = [Child(spec) for spec in self.plan.children]
@@ -49,7 +50,7 @@ class GraphRun:
         self.env = ros_environment(opt)
         self.mine = parse_expected(expected_publishers(self.graph))
         self.monitor: Monitor | None = None
-        self.stop_requested: list[int] = []
+        self.stop_requested: list[int] = stops if stops is not None else []
         self.failed: tuple[str, int] | None = None  # (child, exit code) of the child that ended the run
         self.remote: set[str] = set()  # the nodes the other side's orchestrators start (--only)
         self.expected: list[str] = []  # the nodes waited for so far
@@ -60,6 +61,8 @@ class GraphRun:
         code = Exit.OK
         with self._signals():
             try:
+                if self.stop_requested:  # stopped while it planned: nothing starts
+                    return self.exit_code(code)
                 self.monitor = Monitor(arm_client=self.opt.arm, env=self.env,
                                        name=orchestrator_name(self.children, self.plan.elsewhere))
                 self.preflight()

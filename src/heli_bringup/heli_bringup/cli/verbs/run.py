@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 from heli_control import CONTROLLERS
@@ -107,6 +110,28 @@ def options(args, record: str | None):
 
 
 def main(args) -> int:
+    with _stops_recorded() as stops:
+        return _main(args, stops)
+
+
+@contextmanager
+def _stops_recorded():
+    """SIGINT and SIGTERM recorded from here on (the run sees them when it starts and stops at once): raised as
+    KeyboardInterrupt while the run still plans, a signal could land in a C callback of the compiled step's
+    loader (llvmlite's object cache), which swallows the exception, and the run went on for its whole duration."""
+    stops: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield stops
+        return
+    old = {s: signal.signal(s, lambda signum, _f: stops.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stops
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _main(args, stops: list[int]) -> int:
     from ...orchestrate import Refused, run_graph, split
 
     record = args.record
@@ -122,7 +147,7 @@ def main(args) -> int:
         return Exit.USAGE
     _say_what(opt, args.hold, here, elsewhere)
     try:
-        code = run_graph(opt)
+        code = run_graph(opt, stops=stops)
     except Refused as e:
         print(f"heli: refused: {e}", file=sys.stderr)
         return Exit.DOMAIN_TAKEN
