@@ -6,15 +6,14 @@ from __future__ import annotations
 
 import signal
 import sys
-import threading
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 from heli_msgs_py.interface import parse_expected
 from heli_nodekit.exit_codes import Exit
 
 from ..graphs import ARM_SETTLE, LIVE, RECORDER, expected_publishers, node_names
+from ..procs import stops_recorded
 from .children import Child
 from .monitor import Monitor
 from .options import Refused, RunOptions, graph_of, network_line, ros_environment
@@ -59,7 +58,7 @@ class GraphRun:
 
     def run(self) -> int:
         code = Exit.OK
-        with self._signals():
+        with stops_recorded(self.stop_requested):  # asked to stop: in order, by the phases
             try:
                 if self.stop_requested:  # stopped while it planned: nothing starts
                     return self.exit_code(code)
@@ -75,18 +74,6 @@ class GraphRun:
             finally:
                 self.stop_all(code)
         return code
-
-    @contextmanager
-    def _signals(self):
-        """SIGINT and SIGTERM ask the run to stop (in order, by the phases), in the main thread."""
-        main = threading.current_thread() is threading.main_thread()
-        old = {s: signal.signal(s, lambda signum, _f: self.stop_requested.append(signum))
-               for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
-        try:
-            yield
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
 
     # -- the phases ---------------------------------------------------------------------------
     def preflight(self) -> None:

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
-from contextlib import contextmanager
 from pathlib import Path
 
 from heli_control import CONTROLLERS
@@ -110,25 +107,13 @@ def options(args, record: str | None):
 
 
 def main(args) -> int:
-    with _stops_recorded() as stops:
+    # SIGINT and SIGTERM recorded from the verb's first instruction (the run sees them when it starts and stops
+    # at once): raised as KeyboardInterrupt while the run still plans, a signal could land in a C callback of the
+    # compiled step's loader (llvmlite's object cache), which swallows it, and the run went on its whole duration
+    from ...procs import stops_recorded
+
+    with stops_recorded([]) as stops:
         return _main(args, stops)
-
-
-@contextmanager
-def _stops_recorded():
-    """SIGINT and SIGTERM recorded from here on (the run sees them when it starts and stops at once): raised as
-    KeyboardInterrupt while the run still plans, a signal could land in a C callback of the compiled step's
-    loader (llvmlite's object cache), which swallows the exception, and the run went on for its whole duration."""
-    stops: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield stops
-        return
-    old = {s: signal.signal(s, lambda signum, _f: stops.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stops
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def _main(args, stops: list[int]) -> int:
