@@ -90,8 +90,8 @@ def test_report_from_the_bag_equals_batch(lockstep_bag, tmp_path):
     assert r.steps == [3001] and all(p.is_file() for p in r.figures + r.exports) and not r.gaps
     # a 6 s run: the [5, 6] s window, no [10, T] (shorter than 1 s) and nothing of 30 s
     assert m["windows"] == [[5.0, 6.0]] and m["steps_5_6"] == 501
-    labels = [label for key, label, _f in metric_rows([tuple(w) for w in m["windows"]])]
-    assert any("[5,6] s" in label for label in labels) and not any("30" in label for label in labels)
+    labels = [label for key, label, _u, _f in metric_rows([tuple(w) for w in m["windows"]])]
+    assert any("[5, 6] s" in label for label in labels) and not any("30" in label for label in labels)
     assert not any("30" in k for k in m)
     doc = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert doc["schema"] == "heli-metrics/1" and doc["runs"][0]["parameters"]["controller"]["k1"] == [10.0, 10.0]

@@ -222,6 +222,14 @@ def test_rerun_reproduces_a_run_with_two_live_parameter_changes(tmp_path):
     doc = json.loads((tmp_path / "rr" / "metrics.json").read_text())["runs"][0]
     assert [c["values"] for c in doc["live_changes"]] == [{"k1": [12.0, 11.0]}, {"kc": [0.36, 0.27]}]
     assert np.isfinite(doc["metrics"]["max_abs_diff_pitch"])
+    # the report flags both changes and the window asked beyond the run's end (issue 34)
+    p = _heli(["report", str(bag), "--out", str(tmp_path / "rp"), "--window", "5:30"])
+    assert p.returncode == 0, p.stdout + p.stderr
+    verdict = p.stdout[p.stdout.index("summary over [5, 8] s"):]
+    assert "IRLC: live change at t = " in verdict and "k1 = [12.0, 11.0]" in verdict and "kc = [0.36, 0.27]" in verdict
+    assert "IRLC: window [5, 30] s clipped to the run's end, 8.00 s" in verdict
+    notes = json.loads((tmp_path / "rp" / "metrics.json").read_text())["runs"][0]["notes"]
+    assert sum("live change" in n for n in notes) == 2
 
 
 def test_a_5_s_run_has_no_30_s_window():
@@ -234,6 +242,6 @@ def test_a_5_s_run_has_no_30_s_window():
     m = metrics(tr)
     assert m["windows"] == [[0.0, 5.0]] and m["steps_0_5"] == 2501
     text = format_table([m])
-    assert "[0,5] s" in text and "30" not in text and not any("30" in k for k in m)
+    assert "[0, 5] s" in text and "30" not in text and not any("30" in k for k in m)
     clipped = metrics(tr, windows=[(2.0, 30.0), (4.5, None)])
     assert clipped["windows"] == [[2.0, 5.0]]  # [4.5, 5] is under 1 s: left out

@@ -12,7 +12,7 @@ import numpy as np
 from heli_bag.storage import BagError, read_parameters
 
 __all__ = ["report", "Report", "GapsError", "rerun", "parameter_timeline", "rerun_values", "RerunResult",
-           "recorded_config", "non_defaults", "CONTROLLER_NODE"]
+           "recorded_config", "non_defaults", "CONTROLLER_NODE", "run_notes", "paper_case"]
 
 CONTROLLER_NODE = "heli_controller"
 #: Parameters each run sets for itself (heli_bringup.orchestrate), not settings of the experiment.
@@ -40,6 +40,8 @@ class Report:
     figures: list[Path]
     exports: list[Path]
     steps: list[int]
+    notes: list[list[str]]  # per run: what the verdict should flag (stale commands, live changes, clipped windows)
+    case: int | None  # the paper's case every run is of (paper preset), else None
 
 
 def recorded_config(params: dict[str, dict]):
@@ -78,6 +80,39 @@ def run_labels(controllers: list[str], bags: list[Path]) -> list[str]:
     return [c.upper() if unique else f"{c.upper()} ({Path(b).name})" for c, b in zip(controllers, bags)]
 
 
+def run_notes(bag: Path, end: float, requested, used) -> list[str]:
+    """What a person should know of a recorded run before trusting its metrics: stale commands (the plant
+    held the previous one), live parameter changes (the metrics mix the settings), resumes after stalls,
+    and windows clipped to the run or to the shortest of the runs compared (``requested``: the windows
+    asked for, None: the defaults; ``used``: the windows the metrics are over; ``end``: the run's end, s)."""
+    from .from_messages import last_diagnostics
+    from .tables import window_label
+    from .verdict import STALE_FRACTION
+
+    out = []
+    diag = last_diagnostics(bag)
+    plant = diag.get("heli_sim") or diag.get("heli_driver") or {}
+    stale = float(plant.get("stale_fraction", "0") or 0)
+    if stale > STALE_FRACTION:
+        out.append(f"{100 * stale:.2f} % stale commands (the plant held the previous command)")
+    resumes = int(diag.get(CONTROLLER_NODE, {}).get("resumes", "0") or 0)
+    if resumes:
+        out.append(f"{resumes} resume(s) after a stall (the controller's /diagnostics)")
+    try:
+        timeline = parameter_timeline(bag)
+    except BagError as e:
+        timeline, out = [], out + [str(e)]
+    for ns, change in timeline:
+        values = ", ".join(f"{k} = {v}" for k, v in change.items())
+        out.append(f"live change at t = {ns * 1e-9:.2f} s: {values} (the metrics span both settings)")
+    for a, b in requested or []:
+        if b is not None and b > end + 1e-6:
+            out.append(f"window {window_label(a, b)} clipped to the run's end, {end:.2f} s")
+    if requested is None and used and used[-1][1] < end - 1e-6:
+        out.append(f"metrics up to {used[-1][1]:.2f} s, the shortest run's end (this run goes on to {end:.2f} s)")
+    return out
+
+
 def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, export=()) -> Report:
     """Metrics (as batch computes them), figures and exports of the runs in ``bags`` (overlaid); refuses
     gapped data (:class:`GapsError`) unless ``allow_gaps``."""
@@ -98,16 +133,19 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
         raise GapsError(gaps)
     trs = [r.trajectory for r in runs]
     labels = run_labels([tr.controller for tr in trs], bags)
+    requested = windows
     if windows is None and len(trs) > 1:  # runs compared over the same windows: up to the shortest run's end
         end = min(float(tr.t[-1]) for tr in trs)
         windows = [(a, end) for a in WINDOW_STARTS]
-    rows, records, exports = [], [], []
+    rows, records, exports, notes = [], [], [], []
     for label, b, r, tr in zip(labels, bags, runs, trs):
         m = metrics(tr, windows=windows)
+        notes.append(run_notes(b, float(tr.t[-1]), requested, [tuple(w) for w in m["windows"]]))
         m["controller_us_median"] = float("nan")  # wall time per step is not in the bag
         rows.append(m)
         records.append(run_record(label, str(b), m, tr.scenario, recorded_config(r.parameters).params,
-                                  gaps=r.gaps, incomplete=r.incomplete, non_defaults=non_defaults(r.parameters)))
+                                  gaps=r.gaps, incomplete=r.incomplete, non_defaults=non_defaults(r.parameters),
+                                  notes=notes[-1]))
         stem = "trajectory" if len(bags) == 1 else f"trajectory-{label.replace(' ', '_').replace('/', '_')}"
         exports += [write_trajectory(tr, out / f"{stem}.{kind}", kind) for kind in export]
     write_metrics(out, "report", records)
@@ -118,7 +156,13 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
     figures = write_figures(trs, out, title=title, labels=labels)
     return Report(labels, rows, gaps, {str(b): r.incomplete for b, r in zip(bags, runs) if r.incomplete},
                   {str(b): non_defaults(r.parameters) for b, r in zip(bags, runs)}, figures, exports,
-                  [len(tr.t) for tr in trs])
+                  [len(tr.t) for tr in trs], notes, paper_case([tr.scenario for tr in trs]))
+
+
+def paper_case(scenarios) -> int | None:
+    """The case of Section IV every scenario reproduces (the paper preset, one case), else None."""
+    cases = {s.case for s in scenarios if s.preset == "paper"}
+    return cases.pop() if len(cases) == 1 and all(s.preset == "paper" for s in scenarios) else None
 
 
 def parse_controller_sets(sets: list[str]) -> dict[str, str]:

@@ -27,7 +27,7 @@ from heli_nodekit.counts import missing
 __all__ = ["trajectory_from_messages", "messages_from_bag", "answered_steps", "scenario_from_parameters",
            "trajectory_from_bag",
            "read_run", "RecordedRun", "find_gaps", "LOOP_KEYS",
-           "loop_stamps"]
+           "loop_stamps", "last_diagnostics"]
 
 #: The topics a trajectory is made of (keys of heli_msgs_py.interface.TOPICS).
 LOOP_KEYS = ("joint_states", "reference", "voltage_command", "voltage_quantized", "controller_state")
@@ -232,3 +232,15 @@ def find_gaps(stamps: dict[str, set[int]], period_ns: int,
     for topic, n in missing(counts).items():
         gaps.append(f"{topic}: the bag holds {counts[topic][1]} of the {counts[topic][0]} messages published")
     return gaps, incomplete
+
+
+def last_diagnostics(bag) -> dict[str, dict[str, str]]:
+    """Each node's last recorded /diagnostics status (its key-values by status name): what the nodes said
+    of the run as it ended (the plant's stale_fraction, the controller's resumes, ...)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    out: dict[str, dict[str, str]] = {}
+    for _topic, _log, _pub, data in iter_messages(bag, [TOPICS["diagnostics"]]):
+        for s in _decode([data], DiagnosticArray)[0].status:
+            out[s.name] = {kv.key: kv.value for kv in s.values}
+    return out

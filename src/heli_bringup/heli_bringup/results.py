@@ -10,6 +10,7 @@
                "live_changes": [...], "overridden": [...], # rerun: the recorded timeline applied / not
                "gaps": [...],                             # report: what the recording lost (empty: nothing)
                "incomplete": [...],                       # report: steps never complete in the run itself
+               "notes": [...],                            # report: stale commands, live changes, clipped windows
                "metrics": {steps, windows, steps_<a>_<b>, rms_z1_pitch_<a>_<b>, ...}}]}
 
 NaN is written as null (JSON has no NaN).

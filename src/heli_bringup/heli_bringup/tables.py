@@ -6,46 +6,58 @@ import math
 
 from heli_control.experiment import window_tag
 
-__all__ = ["metric_rows", "format_table", "clean"]
+__all__ = ["metric_rows", "format_table", "window_label", "clean"]
 
 
-def metric_rows(windows) -> list[tuple[str, str, str]]:
-    """``(key, label, format)`` of every metric in the table, in order (keys of ``experiment.metrics``);
-    ``windows``: the (a, b) windows of the runs shown."""
-    rows = [("steps", "steps", "{}")]
+def window_label(a: float, b: float) -> str:
+    """A window as a person reads it: ``[5, 30] s`` (ends to 10 ms: a run's last step is at 29.998 s)."""
+    return f"[{round(a, 2):g}, {round(b, 2):g}] s"
+
+
+def metric_rows(windows) -> list[tuple[str, str, str, str]]:
+    """``(key, label, unit, format)`` of every metric in the table, in order (keys of ``experiment.metrics``);
+    ``windows``: the (a, b) windows of the runs shown.  A format is a str.format pattern, or ``%`` for a
+    fraction shown as a percentage."""
+    rows = [("steps", "steps", "", "{}")]
     for a, b in windows:
-        tag, win = window_tag(a, b), f"[{a:g},{b:g}] s"
-        rows += [(f"steps_{tag}", f"steps in {win}", "{}"),
-                 (f"rms_z1_pitch_{tag}", f"rms |z1| pitch {win}", "{:.5f}"),
-                 (f"rms_z1_yaw_{tag}", f"rms |z1| yaw {win}", "{:.5f}"),
-                 (f"max_z1_pitch_{tag}", f"max |z1| pitch {win}", "{:.5f}"),
-                 (f"max_z1_yaw_{tag}", f"max |z1| yaw {win}", "{:.5f}")]
-    rows += [("constraint_held", "|x1| < Kc held", "{}"), ("min_margin_pitch", "min margin pitch", "{:.4f}"),
-             ("min_margin_yaw", "min margin yaw", "{:.4f}"), ("max_abs_u", "max |u| V", "{:.2f}"),
-             ("max_abs_h", "max |H(u)| V", "{:.2f}"),
-             ("quantizer_changes_per_s_pitch", "H changes/s pitch", "{:.1f}"),
-             ("quantizer_changes_per_s_yaw", "H changes/s yaw", "{:.1f}"),
-             ("du_median_pitch", "|du| median V pitch", "{:.3f}"), ("du_median_yaw", "|du| median V yaw", "{:.3f}"),
-             ("du_p95_pitch", "|du| p95 V pitch", "{:.3f}"), ("du_p95_yaw", "|du| p95 V yaw", "{:.3f}"),
-             ("du_per_count_pitch", "|du| per count V pitch", "{:.3f}"),
-             ("du_per_count_yaw", "|du| per count V yaw", "{:.3f}"),
-             ("saturated_fraction", "steps at the limit", "{:.3f}"),
-             ("controller_us_median", "controller us/step", "{:.1f}")]
+        tag, win = window_tag(a, b), window_label(a, b)
+        rows += [(f"steps_{tag}", f"steps in {win}", "", "{}"),
+                 (f"rms_z1_pitch_{tag}", f"rms |z1| pitch {win}", "rad", "{:.5f}"),
+                 (f"rms_z1_yaw_{tag}", f"rms |z1| yaw {win}", "rad", "{:.5f}"),
+                 (f"max_z1_pitch_{tag}", f"max |z1| pitch {win}", "rad", "{:.5f}"),
+                 (f"max_z1_yaw_{tag}", f"max |z1| yaw {win}", "rad", "{:.5f}")]
+    rows += [("constraint_held", "|x1| < Kc held", "", "{}"),
+             ("min_margin_pitch", "min margin Kc - |x1| pitch", "rad", "{:.4f}"),
+             ("min_margin_yaw", "min margin Kc - |x1| yaw", "rad", "{:.4f}"),
+             ("max_abs_u", "max |u|", "V", "{:.2f}"), ("max_abs_h", "max |H(u)|", "V", "{:.2f}"),
+             ("quantizer_changes_per_s_pitch", "H changes pitch", "1/s", "{:.1f}"),
+             ("quantizer_changes_per_s_yaw", "H changes yaw", "1/s", "{:.1f}"),
+             ("du_median_pitch", "|du| median pitch", "V/step", "{:.3f}"),
+             ("du_median_yaw", "|du| median yaw", "V/step", "{:.3f}"),
+             ("du_p95_pitch", "|du| p95 pitch", "V/step", "{:.3f}"), ("du_p95_yaw", "|du| p95 yaw", "V/step", "{:.3f}"),
+             ("du_per_count_pitch", "|du| per encoder count pitch", "V", "{:.3f}"),
+             ("du_per_count_yaw", "|du| per encoder count yaw", "V", "{:.3f}"),
+             ("saturated_fraction", "steps at the voltage limit", "%", "%"),
+             ("controller_us_median", "controller time per step", "us", "{:.1f}")]
     return rows
 
 
 def _cell(v, fmt: str) -> str:
-    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "n/a"
+    return f"{100 * v:.1f}" if fmt == "%" else fmt.format(v)
 
 
 def format_table(runs: list[dict], names: list[str] | None = None) -> str:
     """The metrics of ``runs`` (dicts from ``experiment.metrics``), one column per run, headed by
-    ``names`` (default: each run's controller); the windows of all runs, a metric a run lacks as n/a."""
+    ``names`` (default: each run's controller, as ``IRLC``); the windows of all runs, a metric a run lacks
+    as n/a."""
     windows = list(dict.fromkeys(tuple(w) for r in runs for w in r.get("windows", [])))
-    head = ["metric"] + (names or [str(r.get("controller", "?")) for r in runs])
-    body = [[label] + [_cell(r.get(key), fmt) for r in runs] for key, label, fmt in metric_rows(windows)]
+    head = ["metric", "unit"] + (names or [str(r.get("controller", "?")).upper() for r in runs])
+    body = [[label, unit] + [_cell(r.get(key), fmt) for r in runs] for key, label, unit, fmt in metric_rows(windows)]
     widths = [max(len(row[i]) for row in [head] + body) for i in range(len(head))]
-    fmt_row = lambda row: "  ".join([row[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(row[1:], widths[1:])])  # noqa: E731
+    fmt_row = lambda row: "  ".join([row[0].ljust(widths[0]), row[1].ljust(widths[1])]  # noqa: E731
+                                    + [c.rjust(w) for c, w in zip(row[2:], widths[2:])])
     return "\n".join([fmt_row(head), "  ".join("-" * w for w in widths)] + [fmt_row(r) for r in body])
 
 

@@ -38,6 +38,7 @@ def main(args) -> int:
     from ...paths import new_run_dir
     from ...results import limit_text
     from ...tables import format_table
+    from ...verdict import verdict_lines
 
     names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
     scenario = Scenario(case=args.case, preset=args.preset, duration=args.duration, voltage_limit=args.voltage_limit,
@@ -52,5 +53,7 @@ def main(args) -> int:
     print(f"case {args.case}, preset {args.preset}, sensor {scenario.sensor_model().name}, {args.duration:g} s, "
           f"voltage limit {limit_text(args.voltage_limit)}")
     print(format_table(rows))
+    case = args.case if args.preset == "paper" else None
+    print("\n".join(verdict_lines(rows, [r["controller"].upper() for r in rows], case, period=scenario.period)))
     print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in paths) + f" in {out}")
     return Exit.OK if all(r["finite"] for r in rows) else Exit.FAILED

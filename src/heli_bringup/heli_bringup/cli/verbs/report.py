@@ -30,6 +30,7 @@ def report_bags(bag_names, out, *, allow_gaps: bool, windows, export=()) -> int:
     """The metrics table and figures of the bags (``heli report``, and ``heli run --report`` after its run)."""
     from ...bag_tools import GapsError, report
     from ...tables import format_table
+    from ...verdict import verdict_lines
 
     bags = [open_bag(b) for b in bag_names]
     first = bags[0]
@@ -53,5 +54,6 @@ def report_bags(bag_names, out, *, allow_gaps: bool, windows, export=()) -> int:
         for line in lines:
             print(f"  {line}")
     print(format_table(r.metrics, r.labels))
+    print("\n".join(verdict_lines(r.metrics, r.labels, r.case, r.notes)))
     print(f"wrote {out / 'metrics.json'} and " + ", ".join(p.name for p in r.figures + r.exports) + f" in {out}")
     return Exit.OK

@@ -1,0 +1,71 @@
+"""The verdict block and the table a person reads around batch and report numbers (issue 34)."""
+
+import math
+
+from heli_bringup.tables import format_table, metric_rows, window_label
+from heli_bringup.verdict import BANG_BANG_V, verdict_lines
+
+
+def _m(controller, rms=(0.004, 0.003), held=True, margin=(0.02, 0.02), p95=(0.07, 0.09), sat=0.02):
+    m = {"controller": controller, "steps": 15001, "windows": [[5.0, 30.0], [10.0, 29.998]],
+         "constraint_held": held, "min_margin_pitch": margin[0], "min_margin_yaw": margin[1],
+         "du_p95_pitch": p95[0], "du_p95_yaw": p95[1], "saturated_fraction": sat, "max_abs_u": 24.0}
+    for tag in ("5_30", "10_29p998"):
+        for i, axis in enumerate(("pitch", "yaw")):
+            m[f"rms_z1_{axis}_{tag}"] = rms[i]
+            m[f"max_z1_{axis}_{tag}"] = 5 * rms[i]
+    return m
+
+
+def _case1():
+    return [_m("irlc", (0.00402, 0.00288)), _m("annc", (0.00401, 0.00289)),
+            _m("rlc", (0.00728, 0.00328), held=False, margin=(-0.0194, 0.011), p95=(15.3, 24.6), sat=0.098),
+            _m("pd", (0.0173, 0.0172), held=False, margin=(-0.0053, 0.0128), p95=(0.035, 0.039), sat=0.006)]
+
+
+def test_the_verdict_names_the_best_the_ties_the_broken_constraints_and_the_paper():
+    rows = _case1()
+    text = "\n".join(verdict_lines(rows, ["IRLC", "ANNC", "RLC", "PD"], case=1))
+    assert text.startswith("verdict over [10, 30] s (lower is better):")  # the last window, its end rounded
+    assert "rms |z1| pitch best ANNC 0.00401 rad; IRLC tie, RLC +82 %, PD +331 %" in text
+    assert "rms |z1| yaw   best IRLC 0.00288 rad; ANNC tie" in text
+    assert "held by IRLC, ANNC; broken by RLC (pitch by 0.0194 rad), PD (pitch by 0.0053 rad)" in text
+    assert "paper      IRLC slightly better than ANNC and RLC, |x1| < Kc = (0.368, 0.281) rad held" in text
+    assert "IRLC against ANNC: rms pitch +0.2 %, yaw -0.3 %: a tie (within 1 %)" in text
+    assert "IRLC against RLC: rms pitch -44.8 %, yaw -12.2 %: better" in text and "NOT reproduced" in text
+    assert "RLC: bang-bang command: p95 |du| 15.3 V pitch, 24.6 V yaw per 2 ms step" in text
+    assert "RLC: 9.8 % of steps at the voltage limit" in text
+    assert "IRLC: bang" not in text and "PD: 0.6 %" not in text  # below the thresholds: not flagged
+
+
+def test_irlc_better_on_both_axes_with_its_constraint_held_is_reproduced():
+    rows = [_m("irlc", (0.003, 0.002)), _m("annc", (0.004, 0.003)), _m("rlc", (0.006, 0.004))]
+    text = "\n".join(verdict_lines(rows, ["IRLC", "ANNC", "RLC"], case=2))
+    assert "significantly better" in text and "-> reproduced" in text and "warnings: none" in text
+    rows[0]["constraint_held"] = False
+    assert "IRLC's constraint BROKEN -> NOT reproduced" in "\n".join(verdict_lines(rows, ["IRLC", "ANNC", "RLC"], 2))
+
+
+def test_no_paper_line_off_the_paper_preset_or_without_a_baseline_and_notes_are_flagged():
+    rows = _case1()
+    assert "paper " not in "\n".join(verdict_lines(rows, ["IRLC", "ANNC", "RLC", "PD"], case=None))
+    one = verdict_lines(rows[:1], ["IRLC"], case=1, notes=[["57.00 % stale commands"]])
+    assert one[0].startswith("summary over") and "  rms |z1| pitch IRLC 0.00402 rad" in one
+    assert not any(line.startswith("  paper") for line in one) and "  IRLC: 57.00 % stale commands" in one
+
+
+def test_a_bang_bang_threshold_between_the_learning_controllers_and_rlc():
+    assert 0.3 < BANG_BANG_V < 15.0  # IRLC/ANNC p95 |du| 0.07-0.3 V per step, RLC 15-25 V (case 1 batch)
+
+
+def test_the_table_has_units_upper_case_heads_and_percent_at_the_limit():
+    rows = _case1()
+    rows[3]["controller_us_median"] = math.nan
+    text = format_table(rows)
+    head, rule, *body = text.splitlines()
+    assert head.split() == ["metric", "unit", "IRLC", "ANNC", "RLC", "PD"]
+    line = next(r for r in body if r.startswith("steps at the voltage limit"))
+    assert line.split()[-5:] == ["%", "2.0", "2.0", "9.8", "0.6"]
+    assert next(r for r in body if r.startswith("rms |z1| pitch [10, 30] s")).split()[6] == "rad"
+    assert all(unit in {"", "rad", "V", "V/step", "1/s", "%", "us"} for _k, _l, unit, _f in metric_rows([(5.0, 30.0)]))
+    assert window_label(5.0, 9.998) == "[5, 10] s" and window_label(12.5, 30.0) == "[12.5, 30] s"
