@@ -31,6 +31,8 @@ def lockstep_bag(request, tmp_path_factory):
     p = _heli(["run", "sim", "--lockstep", *extra, "--duration", "10", "--record", str(bag)])
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert "recorded every published message" in p.stdout
+    # the recorder's total explained: what the publishers counted, and what no node counts (issue 34)
+    assert "counted by their publishers, and " in p.stdout and "/diagnostics that no node counts" in p.stdout
     return request.param, bag
 
 
@@ -207,6 +209,9 @@ def test_rerun_reproduces_a_run_with_two_live_parameter_changes(tmp_path):
     finally:
         probe.close()
         g.stop()
+    out = g.output()  # each change answered on its own line, the status line showing its effect (issue 34)
+    assert "heli: heli_controller applied k1 = [12.0, 11.0] at t = " in out, out[-3000:]
+    assert "heli: heli_controller applied kc = [0.36, 0.27] at t = " in out and "since kc = [0.36, 0.27]: " in out
     timeline = parameter_timeline(bag)
     assert [list(c) for _ns, c in timeline] == [["k1"], ["kc"]], timeline
     assert 0.5e9 < timeline[0][0] < timeline[1][0] < 8.0e9

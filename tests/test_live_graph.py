@@ -177,7 +177,7 @@ def test_stray_messages_cost_at_most_themselves(realtime_graph):
         assert delta("out_of_range") == 3 and delta("stamp_unconfirmed") == 3, after
         assert int(after["steps"]) > int(before["steps"]) + 500  # the genuine stream is still answered
         assert after["nonfinite_steps"] == "0" and after["restarts"] == before["restarts"]
-        assert float(after["abs_z1_pitch"]) < 0.05  # |z1| of the genuine measurements, not 1e300
+        assert float(after["rms_z1_pitch_1s"]) < 0.05  # rms |z1| of the genuine measurements, not 1e300
         nan_cmds = "rejected[/heli/voltage_command:non_finite]"
         assert diag["heli_quantizer"].get(nan_cmds) == quant_before.get(nan_cmds)  # no NaN command went out
     finally:

@@ -2,6 +2,8 @@
 
 import math
 
+import pytest
+
 from heli_bringup.tables import format_table, metric_rows, window_label
 from heli_bringup.verdict import BANG_BANG_V, verdict_lines
 
@@ -69,3 +71,21 @@ def test_the_table_has_units_upper_case_heads_and_percent_at_the_limit():
     assert next(r for r in body if r.startswith("rms |z1| pitch [10, 30] s")).split()[6] == "rad"
     assert all(unit in {"", "rad", "V", "V/step", "1/s", "%", "us"} for _k, _l, unit, _f in metric_rows([(5.0, 30.0)]))
     assert window_label(5.0, 9.998) == "[5, 10] s" and window_label(12.5, 30.0) == "[12.5, 30] s"
+
+
+def test_the_rolling_rms_covers_the_last_second_and_the_steps_since_a_change():
+    from heli_control.rolling import RollingRms
+
+    r = RollingRms(1.0)
+    assert all(math.isnan(v) for v in r.rms())
+    for k in range(1000):  # 2 s at 2 ms: |z1| 0.1 for the first second, then 0.01
+        e = 0.1 if k < 500 else 0.01
+        r.add(k * 0.002, e, -2 * e)
+        if k == 499:
+            r.mark()
+    assert r.rms() == (pytest.approx(0.01), pytest.approx(0.02))  # the first second has left the window
+    assert r.since() == (pytest.approx(0.01), pytest.approx(0.02))
+    r.add(0.5, 3.0, 3.0)  # time going back (a restarted controller): starts over
+    assert r.rms() == (pytest.approx(3.0), pytest.approx(3.0))
+    r.add(0.502, math.nan, 1.0)  # a non-finite error is not averaged in
+    assert r.rms() == (pytest.approx(3.0), pytest.approx(3.0))

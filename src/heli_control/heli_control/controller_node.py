@@ -29,6 +29,7 @@ from .controllers import BASELINE_OVERRIDES, CONTROLLERS, controller_from_params
 from .irlc import CHOICES, PARAM_DOCS, READ_ONLY, IRLCParams, param_range
 from .pd import PDParams
 from .reference import Rejoin, SineReference
+from .rolling import RollingRms
 
 __all__ = ["ControllerNode", "controller_specs", "main"]
 
@@ -127,7 +128,8 @@ class ControllerNode(LoopNode):
         self.steps = 0
         self.duplicates = 0
         self.nonfinite = 0  # steps whose command was not finite: 0 V sent, learned state kept
-        self._z1_abs = (0.0, 0.0)
+        self._rms = RollingRms(1.0)  # |z1| over the last second and since the last live change: a retune's effect
+        self._change = ("", math.nan, (math.nan, math.nan))  # the last change applied: text, step time, rms before
 
         self._cmd = COMMAND.make()
         self._ref = make_joint_state()
@@ -203,6 +205,10 @@ class ControllerNode(LoopNode):
             self.gate.max_gap_ns = self.cfg.max_step_gap_ns
             self._pub_applied.publish(APPLIED.fill(self._applied, [self.live.accepted], ns))
             self.health.published[TOPICS["parameters_applied"]] += 1
+            changed = self.live.last_changed.items()
+            text = ", ".join(f"{k} = {list(v) if isinstance(v, tuple) else v}" for k, v in changed)
+            self._change = (text, (ns - self._t0_ns) * 1e-9, self._rms.rms())
+            self._rms.mark()
         if verdict == SWITCHED and (self.gate.jumped < 0 or self.gate.jumped > self.cfg.max_step_gap_ns):
             self._restart(f"the measurements' stamps moved by {self.gate.jumped * 1e-9:+.3f} s (a re-armed driver "
                           f"or a restarted plant)")
@@ -239,7 +245,7 @@ class ControllerNode(LoopNode):
         self._pub_ref.publish(fill_joint_state(self._ref, ns, ref.xd, ref.xd_dot))
         internals = self.ctrl.internals()
         self._pub_state.publish(self.state_layout.fill(self._state, internals, ns))
-        self._z1_abs = (abs(internals[0]), abs(internals[1]))
+        self._rms.add(t, internals[0], internals[1])
         self.health.answered()
 
     def _reference(self, t: float):
@@ -285,7 +291,18 @@ class ControllerNode(LoopNode):
         return {"controller": self.cfg.controller, "steps": self.steps, "duplicates": self.duplicates,
                 "restarts": self.restarts, "resumes": self.resumes, "late_not_answered": self.late,
                 "open_loop_steps": self.open_steps, "nonfinite_steps": nonfinite,
-                "abs_z1_pitch": self._z1_abs[0], "abs_z1_yaw": self._z1_abs[1]}
+                **self._tracking()}
+
+    def _tracking(self) -> dict:
+        """rms |z1| over the last second, and around the last live change (heli run's status line)."""
+        g = lambda v: "-" if math.isnan(v) else f"{v:.3g}"  # noqa: E731  (nothing to average yet: "-")
+        (p, y), (sp, sy) = self._rms.rms(), self._rms.since()
+        text, t, (bp, by) = self._change
+        out = {"rms_z1_pitch_1s": g(p), "rms_z1_yaw_1s": g(y), "changes_applied": self.live.accepted}
+        if text:
+            out.update(last_change=text, last_change_t=f"{t:.2f}", rms_z1_before_change=f"{g(bp)} / {g(by)}",
+                       rms_z1_since_change=f"{g(sp)} / {g(sy)}")
+        return out
 
 
 main = main_for(ControllerNode)

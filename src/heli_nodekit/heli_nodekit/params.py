@@ -134,6 +134,9 @@ class LiveParams:
         self.values = declare(node, specs)
         self.snapshot = build(dict(self.values))
         self._pending = None
+        self._changed: dict = {}  # parameter -> value of the changes accepted since the last take()
+        #: the changes the last snapshot take() returned carries (parameter -> value)
+        self.last_changed: dict = {}
         self._lock = threading.Lock()  # take() may run on another thread (the composed hardware graph's loop)
         #: changes accepted since start (one per successful set, as /parameter_events has one event each)
         self.accepted = 0
@@ -158,6 +161,7 @@ class LiveParams:
         with self._lock:
             self.values = values
             self._pending = snapshot
+            self._changed.update({p.name: values[p.name] for p in mine})
             self.accepted += 1
         return result
 
@@ -167,4 +171,5 @@ class LiveParams:
             snap, self._pending = self._pending, None
             if snap is not None:
                 self.snapshot = snap
+                self.last_changed, self._changed = self._changed, {}
             return snap

@@ -40,6 +40,7 @@ class Monitor:
         self.rclpy = rclpy
         self.status: dict[str, dict[str, str]] = {}
         self.heard: dict[str, float] = {}  # node -> when its last /diagnostics arrived (monotonic)
+        self._acknowledged: tuple = ("", None)  # the last live change change_landed() said
         self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
         self._arm = None
         if arm_client:  # made before the executor spins: one added later from this thread was never answered
@@ -135,15 +136,28 @@ class Monitor:
         if not sim:
             return "waiting for the plant's diagnostics..."
         stale = float(sim.get("stale_fraction", "0")) * 100
-        period = (f"  period p50/p99 {sim['period_ms_p50']}/{sim['period_ms_p99']} ms"
+        period = (f"  period p50/p99 {float(sim['period_ms_p50']):.2f}/{float(sim['period_ms_p99']):.2f} ms"
                   if "period_ms_p99" in sim else "")
         rate = float(sim.get("steps_per_s", sim.get("loop_rate_hz", "0")))
         armed = "" if "armed" not in sim else ("armed  " if sim["armed"] == "True" else "DISARMED  ")
         trip = f"TRIPPED: {sim['trip']}  " if sim.get("trip", "-") != "-" else ""
-        return (f"{trip}{armed}t = {float(sim.get('sim_time', '0')):7.2f} s  {rate:7.0f} steps/s  "
-                f"|z1| = {ctl.get('abs_z1_pitch', '?')} / {ctl.get('abs_z1_yaw', '?')} rad  "
+        since = (f"  since {ctl['last_change']}: {ctl['rms_z1_since_change']} rad" if "last_change" in ctl else "")
+        return (f"{trip}{armed}t = {float(sim.get('sim_time', '0')):7.2f} s  {rate:5.0f} steps/s  "
+                f"rms |z1| last 1 s {ctl.get('rms_z1_pitch_1s', '?')} / {ctl.get('rms_z1_yaw_1s', '?')} rad  "
                 f"stale {stale:.2f} %{period}  "
-                f"rejected {sum(int(s.get('rejected_total', '0')) for s in self.status.values())}")
+                f"rejected {sum(int(s.get('rejected_total', '0')) for s in self.status.values())}{since}")
+
+    def change_landed(self) -> str:
+        """Once per live change the controller applied: what, when, and the rms |z1| before it ("" if none
+        since the last call)."""
+        ctl = self.status.get("heli_controller", {})
+        text = ctl.get("last_change", "")
+        key = (text, ctl.get("last_change_t"))
+        if not text or key == self._acknowledged:
+            return ""
+        self._acknowledged = key
+        return (f"heli_controller applied {text} at t = {ctl['last_change_t']} s (rms |z1| over the second "
+                f"before: {ctl['rms_z1_before_change']} rad)")
 
     def close(self) -> None:
         self._stop.set()

@@ -55,6 +55,7 @@ class GraphRun:
         self.expected: list[str] = []  # the nodes waited for so far
         self.t0 = self.t_up = time.monotonic()
         self.result: dict = {}
+        self._last_line = ""  # the status line printed last
 
     def run(self) -> int:
         code = Exit.OK
@@ -185,9 +186,13 @@ class GraphRun:
                 c, rc = gone
                 self.failed = None if c is self.plant and rc == 0 else (c.name, rc)
                 return Exit.OK
+            landed = self.monitor.change_landed()
+            if landed:  # a live retune answered on its own line, the status line goes on with its effect
+                print(("\n" if tty else "") + "heli: " + landed, flush=True)
             if time.monotonic() - last_line > (0.5 if tty else 2.0):
                 last_line = time.monotonic()
-                print(("\r" if tty else "") + "heli: " + self.monitor.line(), end="" if tty else "\n", flush=True)
+                self._last_line = self.monitor.line()
+                print(("\r" if tty else "") + "heli: " + self._last_line, end="" if tty else "\n", flush=True)
         return Exit.OK
 
     def exit_code(self, code: int) -> int:
@@ -199,8 +204,8 @@ class GraphRun:
         if self.stop_requested:
             print(f"heli: {signal.Signals(self.stop_requested[0]).name} received, stopping the graph", file=sys.stderr)
             return Exit.INTERRUPTED if self.stop_requested[0] == signal.SIGINT else Exit.TERMINATED
-        if code == Exit.OK and self.monitor is not None:
-            print("heli: " + self.monitor.line(), flush=True)
+        if code == Exit.OK and self.monitor is not None and self.monitor.line() != self._last_line:
+            print("heli: " + self.monitor.line(), flush=True)  # the final counts, unless just printed
         return code
 
     def _translated(self, name: str, rc: int) -> int:
@@ -256,6 +261,20 @@ class GraphRun:
         return Exit.OK
 
 
+def _accounted(bag: Path, rows: dict) -> str:
+    """The recorder's total against the publishers' counts: which of the bag's messages nobody counts (the
+    recorder's own /diagnostics, /parameter_events)."""
+    from heli_bag.storage import read_info
+
+    counted = sum(r for _p, r in rows.values())
+    rest = []
+    for t in read_info(bag).topics:
+        n = t["count"] - sum(r for key, (_p, r) in rows.items() if key.split(" ")[0] == t["name"])
+        if n > 0:
+            rest.append(f"{n} {t['name']}")
+    return f"{counted} counted by their publishers" + (f", and {', '.join(rest)} that no node counts" if rest else "")
+
+
 def check_recording(bag: Path) -> int:
     """After a run: did the bag get everything the nodes published?  Prints the loss, per topic."""
     from heli_bag.storage import read_counts
@@ -266,7 +285,7 @@ def check_recording(bag: Path) -> int:
     rows = read_counts(bag) or {}
     lost = missing(rows)
     if not lost:
-        print(f"heli: recorded every published message ({sum(r for _p, r in rows.values())} counted)", flush=True)
+        print(f"heli: recorded every published message: {_accounted(bag, rows)}", flush=True)
         return Exit.OK
     print(f"heli: the bag lacks {sum(lost.values())} published messages: "
           + ", ".join(f"{t} {n} of {rows[t][0]}" for t, n in lost.items()), file=sys.stderr)
