@@ -11,20 +11,24 @@ if ! command -v "$PYTHON" >/dev/null 2>&1; then
     echo "heli: no '$PYTHON' on PATH; install Python 3.10 or newer (or set PYTHON=...)" >&2
     exit 2
 fi
-if ! "$PYTHON" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else 1)'; then
+# One look at the python (a start costs 0.1-0.2 s here; every command pays this): new enough, a sourced ROS 2
+# Jazzy's rclpy (then the venv uses it through the system site packages instead of the wheels), Quanser's HIL
+# SDK (python3-quanser-apis, never on PyPI: the venv sees it only through the system site packages).
+HELI_PROBE="$("$PYTHON" -c '# heli probe
+import os, sys
+def has(m):
+    try:
+        __import__(m)
+        return 1
+    except Exception:
+        return 0
+ros = has("rclpy") if os.environ.get("ROS_DISTRO") == "jazzy" else 0
+print(int(sys.version_info >= (3, 10)), ros, has("quanser.hardware"), "Python %d.%d.%d" % sys.version_info[:3])
+' 2>/dev/null || true)"
+read -r HELI_PY_NEW HELI_SYSTEM_ROS HELI_SYSTEM_SDK HELI_PY_VERSION <<< "${HELI_PROBE:-0 0 0 unknown}"
+if [ "$HELI_PY_NEW" != 1 ]; then
     echo "heli: Python 3.10 or newer is needed, '$PYTHON' is $("$PYTHON" -V 2>&1)" >&2
     exit 2
-fi
-
-# A sourced ROS 2 Jazzy install provides rclpy: use it (system site packages) instead of the wheels.
-HELI_SYSTEM_ROS=0
-if [ "${ROS_DISTRO:-}" = "jazzy" ] && "$PYTHON" -c 'import rclpy' >/dev/null 2>&1; then
-    HELI_SYSTEM_ROS=1
-fi
-# Quanser's HIL SDK (python3-quanser-apis) is never on PyPI: the venv sees it only through the system site packages.
-HELI_SYSTEM_SDK=0
-if "$PYTHON" -c 'import quanser.hardware' >/dev/null 2>&1; then
-    HELI_SYSTEM_SDK=1
 fi
 HELI_SYSTEM_SITE=0
 if [ "$HELI_SYSTEM_ROS" = 1 ] || [ "$HELI_SYSTEM_SDK" = 1 ]; then
@@ -48,7 +52,7 @@ fi
 
 _heli_stamp() {
     {
-        echo "system_ros=$HELI_SYSTEM_ROS system_sdk=$HELI_SYSTEM_SDK python=$("$PYTHON" -V 2>&1)"
+        echo "system_ros=$HELI_SYSTEM_ROS system_sdk=$HELI_SYSTEM_SDK python=$HELI_PY_VERSION"
         cat "$HELI_ROOT/requirements.txt" "$HELI_ROOT/$HELI_REQS"
         cat "$HELI_ROOT"/src/*/setup.py
     } | sha256sum | cut -d' ' -f1

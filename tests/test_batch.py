@@ -59,7 +59,7 @@ def test_batch_command_writes_table_metrics_and_figures(tmp_path):
     assert r.returncode == 0, r.stderr
     # a 1 s run: too short for [5, T] and [10, T], so the whole run; no window of 30 s anywhere
     # (not "30" anywhere: the controller's us/step is a wall-clock figure and read 30.x on a loaded machine)
-    assert "rms |z1| pitch [0,1] s" in r.stdout and ",30]" not in r.stdout and "irlc" in r.stdout and "pd" in r.stdout
+    assert "rms |z1| pitch [0, 1] s" in r.stdout and ", 30]" not in r.stdout and "IRLC" in r.stdout and "PD" in r.stdout
     assert max(len(line) for line in r.stdout.splitlines()[:-1]) <= 100  # the table fits 100 columns
     data = json.loads((tmp_path / "metrics.json").read_text())
     assert data["schema"] == "heli-metrics/1" and data["kind"] == "batch"

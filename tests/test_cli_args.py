@@ -105,3 +105,28 @@ def test_the_command_s_parser_imports_no_compiled_step():
     probe = "import sys, heli_bringup.cli; print(sorted(m for m in ('numba', 'heli_control.irlc') if m in sys.modules))"
     r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
+def test_a_live_parameter_check_imports_only_what_it_needs():
+    """``heli param set heli_controller ...`` checks the value before any DDS with the controller's spec, and
+    parses with its own verb's parser only: neither the compiled step (numba) nor the other verbs' modules
+    (batch's plant model, run's graphs) are imported -- each was 0.2-1.4 s of the 1 s a live call may take."""
+    import subprocess
+    import sys
+
+    probe = ("import sys\nfrom heli_bringup.cli import parser\nfrom heli_bringup.overrides import check_live\n"
+             "parser('param').parse_args(['param', 'get', 'heli_controller', 'k1'])\n"
+             "assert check_live('heli_controller', 'lambda_a', '25') == 25.0\n"
+             "mods = ('numba', 'heli_control.irlc', 'heli_control.controller_node', 'heli_bringup.cli.verbs.batch', "
+             "'heli_bringup.cli.verbs.run')\n"
+             "print(sorted(m for m in mods if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
+def test_the_driver_module_s_verbs_are_the_ones_the_command_looks_up():
+    from heli_bringup.cli import DRIVER_VERBS, VERB_MODULES, verb_modules
+    from heli_bringup.cli.verbs import driver
+
+    assert tuple(driver.NAMES) == DRIVER_VERBS
+    assert [m.NAME for m in verb_modules() if m is not driver] == [n for n in VERB_MODULES if n != "driver"]

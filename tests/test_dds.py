@@ -66,6 +66,20 @@ def test_both_profiles_give_every_writer_the_same_100_ms_heartbeat():
     assert writers == [(0, 100_000_000)] * 2
 
 
+def test_both_profiles_announce_every_participant_every_500_ms():
+    """A new participant (a `heli param` call) learns of the running ones from their announcements: with Fast
+    DDS's 3 s period a call waited 0-2 s for its service (bimodal, measured), with 500 ms at most ~0.5 s; a graph's
+    start-up discovery is quicker for the same reason (heli_nodekit/dds.py)."""
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    periods = []
+    for profile in (LOCALHOST_PROFILE, WRITERS_PROFILE):
+        (p,) = ET.parse(profile).getroot().iterfind(".//f:participant", ns)
+        assert p.get("is_default_profile") == "true"
+        lease = p.find("f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement", ns)
+        periods.append((int(lease.find("f:sec", ns).text), int(lease.find("f:nanosec", ns).text)))
+    assert periods == [(0, 500_000_000)] * 2
+
+
 #: In a probe script: how many of Fast DDS's shared-memory files its own process maps.
 _SHM_COUNT = 'sum("/dev/shm/fastrtps" in line for line in open(f"/proc/{os.getpid()}/maps"))'
 

@@ -115,8 +115,7 @@ def test_every_verb_has_help(path, capsys):
 _FAKE_PYTHON = r'''#!/usr/bin/env bash
 # A stand-in for the system python: the SDK "installed" (import quanser.hardware works), no ROS sourced.
 case "$*" in
-  *"import quanser.hardware"*) exit 0 ;;
-  *"import rclpy"*) exit 1 ;;
+  *"# heli probe"*) echo "1 0 1 Python 3.11.0" ;;  # new enough, no rclpy, quanser.hardware importable
   "-V") echo "Python 3.11.0" ;;
   "-m venv --system-site-packages "*)
       d="${@: -1}"; mkdir -p "$d/bin"; printf '#!/usr/bin/env bash\nexit 0\n' > "$d/bin/python"

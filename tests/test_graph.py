@@ -83,7 +83,7 @@ def test_config_yaml_matches_the_parameter_specs():
     """config/*.yaml carries every declared parameter with the spec's default (batch = graph)."""
     import yaml
 
-    from heli_control.controller_node import controller_specs
+    from heli_control.controller_params import controller_specs
     from heli_control.quantizer_node import quantizer_specs
     from heli_sim.sim_node import sim_specs
 
@@ -104,7 +104,7 @@ def test_hardware_yaml_matches_the_driver_spec_and_the_controller_limits():
     quantizer's voltage limits equal to the driver's clamp; only declared parameters overridden."""
     import yaml
 
-    from heli_control.controller_node import controller_specs
+    from heli_control.controller_params import controller_specs
     from heli_control.quantizer_node import quantizer_specs
     from heli_driver.driver_node import driver_specs
 

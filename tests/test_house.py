@@ -336,7 +336,7 @@ def test_every_read_only_field_is_refused_by_set_params():
     """One list of read-only IRLC fields: the node spec's read_only flags and set_params both use it."""
     from dataclasses import replace
 
-    from heli_control.controller_node import controller_specs
+    from heli_control.controller_params import controller_specs
     from heli_control.irlc import READ_ONLY, ControllerConfigError, IRLCController, IRLCParams
     from heli_sim.model import PRESETS
 

@@ -182,7 +182,7 @@ def rerun_values(recorded: dict, sets: list[str], controller: str | None) -> dic
     """The recorded controller parameters with ``controller`` and ``sets`` applied (checked by the spec)."""
     import yaml
 
-    from heli_control.controller_node import controller_specs
+    from heli_control.controller_params import controller_specs
 
     specs = {s.name: s for s in controller_specs()}
     values = {name: specs[name].check(recorded[name]) if name in recorded else s.default for name, s in specs.items()}
@@ -223,7 +223,7 @@ def parameter_timeline(bag: Path) -> list[tuple[int, dict]]:
     from std_msgs.msg import Float64MultiArray
 
     from heli_bag.storage import iter_messages
-    from heli_control.controller_node import controller_specs
+    from heli_control.controller_params import controller_specs
     from heli_msgs_py.interface import APPLIED, TOPICS
 
     names = {spec.name for spec in controller_specs()}

@@ -19,7 +19,7 @@ def controller_overrides(sets: list[str]) -> dict:
 
     import yaml
 
-    from heli_control.controller_node import controller_specs
+    from heli_control.controller_params import controller_specs
     from heli_control.irlc import IRLCParams
 
     from .bag_tools import CONTROLLER_NODE, parse_controller_sets

@@ -30,7 +30,7 @@ class NodeDef:
 SIM_GRAPH = (
     NodeDef(NODE_NAMES["sim"], "heli_sim.sim_node", ("sim.yaml",), ("joint_states",), "heli_sim.sim_node:sim_specs"),
     NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml",), ("voltage_command",),
-            "heli_control.controller_node:controller_specs"),
+            "heli_control.controller_params:controller_specs"),
     NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml",), ("voltage_quantized",),
             "heli_control.quantizer_node:quantizer_specs"),
 )
@@ -39,7 +39,7 @@ HARDWARE_GRAPH = (
     NodeDef(NODE_NAMES["driver"], "heli_driver.driver_node", ("hardware.yaml",), ("joint_states",),
             "heli_driver.driver_node:driver_specs"),
     NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml", "hardware.yaml"),
-            ("voltage_command",), "heli_control.controller_node:controller_specs"),
+            ("voltage_command",), "heli_control.controller_params:controller_specs"),
     NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml"),
             ("voltage_quantized",), "heli_control.quantizer_node:quantizer_specs"),
 )

@@ -79,7 +79,7 @@ class Axis:
 
 
 def _controller_specs() -> dict[str, ParamSpec]:
-    from heli_control.controller_node import controller_specs
+    from heli_control.controller_params import controller_specs
     from heli_control.irlc import IRLCParams
 
     names = {f.name for f in fields(IRLCParams)}

@@ -19,6 +19,12 @@ Fast DDS's 3 s: a reader acknowledges what it has when a heartbeat asks, so a no
 (``wait_for_all_acked`` on its final report, heli_nodekit.runner) waited up to 3 s per node for that question
 (1.2-1.8 s measured per node, 4 s of a 2 s lockstep run's 15 s), and a lost last sample is repaired within
 100 ms rather than 3 s.  A heartbeat goes out only while a writer has samples not yet acknowledged.
+
+The participants' announcement.  Both profiles announce each participant every 500 ms instead of 3 s.  A process
+that joins a running graph (``heli param``, ``heli nodes``, a test's probe) learns of the running participants
+from their announcements: with 3 s, a ``heli param get`` waited 0 or ~2 s for the node's service (bimodal, 10
+calls each way: 1.5-4.1 s a call), with 500 ms at most 0.5 s; a graph's own start-up is quicker for the same
+reason.  The cost: a ~300-byte packet per participant and peer port every 500 ms.
 """
 
 from __future__ import annotations

@@ -13,6 +13,7 @@ library; what they share is in ``api``.  Nothing outside this package imports it
 
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 import sys
@@ -21,17 +22,27 @@ import threading
 from heli_nodekit.exit_codes import Exit
 
 from .api import build_parser, refuse_unknown
-from .verbs import bag, batch, bench, demo, driver, limit, nodes, param, replay, report, rerun, rig, run, status, sweep
 
-__all__ = ["main", "parser", "VERBS"]
+__all__ = ["main", "parser", "verb_modules", "VERB_MODULES", "DRIVER_VERBS"]
 
-#: The verbs, in --help order.
-VERBS = (demo, batch, sweep, run, report, rerun, replay, bag, bench, param, status, rig, nodes, limit, driver)
+#: The verbs' modules (``verbs/``), in --help order; a module is named after its verb, but for ``driver``.
+VERB_MODULES = ("demo", "batch", "sweep", "run", "report", "rerun", "replay", "bag", "bench", "param", "status",
+                "rig", "nodes", "limit", "driver")
+#: The verbs of the ``driver`` module (its NAMES; tests/test_front_door.py holds the two equal).
+DRIVER_VERBS = ("arm", "disarm", "reset", "zero-encoders")
 
 
-def parser():
-    """The ``heli`` parser (every verb)."""
-    return build_parser(VERBS)
+def verb_modules(names=VERB_MODULES) -> list:
+    """The verb modules ``names`` (each imported on first use: a verb's imports are its own)."""
+    return [importlib.import_module(f"{__name__}.verbs.{n}") for n in names]
+
+
+def parser(verb: str | None = None):
+    """The ``heli`` parser: every verb, or only ``verb``'s (what running it needs: ``heli param get`` does not
+    import the batch loop's numpy and the graphs' message types; 0.25 s of a 1 s budget on a loaded host)."""
+    if verb is None:
+        return build_parser(verb_modules())
+    return build_parser(verb_modules(["driver" if verb in DRIVER_VERBS else verb]))
 
 
 def main(argv=None) -> int:
@@ -57,10 +68,14 @@ def _main(argv) -> int:
     from ..paths import ConfigNotFound
     from ..services import ServiceError
 
-    args, extra = parser().parse_known_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    first = argv[0] if argv else ""
+    known = first in VERB_MODULES or first in DRIVER_VERBS
+    ap = parser(first if known else None)  # an unknown word or --help: every verb, for the usage and did-you-mean
+    args, extra = ap.parse_known_args(argv)
     if extra:
         refuse_unknown(args, extra)  # the verb's own usage, not the top level's
-        parser().parse_args(argv)  # (a parser without a verb of its own: argparse's own refusal)
+        ap.parse_args(argv)  # (a parser without a verb of its own: argparse's own refusal)
     try:
         code = args.func(args)
         sys.stdout.flush()  # here, not at exit: a reader that left (| head) is a BrokenPipeError for main()
