@@ -33,11 +33,13 @@ def test_the_verdict_names_the_best_the_ties_the_broken_constraints_and_the_pape
     assert "rms |z1| yaw   best IRLC 0.00288 rad; ANNC tie" in text
     assert "held by IRLC, ANNC; broken by RLC (pitch by 0.0194 rad), PD (pitch by 0.0053 rad)" in text
     assert "paper      IRLC slightly better than ANNC and RLC, |x1| < Kc = (0.368, 0.281) rad held" in text
+    assert "\n             Figs. 2-3)" in text
     assert "IRLC against ANNC: rms pitch +0.2 %, yaw -0.3 %: a tie (within 1 %)" in text
     assert "IRLC against RLC: rms pitch -44.8 %, yaw -12.2 %: better" in text and "NOT reproduced" in text
     assert "RLC: bang-bang command: p95 |du| 15.3 V pitch, 24.6 V yaw per 2 ms step" in text
     assert "RLC: 9.8 % of steps at the voltage limit" in text
     assert "IRLC: bang" not in text and "PD: 0.6 %" not in text  # below the thresholds: not flagged
+    assert max(len(line) for line in text.splitlines()) <= 100  # as the table: long lines wrap under their text
 
 
 def test_irlc_better_on_both_axes_with_its_constraint_held_is_reproduced():

@@ -25,6 +25,8 @@ TIE = 0.01
 _HELD = "|x1| < Kc = (0.368, 0.281) rad held"
 PAPER_CLAIMS = {1: f"IRLC slightly better than ANNC and RLC, {_HELD} (case 1, Figs. 2-3)",
                 2: f"IRLC significantly better than ANNC and RLC, {_HELD} (case 2, Figs. 4-5)"}
+#: The block fits this many columns (as the table does); longer lines wrap under their text.
+WIDTH = 100
 AXES = ("pitch", "yaw")
 
 
@@ -130,4 +132,16 @@ def verdict_lines(rows: list[dict], labels: list[str], case: int | None = None,
     warns = [f"  {label}: {w}" for i, (label, m) in enumerate(by.items())
              for w in run_warnings(m, period) + ((notes or [])[i] if notes and i < len(notes) else [])]
     out += (["warnings:"] + warns) if warns else ["warnings: none"]
-    return out
+    return [part for line in out for part in _wrap(line)]
+
+
+def _wrap(line: str) -> list[str]:
+    if len(line) <= WIDTH:
+        return [line]
+    import textwrap
+
+    stripped = line.lstrip()
+    lead = len(line) - len(stripped)
+    key = stripped.split("  ")[0] if "  " in stripped[:16] else ""  # "paper      ...": under the text
+    indent = " " * (lead + (len(stripped) - len(stripped[len(key):].lstrip()) if key else 2))
+    return textwrap.wrap(line, WIDTH, subsequent_indent=indent, break_on_hyphens=False)
