@@ -40,7 +40,7 @@ TIERS = {
     "unit": ("test_bag_format", "test_batch", "test_bench", "test_board", "test_cli_args", "test_front_door",
              "test_house", "test_irlc", "test_lint", "test_loop", "test_model", "test_no_rclpy", "test_orchestrate",
              "test_pages", "test_quantizer", "test_rbf", "test_safety", "test_sensor", "test_stamps", "test_sweep",
-             "test_two_hosts_plan", "test_verdict"),
+             "test_two_hosts_plan", "test_verdict", "test_figures"),
     "node": ("test_fuzz", "test_interface", "test_intra", "test_resume"),
     "graph": ("test_bag", "test_cli", "test_dds", "test_dds_ring", "test_demo", "test_graph", "test_integrity",
               "test_live"),

@@ -153,7 +153,12 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
     title = scen.pop() if len(scen) == 1 else f"{len(trs)} runs"
     if len(trs) == 1:
         title = scenario_title(trs[0].scenario, trs[0].controller)
-    figures = write_figures(trs, out, title=title, labels=labels)
+    from .batch import disturbance_events
+
+    sims = [tr.scenario for r, tr in zip(runs, trs) if "heli_sim" in r.parameters]  # the rig has no such event
+    events = disturbance_events(sims[0]) if sims and len({(s.case, s.preset) for s in sims}) == 1 else []
+    window = tuple(rows[0]["windows"][-1]) if rows[0]["windows"] else None
+    figures = write_figures(trs, out, title=title, labels=labels, events=events, window=window)
     return Report(labels, rows, gaps, {str(b): r.incomplete for b, r in zip(bags, runs) if r.incomplete},
                   {str(b): non_defaults(r.parameters) for b, r in zip(bags, runs)}, figures, exports,
                   [len(tr.t) for tr in trs], notes, paper_case([tr.scenario for tr in trs]))

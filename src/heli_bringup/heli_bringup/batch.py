@@ -9,7 +9,7 @@ from heli_control.experiment import Scenario, metrics, run
 
 from .results import run_record, scenario_title, write_metrics
 
-__all__ = ["run_batch"]
+__all__ = ["run_batch", "controller_overrides", "disturbance_events"]
 
 
 def controller_overrides(sets: list[str]) -> dict:
@@ -53,4 +53,12 @@ def run_batch(names: list[str], scenario: Scenario, out: Path, windows=None,
         rows.append(m)
         records.append(run_record(name, "batch", m, scenario, tr.params))
     write_metrics(out, "batch", records)
-    return rows, write_figures(runs, out, title=scenario_title(scenario))
+    window = tuple(rows[0]["windows"][-1]) if rows and rows[0]["windows"] else None
+    return rows, write_figures(runs, out, title=scenario_title(scenario), events=disturbance_events(scenario),
+                               window=window)
+
+
+def disturbance_events(scenario: Scenario) -> list[tuple[float, str]]:
+    """The figures' event lines of a simulated scenario: the disturbance onset (49), when there is one."""
+    d = scenario.plant().disturbance
+    return [(d.onset, "disturbance onset")] if d.amplitude > 0 and d.onset < scenario.duration else []

@@ -80,7 +80,7 @@ class Axis:
 
 def _controller_specs() -> dict[str, ParamSpec]:
     from heli_control.controller_params import controller_specs
-    from heli_control.irlc import IRLCParams
+    from heli_control.irlc_params import IRLCParams
 
     names = {f.name for f in fields(IRLCParams)}
     return {s.name: s for s in controller_specs() if s.name in names}
@@ -101,7 +101,12 @@ def _checked(spec: ParamSpec, value, axis: str):
     try:
         v = spec.check(spec.coerce(value))
     except ValueError as e:
-        raise ValueError(f"sweep: axis {axis}: {e}") from None
+        hint = ""
+        if isinstance(spec.default, tuple) and not isinstance(value, (list, tuple)):  # k1=5,10: one list per point
+            d = list(spec.default)
+            hint = (f" (each point of a list parameter is a list: {axis}=[{d},{[2 * v for v in d]}], "
+                    f"quoted for the shell)")
+        raise ValueError(f"sweep: axis {axis}: {e}{hint}") from None
     return tuple(v) if isinstance(v, list) else v
 
 
@@ -425,9 +430,12 @@ def sweep_from(grid: list[str] | None, file: str | None, controllers: str, sampl
     return Sweep(tuple(axes), tuple(ctl), int(doc.get("samples", samples)), int(doc.get("seed", seed)), fixed)
 
 
-def sweep_key(jobs: list[dict]) -> str:
-    """A name for a sweep's directory: its jobs' keys (the same sweep, the same directory)."""
-    return hashlib.sha1("".join(j["key"] for j in jobs).encode()).hexdigest()[:10]
+def sweep_key(jobs: list[dict], sweep: "Sweep | None" = None) -> str:
+    """A name for a sweep's directory: its axes' names, then a hash of its jobs' keys (the same sweep, the same
+    directory: a sweep resumes where it stopped), e.g. ``uncertainty-disturbance_amplitude-3f2a1c9e0b``."""
+    digest = hashlib.sha1("".join(j["key"] for j in jobs).encode()).hexdigest()[:10]
+    names = "-".join(a.name for a in sweep.axes) if sweep is not None and sweep.axes else ""
+    return f"{names[:60]}-{digest}" if names else digest
 
 
 def write_outputs(rows: list[dict], sweep: Sweep, out: Path, axes=None, title: str = "") -> list[Path]:
@@ -439,8 +447,21 @@ def write_outputs(rows: list[dict], sweep: Sweep, out: Path, axes=None, title: s
     paths.append(out / "summary.json")
     names = [a.name for a in sweep.axes]
     x, y = axes if axes else (names + names)[:2] if names else ("controller", "controller")
-    paths += write_sweep_figures(rows, x, y, out, title)
+    paths += write_sweep_figures(rows, x, y, out, title, names={a: axis_label(a) for a in (x, y)})
     return paths
+
+
+def axis_label(name: str) -> str:
+    """What a figure calls a sweep axis: its name with the unit its spec gives (``disturbance_amplitude
+    (rad/s^2)``), the symbol where the paper has one."""
+    symbols = {"uncertainty": "uncertainty c (dL = c L)", "k1": "K1", "k2": "K2", "kc": "Kc (rad)"}
+    if name in symbols:
+        return symbols[name]
+    spec = SCENARIO_SPECS.get(name)
+    if spec is None:
+        return name
+    unit = spec.description.rsplit(", ", 1)[-1].split(" (")[0] if ", " in spec.description else ""
+    return f"{name} ({unit})" if unit and " " not in unit else name
 
 
 def bound_text(sweep: Sweep) -> str:

@@ -46,7 +46,7 @@ def main(args) -> int:
     except (ValueError, OSError) as e:
         print(f"heli: {e}", file=sys.stderr)
         return Exit.USAGE
-    out = Path(args.out) if args.out else runs_dir() / f"sweep-{args.study or sw.sweep_key(jobs)}"
+    out = Path(args.out) if args.out else runs_dir() / f"sweep-{args.study or sw.sweep_key(jobs, spec)}"
     done = len(sw.read_journal(out / sw.JOURNAL))
     print(f"heli: sweep of {len(jobs)} jobs ({', '.join(spec.controllers)}) into {out}"
           + (f"; {done} done before: resuming" if done else "")
