@@ -235,6 +235,10 @@ def test_rerun_reproduces_a_run_with_two_live_parameter_changes(tmp_path):
     assert "IRLC: window [5, 30] s clipped to the run's end, 8.00 s" in verdict
     notes = json.loads((tmp_path / "rp" / "metrics.json").read_text())["runs"][0]["notes"]
     assert sum("live change" in n for n in notes) == 2
+    # a second rerun never overwrites the first: BAG/rerun-annc, then BAG/rerun-annc-2 (issue 34)
+    for _ in range(2):
+        assert _heli(["rerun", str(bag), "--controller", "annc"]).returncode == 0
+    assert all((bag / d / "metrics.json").is_file() for d in ("rerun-annc", "rerun-annc-2"))
 
 
 def test_a_5_s_run_has_no_30_s_window():

@@ -91,3 +91,16 @@ def test_the_rolling_rms_covers_the_last_second_and_the_steps_since_a_change():
     assert r.rms() == (pytest.approx(3.0), pytest.approx(3.0))
     r.add(0.502, math.nan, 1.0)  # a non-finite error is not averaged in
     assert r.rms() == (pytest.approx(3.0), pytest.approx(3.0))
+
+
+def test_export_names_and_rerun_directories_a_person_can_type(tmp_path):
+    from heli_bringup.bag_tools import file_name
+    from heli_bringup.cli.verbs.rerun import new_dir
+
+    assert file_name("IRLC (rec1)") == "irlc-rec1" and file_name("ANNC (run 2/a)") == "annc-run-2-a"
+    base = tmp_path / "rerun-irlc"
+    assert new_dir(base) == base
+    base.mkdir()
+    assert new_dir(base) == tmp_path / "rerun-irlc-2"
+    (tmp_path / "rerun-irlc-2").mkdir()
+    assert new_dir(base) == tmp_path / "rerun-irlc-3"

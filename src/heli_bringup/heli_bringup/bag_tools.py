@@ -74,6 +74,13 @@ def non_defaults(params: dict[str, dict]) -> list[str]:
     return out
 
 
+def file_name(label: str) -> str:
+    """A run's label as a file name: ``IRLC (rec1)`` -> ``irlc-rec1`` (lower case, one dash between words)."""
+    import re
+
+    return re.sub(r"[^a-z0-9.]+", "-", label.lower()).strip("-.") or "run"
+
+
 def run_labels(controllers: list[str], bags: list[Path]) -> list[str]:
     """Column and legend names: the controller, with the bag's name where that is not unique."""
     unique = len(set(controllers)) == len(controllers)
@@ -146,7 +153,7 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
         records.append(run_record(label, str(b), m, tr.scenario, recorded_config(r.parameters).params,
                                   gaps=r.gaps, incomplete=r.incomplete, non_defaults=non_defaults(r.parameters),
                                   notes=notes[-1]))
-        stem = "trajectory" if len(bags) == 1 else f"trajectory-{label.replace(' ', '_').replace('/', '_')}"
+        stem = "trajectory" if len(bags) == 1 else f"trajectory-{file_name(label)}"
         exports += [write_trajectory(tr, out / f"{stem}.{kind}", kind) for kind in export]
     write_metrics(out, "report", records)
     scen = {scenario_title(tr.scenario) for tr in trs}

@@ -18,7 +18,8 @@ def add_arguments(rr) -> None:
     rr.add_argument("--controller", choices=CONTROLLERS, help="another controller (default: the recorded one)")
     rr.add_argument("--set", nargs="+", default=[], metavar="heli_controller.PARAM=VALUE", dest="sets",
                     help="controller parameters, as for run --set, e.g. heli_controller.k1=[12.0,12.0]")
-    rr.add_argument("--out", help="output directory (default: BAG/rerun)")
+    rr.add_argument("--out", help="output directory (default: BAG/rerun-CONTROLLER, a new one for each rerun: "
+                                  "-2, -3, ... after the first)")
 
 
 def main(args) -> int:
@@ -42,7 +43,7 @@ def main(args) -> int:
     for row in r.rows:
         print(f"{row['axis']:5s}  {row['rms_recorded']:10.4f}  {row['rms_rerun']:10.4f}  {row['rms_diff']:10.4f}  "
               f"{row['max_abs_diff']:10.4f}")
-    out = Path(args.out) if args.out else (r.bag if r.bag.is_dir() else r.bag.parent) / "rerun"
+    out = Path(args.out) if args.out else new_dir((r.bag if r.bag.is_dir() else r.bag.parent) / f"rerun-{r.controller}")
     path = write_metrics(out, "rerun", [rerun_record(r)])
     title = scenario_title(r.trajectory.scenario, r.controller)
     fig = write_rerun_figure(r.t, r.u_recorded, r.u_rerun, out / "rerun.png", title=title,
@@ -50,3 +51,12 @@ def main(args) -> int:
                              + (f" and their {len(r.timeline)} live changes" if r.timeline else ""))
     print(f"wrote {path} and {fig.name} in {out}")
     return Exit.OK
+
+
+def new_dir(base: Path) -> Path:
+    """``base``, or ``base-2``, ``base-3``, ...: the first that does not exist (a rerun never overwrites another)."""
+    out, n = base, 1
+    while out.exists():
+        n += 1
+        out = base.with_name(f"{base.name}-{n}")
+    return out
