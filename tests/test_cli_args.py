@@ -130,3 +130,17 @@ def test_the_driver_module_s_verbs_are_the_ones_the_command_looks_up():
 
     assert tuple(driver.NAMES) == DRIVER_VERBS
     assert [m.NAME for m in verb_modules() if m is not driver] == [n for n in VERB_MODULES if n != "driver"]
+
+
+def test_a_refused_set_or_record_is_said_before_any_start_up_line(tmp_path, capsys):
+    """The start-up lines say what will run: a run refused by its --set or --record says only why (issue 34)."""
+    from heli_bringup.cli import main
+
+    full = tmp_path / "bag"
+    full.mkdir()
+    (full / "x").write_text("taken")
+    for argv, why in ((["--set", "heli_controller.k_1=3"], "heli_controller has no parameter 'k_1' (did you mean"),
+                      (["--record", str(full)], "exists and is not empty")):
+        assert main(["run", "sim", "--duration", "1", *argv]) == 2
+        out, err = capsys.readouterr()
+        assert why in err and "sim graph" not in out and "ROS_DOMAIN_ID" not in out, (out, err)

@@ -117,7 +117,7 @@ def main(args) -> int:
 
 
 def _main(args, stops: list[int]) -> int:
-    from ...orchestrate import Refused, run_graph, split
+    from ...orchestrate import Refused, plan, run_graph, split
 
     record = args.record
     if args.report and not record:
@@ -127,6 +127,7 @@ def _main(args, stops: list[int]) -> int:
     opt = options(args, record)
     try:
         here, elsewhere = split(opt)
+        plan(opt)  # a refused --set, --params or --record before the start-up lines say what would run
     except ValueError as e:
         print(f"heli: {e}", file=sys.stderr)
         return Exit.USAGE
