@@ -171,6 +171,7 @@ def test_replay_delivers_same_messages_in_order(lockstep_bag):
         probe.close()
     assert proc.returncode == 0, out
     assert "replayed" in out and "sent after their time by p50" in out, out
+    assert f"heli: replaying 3001 messages of 1 topic from {lockstep_bag} at 2x" in out, out  # said first (6 s bag)
     n = min(len(got), len(want))
     assert n >= len(want) - 1
     assert got[:n] == want[:n]

@@ -43,7 +43,7 @@ def main(args) -> int:
     if args.domain is not None:
         os.environ["ROS_DOMAIN_ID"] = str(args.domain)  # this process is the player: read at rclpy.init
     bag = open_bag(args.bag)
-    read_info(bag)  # a bad bag is refused before anything is created
+    info = read_info(bag)  # a bad bag is refused before anything is created
     live = None
     if args.live is not None:  # the live view beside the player: Foxglove shows the replayed topics
         print(live_line(args.live_host, args.live), flush=True)
@@ -56,6 +56,7 @@ def main(args) -> int:
     dds.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("heli_player")
     try:
+        print(start_line(bag, info, args), flush=True)
         t0 = time.monotonic()
         done = play(node, bag, opt, stop)
         late = done.late.summary_ms("late", with_max=True)
@@ -72,3 +73,14 @@ def main(args) -> int:
         for s, h in old.items():
             signal.signal(s, h)
     return Exit.OK
+
+
+def start_line(bag, info, args) -> str:
+    """What the replay is about to do: how many messages of which topics, how long they take at the rate."""
+    topics = [t for t in info.topics if not args.topics or t["name"] in args.topics]
+    count = sum(t["count"] for t in topics)
+    span = (info.end_ns - info.start_ns) * 1e-9 / args.rate
+    plural = "" if len(topics) == 1 else "s"
+    return (f"heli: replaying {count} messages of {len(topics)} topic{plural} from {bag} at {args.rate:g}x "
+            f"(~{span:.1f} s{', looping' if args.loop else ''}{', with /clock' if args.clock else ''}) into "
+            f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID') or 0}; Ctrl-C stops")
