@@ -14,6 +14,7 @@ import yaml
 
 from conftest import BASE_DOMAIN, HELI, ROOT
 from conftest import heli_in_process as heli
+from heli_bringup.relay import find_relay, relay_dir
 from rosutil import NodeProc
 
 HW = ["--params-file", str(ROOT / "config" / "hardware.yaml"), "-p", "board:=emulated"]
@@ -139,8 +140,42 @@ def test_the_voltage_limits_cannot_disagree(capsys):
         assert out.index("heli_quantizer") < out.index("heli_controller")  # raising: the quantizer first
         code, out, _ = heli(capsys, "param", "get", "heli_controller", "voltage_limit", "--domain", d)
         assert out.strip() == "20.0"
+        _the_relay_answers_as_the_services_do(capsys, d)
     finally:
         g.stop()
+    assert find_relay(int(d)) is None and not list(relay_dir().glob(f"relay-d{d}-*"))  # gone with the run
+
+
+def _the_relay_answers_as_the_services_do(capsys, d: str) -> None:
+    """heli run serves heli param on a socket (heli_bringup.relay, issue 34): the same answers as this process's
+    own DDS client (--direct), a wrong node name answered at once naming the domain, the start-time checks'
+    words for a bad value, and a request that is not one refused while the relay goes on."""
+    import json
+    import socket
+
+    path = find_relay(int(d))
+    assert path is not None and (path.stat().st_mode & 0o777) == 0o600
+    via = {flag: heli(capsys, "param", "dump", "heli_controller", "--domain", d, *flag) for flag in ((), ("--direct",))}
+    assert via[()][0] == 0 and via[()] == via[("--direct",)]
+    t0 = time.monotonic()
+    code, _, err = heli(capsys, "param", "get", "heli_controler", "k1", "--domain", d)
+    assert code == 2 and f"no node 'heli_controler' in ROS_DOMAIN_ID {d}, discovery LOCALHOST" in err, err
+    assert "(did you mean 'heli_controller'?)" in err and time.monotonic() - t0 < 4.0  # not the 5 s timeout
+    code, _, err = heli(capsys, "param", "set", "heli_controller", "k1", "[nan, 10.0]", "--domain", d)
+    assert code == 2 and "heli param set: heli_controller.k1 needs a number, got 'nan' (YAML writes" in err, err
+    for bad in (b"{not json\n", b'{"op": "rm", "node": "heli_controller"}\n', b'{"op": "get", "node": "a/../b"}\n',
+                b'{"op": "get", "node": "heli_controller"}\n', b"x" * (3 << 20)):
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+            s.settimeout(10)
+            s.connect(str(path))
+            try:
+                s.sendall(bad)
+                reply = json.loads(s.makefile("rb").readline())
+            except (BrokenPipeError, ConnectionResetError):
+                continue  # the relay closed a connection that kept sending past MAX_LINE
+        assert "error" in reply and "result" not in reply, (bad[:40], reply)
+    code, out, _ = heli(capsys, "param", "get", "heli_controller", "voltage_limit", "--domain", d)
+    assert code == 0 and out.strip() == "20.0"  # the relay goes on
 
 
 @pytest.mark.parametrize("after", [0.0, 0.3])

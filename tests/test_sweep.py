@@ -14,7 +14,8 @@ import time
 import pytest
 
 from conftest import heli_in_process as heli
-from heli_bringup.sweep import JOURNAL, Sweep, disturbance_bound, jobs_of, parse_axis, run_job, run_sweep
+from heli_bringup.sweep import JOURNAL, Sweep, jobs_of, parse_axis, run_job, run_sweep
+from heli_control.experiment import disturbance_bound
 
 SHORT = {"duration": 3.0}  # plant seconds: the tests check the machinery, not the envelope
 

@@ -128,7 +128,7 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
 
     from .export import write_trajectory
     from .from_messages import read_run
-    from .results import run_record, scenario_title, write_metrics
+    from .results import disturbance_events, run_record, scenario_title, write_metrics
 
     bags = [Path(b) for b in bags]
     runs = [read_run(b) for b in bags]
@@ -160,8 +160,6 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
     title = scen.pop() if len(scen) == 1 else f"{len(trs)} runs"
     if len(trs) == 1:
         title = scenario_title(trs[0].scenario, trs[0].controller)
-    from .batch import disturbance_events
-
     sims = [tr.scenario for r, tr in zip(runs, trs) if "heli_sim" in r.parameters]  # the rig has no such event
     events = disturbance_events(sims[0]) if sims and len({(s.case, s.preset) for s in sims}) == 1 else []
     window = tuple(rows[0]["windows"][-1]) if rows[0]["windows"] else None

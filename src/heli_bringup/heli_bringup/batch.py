@@ -7,9 +7,9 @@ from pathlib import Path
 
 from heli_control.experiment import Scenario, metrics, run
 
-from .results import run_record, scenario_title, write_metrics
+from .results import disturbance_events, run_record, scenario_title, write_metrics
 
-__all__ = ["run_batch", "controller_overrides", "disturbance_events"]
+__all__ = ["run_batch", "controller_overrides"]
 
 
 def controller_overrides(sets: list[str]) -> dict:
@@ -57,8 +57,3 @@ def run_batch(names: list[str], scenario: Scenario, out: Path, windows=None,
     return rows, write_figures(runs, out, title=scenario_title(scenario), events=disturbance_events(scenario),
                                window=window)
 
-
-def disturbance_events(scenario: Scenario) -> list[tuple[float, str]]:
-    """The figures' event lines of a simulated scenario: the disturbance onset (49), when there is one."""
-    d = scenario.plant().disturbance
-    return [(d.onset, "disturbance onset")] if d.amplitude > 0 and d.onset < scenario.duration else []

@@ -29,7 +29,7 @@ from heli_control.experiment import Scenario
 from .tables import clean
 
 __all__ = ["SCHEMA", "scenario_record", "run_record", "rerun_record", "write_metrics", "limit_text",
-           "scenario_title"]
+           "scenario_title", "disturbance_events"]
 
 SCHEMA = "heli-metrics/1"
 
@@ -87,3 +87,9 @@ def write_metrics(out: Path, kind: str, runs: list[dict]) -> Path:
     doc = {"schema": SCHEMA, "kind": kind, "runs": runs}
     path.write_text(json.dumps(clean(doc), indent=2, default=str) + "\n")
     return path
+
+
+def disturbance_events(scenario: Scenario) -> list[tuple[float, str]]:
+    """The figures' event lines of a simulated scenario: the disturbance onset (49), when there is one."""
+    d = scenario.plant().disturbance
+    return [(d.onset, "disturbance onset")] if d.amplitude > 0 and d.onset < scenario.duration else []

@@ -27,6 +27,8 @@ DRIVER_SERVICES = {
 }
 
 
+#: At most this many clients kept (a long-lived ServiceClient: the relay; one per node and service).
+KEPT_CLIENTS = 64
 #: s between resending an unanswered request.
 RESEND_EVERY = 2.0
 
@@ -61,16 +63,19 @@ class SetResult:
 class ServiceClient:
     """A short-lived node in its own context that calls one node's services; use as a context manager."""
 
-    def __init__(self, timeout: float = 5.0, domain: int | None = None):
+    def __init__(self, timeout: float = 5.0, domain: int | None = None, name: str = "heli_cli",
+                 keep_clients: bool = False):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
         self.timeout = timeout
+        #: (type, service) -> client, kept between calls (the relay's: each new client has its endpoints matched)
+        self._clients: dict | None = {} if keep_clients else None
         self.where = f"ROS_DOMAIN_ID {domain if domain is not None else os.environ.get('ROS_DOMAIN_ID') or 0}, " \
                      f"discovery {dds.describe(os.environ)}"
         self._ctx = rclpy.Context()
         dds.init(context=self._ctx, domain_id=domain)
-        self.node = rclpy.create_node("heli_cli", context=self._ctx, start_parameter_services=False)
+        self.node = rclpy.create_node(name, context=self._ctx, start_parameter_services=False)
         self._ex = SingleThreadedExecutor(context=self._ctx)
         self._ex.add_node(self.node)
 
@@ -92,7 +97,8 @@ class ServiceClient:
 
     def call(self, srv_type, name: str, request):
         """Call service ``name`` and return its response (:class:`ServiceError` if it is absent or mute)."""
-        client = self.node.create_client(srv_type, name)
+        kept = self._clients.get((srv_type, name)) if self._clients is not None else None
+        client = kept or self.node.create_client(srv_type, name)
         try:
             end = time.monotonic() + self.timeout
             while not client.service_is_ready():
@@ -105,7 +111,10 @@ class ServiceClient:
                 raise ServiceError(f"no answer from {name} within {self.timeout:g} s")
             return response
         finally:
-            self.node.destroy_client(client)
+            if self._clients is None or (kept is None and len(self._clients) >= KEPT_CLIENTS):
+                self.node.destroy_client(client)
+            else:
+                self._clients[(srv_type, name)] = client
 
     # -- parameters ------------------------------------------------------------------------
     def list_parameters(self, node: str) -> list[str]:

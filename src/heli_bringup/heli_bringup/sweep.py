@@ -41,7 +41,7 @@ from heli_nodekit.params import ParamSpec
 from heli_sim.model import VOLTAGE_LIMIT
 
 __all__ = ["SCENARIO_SPECS", "Axis", "Sweep", "parse_axis", "jobs_of", "run_job", "run_sweep", "summary",
-           "STUDIES", "disturbance_bound", "JOURNAL", "read_journal"]
+           "STUDIES", "JOURNAL", "read_journal"]
 
 JOURNAL = "results.jsonl"
 
@@ -467,6 +467,8 @@ def axis_label(name: str) -> str:
 def bound_text(sweep: Sweep) -> str:
     """The physical limit beside the envelope: the largest disturbance ±24 V can cancel, per uncertainty."""
     cs = next((a.values for a in sweep.axes if a.name == "uncertainty"), (-0.6,))
+    from heli_control.experiment import disturbance_bound
+
     parts = [f"c {c:+.1f}: {disturbance_bound(uncertainty=c):.2f}" for c in cs]
     return "largest disturbance amplitude +/-24 V can cancel along the reference (rad/s^2): " + ", ".join(parts)
 
@@ -480,34 +482,3 @@ STUDIES = {
         Axis("x0", ((0.0, 0.0), (0.25, -0.2))),
     ), controllers=tuple(CONTROLLERS)),
 }
-
-
-def disturbance_bound(preset: str = "paper", uncertainty: float = -0.6, limit: float = VOLTAGE_LIMIT,
-                      onset: float = 10.0, duration: float = 30.0, reference=None, dt: float = 0.002) -> float:
-    """The largest disturbance amplitude D (rad/s^2) of (49)'s shape that ``±limit`` V can cancel along the
-    reference: with the state on x_d, the input the true plant (4) needs is
-    ``u(t) = B(x_d)^-1 (x_d'' - (1+c) L(x_d) - D s(t))``, ``s = [sin t, cos t]`` after the onset; each axis
-    ``|a_i(t) - D b_i(t)| <= limit`` for all t bounds D.  Computed on a time grid, not swept."""
-    from heli_control.reference import SineReference
-    from heli_sim.model import PRESETS, nominal_terms
-
-    ref = reference or SineReference()
-    p = PRESETS[preset]
-    lo, hi = 0.0, math.inf
-    for t in np.arange(onset + dt, duration + 1e-9, dt):
-        r = ref(t)
-        x = np.array([r.xd[0], r.xd[1], r.xd_dot[0], r.xd_dot[1]])
-        L, B = nominal_terms(x, p)
-        binv = np.linalg.inv(B)
-        a = binv @ (r.xd_ddot - (1.0 + uncertainty) * L)
-        b = binv @ np.array([math.sin(t), math.cos(t)])
-        for i in range(2):
-            if abs(a[i]) > limit:
-                return 0.0  # even without a disturbance the reference needs more than the limit
-            if b[i] > 1e-12:
-                hi = min(hi, (a[i] + limit) / b[i])
-                lo = max(lo, (a[i] - limit) / b[i])
-            elif b[i] < -1e-12:
-                hi = min(hi, (a[i] - limit) / b[i])
-                lo = max(lo, (a[i] + limit) / b[i])
-    return float(hi) if lo <= 0.0 <= hi else 0.0

@@ -25,7 +25,7 @@ from .reference import SineReference
 AERO2_RAMP = 2.0
 
 __all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "chatter", "metric_windows", "window_tag",
-           "WINDOW_STARTS", "MIN_WINDOW"]
+           "WINDOW_STARTS", "MIN_WINDOW", "disturbance_bound"]
 
 #: Tracking errors are reported over [a, T] for each start a (T: the run's end), the paper's
 #: transient left out ([5, 30] and [10, 30] s for Section IV's 30 s).
@@ -206,3 +206,35 @@ def chatter(u: np.ndarray, x: np.ndarray) -> dict:
         step = moved > 0
         out[f"du_per_count_{axis}"] = float(np.median(d[step] / moved[step])) if np.any(step) else math.nan
     return out
+
+
+def disturbance_bound(preset: str = "paper", uncertainty: float = -0.6, limit: float = VOLTAGE_LIMIT,
+                      onset: float = 10.0, duration: float = 30.0, reference=None, dt: float = 0.002) -> float:
+    """The largest disturbance amplitude D (rad/s^2) of (49)'s shape that ``±limit`` V can cancel along the
+    reference: with the state on x_d, the input the true plant (4) needs is
+    ``u(t) = B(x_d)^-1 (x_d'' - (1+c) L(x_d) - D s(t))``, ``s = [sin t, cos t]`` after the onset; each axis
+    ``|a_i(t) - D b_i(t)| <= limit`` for all t bounds D.  Computed on a time grid, not swept."""
+    from heli_sim.model import PRESETS, nominal_terms
+
+    from .reference import SineReference
+
+    ref = reference or SineReference()
+    p = PRESETS[preset]
+    lo, hi = 0.0, math.inf
+    for t in np.arange(onset + dt, duration + 1e-9, dt):
+        r = ref(t)
+        x = np.array([r.xd[0], r.xd[1], r.xd_dot[0], r.xd_dot[1]])
+        L, B = nominal_terms(x, p)
+        binv = np.linalg.inv(B)
+        a = binv @ (r.xd_ddot - (1.0 + uncertainty) * L)
+        b = binv @ np.array([math.sin(t), math.cos(t)])
+        for i in range(2):
+            if abs(a[i]) > limit:
+                return 0.0  # even without a disturbance the reference needs more than the limit
+            if b[i] > 1e-12:
+                hi = min(hi, (a[i] + limit) / b[i])
+                lo = max(lo, (a[i] - limit) / b[i])
+            elif b[i] < -1e-12:
+                hi = min(hi, (a[i] - limit) / b[i])
+                lo = max(lo, (a[i] + limit) / b[i])
+    return float(hi) if lo <= 0.0 <= hi else 0.0

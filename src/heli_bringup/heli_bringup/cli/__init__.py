@@ -63,11 +63,6 @@ def main(argv=None) -> int:
 
 
 def _main(argv) -> int:
-    from heli_bag.storage import BagError
-
-    from ..paths import ConfigNotFound
-    from ..services import ServiceError
-
     argv = sys.argv[1:] if argv is None else list(argv)
     first = argv[0] if argv else ""
     known = first in VERB_MODULES or first in DRIVER_VERBS
@@ -80,6 +75,13 @@ def _main(argv) -> int:
         code = args.func(args)
         sys.stdout.flush()  # here, not at exit: a reader that left (| head) is a BrokenPipeError for main()
         return int(code)
-    except (BagError, ValueError, ConfigNotFound, FileNotFoundError, ServiceError) as e:
+    except Exception as e:  # the refusals a person gets in one line; imported here: a verb's imports are its own
+        from heli_bag.storage import BagError
+
+        from ..paths import ConfigNotFound
+        from ..services import ServiceError
+
+        if not isinstance(e, (BagError, ValueError, ConfigNotFound, FileNotFoundError, ServiceError)):
+            raise
         print(f"heli: {e}", file=sys.stderr)
         return Exit.USAGE

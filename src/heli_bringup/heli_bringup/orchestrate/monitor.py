@@ -3,6 +3,7 @@ and publishers, arming the driver."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -13,7 +14,38 @@ from heli_nodekit import dds
 from ..graphs import RECORDER
 from ..services import call_with_resend
 
-__all__ = ["Monitor"]
+__all__ = ["Monitor", "run_environment", "start_relay"]
+
+
+@contextlib.contextmanager
+def run_environment(env: dict | None):
+    """This process's environment with the run's (``env``) while a node is made: rcl reads the domain and
+    discovery range at init, Fast DDS its transport profile when the first node creates the participant."""
+    saved = dict(os.environ)
+    os.environ.update(env or {})
+    try:
+        yield
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
+def start_relay(env: dict, timeout: float = 5.0):
+    """``heli param``'s relay for this run (heli_bringup.relay), or None with the reason said (the commands then
+    go over DDS as before): a service client made in the run's environment, served on the run's socket."""
+    import sys
+
+    from ..relay import Relay
+    from ..services import ServiceClient
+
+    try:
+        with run_environment(env):
+            client = ServiceClient(timeout=timeout, name="heli_param_relay", keep_clients=True)
+            domain = int(os.environ.get("ROS_DOMAIN_ID") or 0)
+        return Relay(client, domain)
+    except OSError as e:
+        print(f"heli: no parameter relay ({e}): heli param goes over DDS", file=sys.stderr)
+        return None
 
 
 class Monitor:
@@ -27,16 +59,9 @@ class Monitor:
 
         from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
 
-        saved = dict(os.environ)
-        # rcl reads the domain and discovery range at init, Fast DDS its transport profile when the first
-        # node creates the participant: the run's environment holds until then
-        os.environ.update(env or {})
-        try:
+        with run_environment(env):
             dds.init(signal_handler_options=SignalHandlerOptions.NO)
             self.node = rclpy.create_node(name)
-        finally:
-            os.environ.clear()
-            os.environ.update(saved)
         self.rclpy = rclpy
         self.status: dict[str, dict[str, str]] = {}
         self.heard: dict[str, float] = {}  # node -> when its last /diagnostics arrived (monotonic)

@@ -56,6 +56,7 @@ class GraphRun:
         self.t0 = self.t_up = time.monotonic()
         self.result: dict = {}
         self._last_line = ""  # the status line printed last
+        self.relay = None  # heli param's way in (heli_bringup.relay), once the graph is up
 
     def run(self) -> int:
         code = Exit.OK
@@ -67,7 +68,7 @@ class GraphRun:
                                        name=orchestrator_name(self.children, self.plan.elsewhere))
                 self.preflight()
                 for phase in (self.start_observers, self.start_consumers, self.wait_for_other_side, self.start_plant,
-                              self.arm, self.supervise):
+                              self.arm, self.serve_parameters, self.supervise):
                     if code != Exit.OK or self.stop_requested:
                         break
                     code = phase()
@@ -159,6 +160,14 @@ class GraphRun:
         print("heli: driver armed", flush=True)
         return Exit.OK
 
+    def serve_parameters(self) -> int:
+        """``heli param``'s relay: a client that has discovered the graph, so a call takes a service's time
+        (heli_bringup.relay)."""
+        from .monitor import start_relay
+
+        self.relay = start_relay(self.env)
+        return Exit.OK
+
     def supervise(self) -> int:
         """Until the plant finishes, a child ends, the other side's plant leaves, the timeout or a signal:
         the status line, and a warning for each foreign publisher on the loop."""
@@ -229,6 +238,9 @@ class GraphRun:
 
     def stop_all(self, code: int) -> None:
         """Plant first (its input goes to 0 before the controller stops), the recorder last."""
+        if self.relay is not None:
+            self.relay.close()
+            self.relay.client.__exit__()
         for c in self.children:
             rc = c.stop()
             if rc not in (0, None, -signal.SIGTERM) and self.failed is None and code == Exit.OK:

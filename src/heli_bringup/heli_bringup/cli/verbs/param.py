@@ -22,6 +22,9 @@ def add_arguments(pa) -> None:
         q.add_argument("node", help="node name, e.g. heli_controller")
         add_timeout(q, 5.0)
         add_domain(q)
+        q.add_argument("--direct", action="store_true",
+                       help="call the node's services from this process over DDS, not through the running heli "
+                            "run's relay (heli_bringup/relay.py; the default when one serves this domain)")
         if name == "list":
             q.add_argument("--describe", action="store_true", help="with descriptions and allowed ranges")
         elif name == "get":
@@ -32,19 +35,36 @@ def add_arguments(pa) -> None:
 
 
 def main(args) -> int:
-    import yaml
+    from ...relay import RelayClient, Refusal, find_relay
 
-    from ...overrides import check_live
-    from ...services import ServiceClient
-
+    relay = None if args.direct else find_relay(args.domain)
     checked = None
-    if args.param_cmd == "set":  # a node of the graphs: refused in the start-time checks' words, before any DDS
+    if args.param_cmd == "set" and relay is None:  # refused in the start-time checks' words, before any DDS
+        from ...overrides import check_live
+
         try:
             checked = check_live(args.node, args.name, args.value)
         except ValueError as e:
             print(f"heli: {e}", file=sys.stderr)
             return Exit.USAGE
-    with ServiceClient(timeout=args.timeout, domain=args.domain) as c:
+    try:
+        return _call(RelayClient(relay, args.timeout) if relay else _direct(args), args, checked)
+    except Refusal as e:  # the relay's check_live: the same words
+        print(f"heli: {e}", file=sys.stderr)
+        return Exit.USAGE
+
+
+def _direct(args):
+    from ...services import ServiceClient
+
+    return ServiceClient(timeout=args.timeout, domain=args.domain)
+
+
+def _call(client, args, checked) -> int:
+    """The action through ``client`` (a relay's or this process's own): what is printed, the exit code."""
+    from ...relay import RelayClient
+
+    with client as c:
         if args.param_cmd == "list":
             names = c.list_parameters(args.node)
             if args.describe:
@@ -63,12 +83,17 @@ def main(args) -> int:
                 print(f"heli: {args.node} has no parameter {', '.join(missing)}", file=sys.stderr)
                 return Exit.USAGE
         elif args.param_cmd == "set":
-            r = (c.set_parameter(args.node, args.name, args.value) if checked is None
-                 else c.set_value(args.node, args.name, checked))
+            if isinstance(c, RelayClient):  # the relay checks the text as check_live does, then sets it
+                r = c.set_checked(args.node, args.name, args.value)
+            else:
+                r = (c.set_parameter(args.node, args.name, args.value) if checked is None
+                     else c.set_value(args.node, args.name, checked))
             if not r.successful:
                 print(f"heli: {args.node} refused {args.name}: {r.reason or 'no reason given'}", file=sys.stderr)
                 return Exit.FAILED
             print(f"Set parameter {args.name} successful")
         else:  # dump
+            import yaml
+
             print(yaml.safe_dump(c.dump(args.node), sort_keys=False), end="")
     return Exit.OK
