@@ -212,6 +212,8 @@ def test_rerun_reproduces_a_run_with_two_live_parameter_changes(tmp_path):
     out = g.output()  # each change answered on its own line, the status line showing its effect (issue 34)
     assert "heli: heli_controller applied k1 = [12.0, 11.0] at t = " in out, out[-3000:]
     assert "heli: heli_controller applied kc = [0.36, 0.27] at t = " in out and "since kc = [0.36, 0.27]: " in out
+    status = [line for line in out.splitlines() if line.startswith("heli: t = ")]
+    assert status and all(a != b for a, b in zip(status, status[1:])), status[-3:]  # the final one said once
     timeline = parameter_timeline(bag)
     assert [list(c) for _ns, c in timeline] == [["k1"], ["kc"]], timeline
     assert 0.5e9 < timeline[0][0] < timeline[1][0] < 8.0e9

@@ -141,3 +141,14 @@ def test_the_disturbance_bound_is_where_the_paper_s_case_holds_and_beyond_which_
     beyond = run_job({"key": "b", "controller": "irlc",
                       "values": {"uncertainty": -0.6, "disturbance_amplitude": 1.3 * bound}})
     assert inside["constraint_held"] and not beyond["constraint_held"] and beyond["first_violation_s"] > 10.0
+
+
+def test_a_list_parameter_given_as_numbers_is_refused_with_the_syntax_and_directories_are_named_by_axes():
+    with pytest.raises(ValueError, match=r"k1 needs a list.*each point of a list parameter is a list: "
+                                         r"k1=\[\[10.0, 10.0\],\[20.0, 20.0\]\]"):
+        parse_axis("k1=5,10")
+    from heli_bringup.sweep import sweep_key
+
+    sw = Sweep(axes=(parse_axis("uncertainty=-0.6,0"), parse_axis("disturbance_amplitude=0,2")), controllers=("irlc",))
+    key = sweep_key(jobs_of(sw), sw)
+    assert key.startswith("uncertainty-disturbance_amplitude-") and key == sweep_key(jobs_of(sw), sw)  # resumable

@@ -104,3 +104,30 @@ def test_export_names_and_rerun_directories_a_person_can_type(tmp_path):
     assert new_dir(base) == tmp_path / "rerun-irlc-2"
     (tmp_path / "rerun-irlc-2").mkdir()
     assert new_dir(base) == tmp_path / "rerun-irlc-3"
+
+
+def test_a_recording_s_notes_name_stale_commands_resumes_and_clipped_windows(tmp_path):
+    """What the report flags beside its numbers, from the bag: the plant's stale commands and the controller's
+    resumes (their last /diagnostics), a window asked beyond the run, metrics cut at the shortest run's end."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.serialization import serialize_message
+
+    from heli_bag.storage import BagWriter
+    from heli_bringup.bag_tools import run_notes
+    from heli_msgs_py.interface import TOPICS
+
+    def status(name, **values):
+        return DiagnosticStatus(name=name, values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+    w = BagWriter(tmp_path / "bag")
+    h = w.add_topic(TOPICS["diagnostics"], "diagnostic_msgs/msg/DiagnosticArray", [])
+    w.write(h, 1, 1, serialize_message(DiagnosticArray(status=[status("heli_sim", stale_fraction=0.5)])))
+    w.write(h, 2, 2, serialize_message(DiagnosticArray(status=[status("heli_sim", stale_fraction=0.0555),
+                                                               status("heli_controller", resumes=2)])))
+    w.close()
+    notes = run_notes(tmp_path / "bag", 14.0, [(5.0, 30.0)], [(5.0, 14.0)])
+    assert notes == ["5.55 % stale commands (the plant held the previous command)",  # the last report's
+                     "2 resume(s) after a stall (the controller's /diagnostics)",
+                     "window [5, 30] s clipped to the run's end, 14.00 s"]
+    assert run_notes(tmp_path / "bag", 30.0, None, [(5.0, 15.0)])[-1] == (
+        "metrics up to 15.00 s, the shortest run's end (this run goes on to 30.00 s)")
