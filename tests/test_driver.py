@@ -418,9 +418,20 @@ def _silent(tmp_path, brake_time: float):
     """The composed graph whose controller goes silent after 1000 answers: the board's output writes, the
     armed sample and the last sample the controller answered (board samples)."""
     p, trace = _composed_fault("silent", tmp_path, brake_time=brake_time)
+
+    def held_at_zero() -> bool:  # the board's last output change is to 0 V (after the brake, if any)
+        writes = [e for e in _trace(trace) if e["event"] == "write_analog"]
+        return bool(writes) and writes[-1]["analog"] == [0.0, 0.0] and any(e["analog"] != [0.0, 0.0] for e in writes)
+
     try:
         _wait(lambda: "command watchdog" in p.output(), 60, lambda: "the command watchdog\n" + p.output()[-3000:])
-        time.sleep(0.3 + brake_time)
+        # until the driver says the brake is over and the trace shows the hold at 0 V (a loaded machine wrote the
+        # brake's end late: a fixed 0.3 s + brake_time read the trace before it once), then a moment for any
+        # later write, which the tests would catch
+        if brake_time > 0:
+            _wait(lambda: "holding 0 V" in p.output(), 30, lambda: "the brake's end\n" + p.output()[-3000:])
+        _wait(held_at_zero, 30, lambda: "a 0 V hold in the board's trace\n" + p.output()[-3000:], period=0.1)
+        time.sleep(0.3)
         events = _trace(trace)
     finally:
         p.stop()

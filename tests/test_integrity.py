@@ -124,7 +124,7 @@ def test_a_bag_with_messages_removed_is_refused_by_report_with_the_gap_named(loc
     assert "has gaps" in p.stderr and "2.000-2.010 s" in p.stderr
     run = json.loads((tmp_path / "r" / "metrics.json").read_text())["runs"][0]
     assert run["metrics"]["steps"] == 4995 and run["metrics"]["steps_5_10"] == 2501 and len(run["gaps"]) == 2
-    assert "steps in [5,10] s" in p.stdout
+    assert "steps in [5, 10] s" in p.stdout
 
 
 def test_rerun_takes_every_step_the_controller_answered_even_one_the_quantizer_did_not(lockstep_bag, tmp_path):

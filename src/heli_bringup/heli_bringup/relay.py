@@ -23,6 +23,7 @@ import re
 import socket
 import tempfile
 import threading
+import time
 from dataclasses import asdict
 from pathlib import Path
 from types import SimpleNamespace
@@ -33,6 +34,8 @@ __all__ = ["Relay", "RelayClient", "Refusal", "relay_dir", "find_relay", "MAX_LI
 
 #: The longest request or answer line (a dump of the controller's ~60 parameters is ~4 KB).
 MAX_LINE = 1 << 20
+#: s after its start the relay's view of the graph is complete (announcements every 0.5 s, heli_nodekit/dds.py)
+SETTLE_S = 3.0
 #: What a ROS node name may be here (no namespace: the graph's nodes are at the root).
 _NODE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,254}$")
 
@@ -109,8 +112,9 @@ OPS = {
 }
 
 
-def answer(client, line: bytes) -> dict:
-    """The answer to one request line, using ``client`` (heli_bringup.services.ServiceClient)."""
+def answer(client, line: bytes, settled_at: float = 0.0) -> dict:
+    """The answer to one request line, using ``client`` (heli_bringup.services.ServiceClient); a node not in the
+    graph is "not there" once the relay's discovery has settled (monotonic ``settled_at``), until then awaited."""
     try:
         req = json.loads(line)
         fields, op = OPS[req["op"]]
@@ -122,6 +126,9 @@ def answer(client, line: bytes) -> dict:
     except (ValueError, KeyError, TypeError) as e:  # json.JSONDecodeError is a ValueError
         return {"error": f"not a relay request ({type(e).__name__}: {e})"}
     running = set(client.node.get_node_names())  # the relay has known the graph since the run began
+    while req["node"] not in running and time.monotonic() < settled_at:  # ... or is just starting: discovery
+        time.sleep(0.05)
+        running = set(client.node.get_node_names())
     if req["node"] not in running:
         import difflib
 
@@ -154,6 +161,7 @@ class Relay:
         self._sock.listen(4)
         self._sock.settimeout(0.2)
         self._stop = threading.Event()
+        self.settled_at = time.monotonic() + SETTLE_S
         self._thread = threading.Thread(target=self._serve, name="heli-param-relay", daemon=True)
         self._thread.start()
 
@@ -169,7 +177,8 @@ class Relay:
                 conn.settimeout(2.0)  # a client that connects and says nothing holds the relay no longer
                 try:
                     line = _read_line(conn)
-                    reply = answer(self.client, line) if line is not None else {"error": "request too long"}
+                    reply = (answer(self.client, line, self.settled_at) if line is not None
+                             else {"error": "request too long"})
                     conn.sendall(json.dumps(reply, default=str).encode() + b"\n")
                 except OSError:
                     continue  # the client left
