@@ -105,8 +105,6 @@ OPS = {
     "list": ((), lambda c, r: c.list_parameters(r["node"])),
     "get": (("names",), lambda c, r: c.get_parameters(r["node"], [str(n) for n in r["names"]])),
     "describe": (("names",), _describe),
-    "set": (("name", "text"), lambda c, r: asdict(c.set_parameter(r["node"], str(r["name"]), str(r["text"])))),
-    "set_value": (("name", "value"), lambda c, r: asdict(c.set_value(r["node"], str(r["name"]), r["value"]))),
     "set_checked": (("name", "text"), _set_checked),
     "dump": ((), lambda c, r: c.dump(r["node"])),
 }
@@ -205,7 +203,8 @@ def _read_line(conn) -> bytes | None:
 
 
 class RelayClient:
-    """``heli param``'s side: the methods of ServiceClient that the verb uses, asked of a relay."""
+    """``heli param``'s side: ServiceClient's list / get / describe / dump, and set as the verb checks it, asked of a
+    relay."""
 
     def __init__(self, path: Path, timeout: float):
         self.path, self.timeout = path, timeout
@@ -235,13 +234,6 @@ class RelayClient:
 
     def describe(self, node: str, names: list[str]) -> dict:
         return {n: SimpleNamespace(**d) for n, d in self._ask("describe", node=node, names=list(names)).items()}
-
-    def set_parameter(self, node: str, name: str, text: str) -> SetResult:
-        return SetResult(**self._ask("set", node=node, name=name, text=text))
-
-    def set_value(self, node: str, name: str, value) -> SetResult:
-        return SetResult(**self._ask("set_value", node=node, name=name,
-                                     value=list(value) if isinstance(value, tuple) else value))
 
     def set_checked(self, node: str, name: str, text: str) -> SetResult:
         """``text`` checked by the relay as ``heli param set`` checks it (:class:`Refusal`), then set."""
