@@ -157,10 +157,9 @@ def _the_relay_answers_as_the_services_do(capsys, d: str) -> None:
     assert path is not None and (path.stat().st_mode & 0o777) == 0o600
     via = {flag: heli(capsys, "param", "dump", "heli_controller", "--domain", d, *flag) for flag in ((), ("--direct",))}
     assert via[()][0] == 0 and via[()] == via[("--direct",)]
-    t0 = time.monotonic()
     code, _, err = heli(capsys, "param", "get", "heli_controler", "k1", "--domain", d)
     assert code == 2 and f"no node 'heli_controler' in ROS_DOMAIN_ID {d}, discovery LOCALHOST" in err, err
-    assert "(did you mean 'heli_controller'?)" in err and time.monotonic() - t0 < 4.0  # not the 5 s timeout
+    assert "(did you mean 'heli_controller'?)" in err and "within" not in err  # the relay's answer, not the timeout
     code, _, err = heli(capsys, "param", "set", "heli_controller", "k1", "[nan, 10.0]", "--domain", d)
     assert code == 2 and "heli param set: heli_controller.k1 needs a number, got 'nan' (YAML writes" in err, err
     for bad in (b"{not json\n", b'{"op": "rm", "node": "heli_controller"}\n', b'{"op": "get", "node": "a/../b"}\n',

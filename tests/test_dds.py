@@ -53,30 +53,29 @@ def test_the_localhost_profile_is_udp_on_loopback_only():
     assert [a.text for a in root.iterfind(".//f:initialPeersList//f:address", ns)] == ["127.0.0.1"]
 
 
+def _default_periods(element: str, path: str) -> list[tuple[int, int]]:
+    """(sec, nanosec) at ``path`` under the default ``element`` profile of each Fast DDS profile file."""
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    out = []
+    for profile in (LOCALHOST_PROFILE, WRITERS_PROFILE):
+        (e,) = ET.parse(profile).getroot().iterfind(f".//f:{element}", ns)
+        assert e.get("is_default_profile") == "true"
+        period = e.find("/".join(f"f:{part}" for part in path.split("/")), ns)
+        out.append((int(period.find("f:sec", ns).text), int(period.find("f:nanosec", ns).text)))
+    return out
+
+
 def test_both_profiles_give_every_writer_the_same_100_ms_heartbeat():
     """A reader acknowledges when a heartbeat asks: Fast DDS's 3 s default made each node's way out wait up to 3 s
     for its final report's acknowledgement (heli_nodekit/dds.py)."""
-    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-    writers = []
-    for profile in (LOCALHOST_PROFILE, WRITERS_PROFILE):
-        (w,) = ET.parse(profile).getroot().iterfind(".//f:data_writer", ns)
-        assert w.get("is_default_profile") == "true"
-        period = w.find("f:times/f:heartbeatPeriod", ns)
-        writers.append((int(period.find("f:sec", ns).text), int(period.find("f:nanosec", ns).text)))
-    assert writers == [(0, 100_000_000)] * 2
+    assert _default_periods("data_writer", "times/heartbeatPeriod") == [(0, 100_000_000)] * 2
 
 
 def test_both_profiles_announce_every_participant_every_500_ms():
     """A new participant (a `heli param` call) learns of the running ones from their announcements: with Fast
     DDS's 3 s period a call waited 0-2 s for its service (bimodal, measured), with 500 ms at most ~0.5 s; a graph's
     start-up discovery is quicker for the same reason (heli_nodekit/dds.py)."""
-    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-    periods = []
-    for profile in (LOCALHOST_PROFILE, WRITERS_PROFILE):
-        (p,) = ET.parse(profile).getroot().iterfind(".//f:participant", ns)
-        assert p.get("is_default_profile") == "true"
-        lease = p.find("f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement", ns)
-        periods.append((int(lease.find("f:sec", ns).text), int(lease.find("f:nanosec", ns).text)))
+    periods = _default_periods("participant", "rtps/builtin/discovery_config/leaseAnnouncement")
     assert periods == [(0, 500_000_000)] * 2
 
 

@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from heli_bringup.tables import format_table, metric_rows, window_label
+from heli_bringup.tables import format_table, metric_rows
+from heli_control.experiment import window_label
 from heli_bringup.verdict import BANG_BANG_V, verdict_lines
 
 

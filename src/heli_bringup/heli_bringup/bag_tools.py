@@ -93,7 +93,7 @@ def run_notes(bag: Path, end: float, requested, used) -> list[str]:
     and windows clipped to the run or to the shortest of the runs compared (``requested``: the windows
     asked for, None: the defaults; ``used``: the windows the metrics are over; ``end``: the run's end, s)."""
     from .from_messages import last_diagnostics
-    from .tables import window_label
+    from heli_control.experiment import window_label
     from .verdict import STALE_FRACTION
 
     out = []

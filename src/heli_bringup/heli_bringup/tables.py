@@ -4,14 +4,9 @@ from __future__ import annotations
 
 import math
 
-from heli_control.experiment import window_tag
+from heli_control.experiment import window_label, window_tag
 
-__all__ = ["metric_rows", "format_table", "window_label", "clean"]
-
-
-def window_label(a: float, b: float) -> str:
-    """A window as a person reads it: ``[5, 30] s`` (ends to 10 ms: a run's last step is at 29.998 s)."""
-    return f"[{round(a, 2):g}, {round(b, 2):g}] s"
+__all__ = ["metric_rows", "format_table", "clean"]
 
 
 def metric_rows(windows) -> list[tuple[str, str, str, str]]:

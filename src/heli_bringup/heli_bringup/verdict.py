@@ -7,8 +7,9 @@ Pure: metrics dicts (heli_control.experiment.metrics) in, lines out."""
 from __future__ import annotations
 
 import math
+import re
 
-from .tables import window_label
+from heli_control.experiment import window_label, window_tag
 
 __all__ = ["verdict_lines", "run_warnings", "BANG_BANG_V", "SATURATED_FRACTION", "STALE_FRACTION", "TIE"]
 
@@ -119,8 +120,6 @@ def verdict_lines(rows: list[dict], labels: list[str], case: int | None = None,
     head = "verdict" if len(rows) > 1 else "summary"
     out = [head + (f" over {window_label(*windows[-1])} (lower is better):" if windows else ":")]
     if windows:
-        from heli_control.experiment import window_tag
-
         tag = window_tag(*windows[-1])
         for kind in ("rms", "max"):
             for a in AXES:
@@ -136,12 +135,11 @@ def verdict_lines(rows: list[dict], labels: list[str], case: int | None = None,
 
 
 def _wrap(line: str) -> list[str]:
+    """``line`` in WIDTH columns, the continuation under the text after its label (``  paper      ...``)."""
     if len(line) <= WIDTH:
         return [line]
     import textwrap
 
-    stripped = line.lstrip()
-    lead = len(line) - len(stripped)
-    key = stripped.split("  ")[0] if "  " in stripped[:16] else ""  # "paper      ...": under the text
-    indent = " " * (lead + (len(stripped) - len(stripped[len(key):].lstrip()) if key else 2))
+    label = re.match(r"\s*\S+(?: \S+)*?\s{2,}", line[:20]) or re.match(r"\s*", line)
+    indent = " " * (len(label.group()) if label.group().strip() else len(label.group()) + 2)
     return textwrap.wrap(line, WIDTH, subsequent_indent=indent, break_on_hyphens=False)

@@ -25,7 +25,7 @@ from .reference import SineReference
 AERO2_RAMP = 2.0
 
 __all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "chatter", "metric_windows", "window_tag",
-           "WINDOW_STARTS", "MIN_WINDOW", "disturbance_bound"]
+           "window_label", "WINDOW_STARTS", "MIN_WINDOW", "disturbance_bound"]
 
 #: Tracking errors are reported over [a, T] for each start a (T: the run's end), the paper's
 #: transient left out ([5, 30] and [10, 30] s for Section IV's 30 s).
@@ -152,6 +152,11 @@ def metric_windows(end: float, windows=None) -> list[tuple[float, float]]:
     if not out and windows is None and end >= MIN_WINDOW - 1e-9:
         out.append((0.0, end))  # a run too short for the default windows: the whole run
     return out
+
+
+def window_label(a: float, b: float) -> str:
+    """A window as a person reads it: ``[5, 10] s`` (ends to 10 ms: a run's last step is at 29.998 s)."""
+    return f"[{round(a, 2):g}, {round(b, 2):g}] s"
 
 
 def window_tag(a: float, b: float) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .experiment import Trajectory
+from .experiment import Trajectory, window_label
 
 __all__ = ["write_figures", "write_rerun_figure", "write_sweep_figures"]
 
@@ -70,7 +70,7 @@ def _marks(ax, events, window) -> None:
         ax.axvline(t, color="0.3", lw=1.0, ls="-.", label=label, zorder=1)
     if window is not None:
         ax.axvspan(window[0], window[1], color="0.85", alpha=0.5, lw=0,
-                   label=f"metric window [{window[0]:g}, {round(window[1], 2):g}] s", zorder=0)
+                   label=f"metric window {window_label(*window)}", zorder=0)
 
 
 def write_figures(runs: list[Trajectory], out_dir: Path, title: str = "", labels: list[str] | None = None,
@@ -201,7 +201,7 @@ def _errors(plt, runs, labels, title, path, events, window) -> Path:
             zoom.set_xlim(a, b)
         zoom.set_ylim(-scale, scale)
         beyond = [lab for tr, lab in zip(runs, labels) if _leaves(tr, i, a, b, scale)]
-        zoom.set_title(f"[{a:g}, {round(b, 2):g}] s at {ZOOM_P95:g}x {labels[f]}'s p95 |z1|"
+        zoom.set_title(f"{window_label(a, b)} at {ZOOM_P95:g}x {labels[f]}'s p95 |z1|"
                        + (f"; beyond it: {', '.join(beyond)}" if beyond else "") + " (transients clipped)", fontsize=9)
         full.set_title("the whole run", fontsize=9)
         full.set_ylabel(f"$z_{{1{i + 1}}}$ = {AXES[i]} $- x_d$ (rad)")

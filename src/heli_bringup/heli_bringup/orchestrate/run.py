@@ -213,8 +213,9 @@ class GraphRun:
         if self.stop_requested:
             print(f"heli: {signal.Signals(self.stop_requested[0]).name} received, stopping the graph", file=sys.stderr)
             return Exit.INTERRUPTED if self.stop_requested[0] == signal.SIGINT else Exit.TERMINATED
-        if code == Exit.OK and self.monitor is not None and self.monitor.line() != self._last_line:
-            print("heli: " + self.monitor.line(), flush=True)  # the final counts, unless just printed
+        final = self.monitor.line() if code == Exit.OK and self.monitor is not None else self._last_line
+        if final != self._last_line:
+            print("heli: " + final, flush=True)  # the final counts, unless just printed
         return code
 
     def _translated(self, name: str, rc: int) -> int:
