@@ -93,3 +93,36 @@ def test_rk4_is_fourth_order():
     e1 = np.abs(integrate(0.02) - ref).max()
     e2 = np.abs(integrate(0.01) - ref).max()
     assert 12.0 < e1 / e2 < 20.0  # halving h divides the error by ~16
+
+
+def _reference_accel(t, th, thd, phd, vp, vy, plant):
+    """Eq. (3)-(4) written out again in plain Python: the oracle of the compiled plant (heli_sim.plant_kernel)."""
+    p, d = plant.params, plant.disturbance
+    c, s = math.cos(th), math.sin(th)
+    ml2 = p.m * p.l_cm ** 2
+    f1, g1 = p.jp + ml2, p.jy + ml2 * c * c
+    f2 = -p.m * p.g * p.l_cm * c - p.dp * thd - p.ksp * th - ml2 * s * c * phd * phd
+    g2 = -p.dy * phd + 2.0 * ml2 * phd * thd * s * c
+    on = d.amplitude != 0.0 and d.onset < t <= d.end
+    d0, d1 = (d.amplitude * math.sin(d.frequency * t), d.amplitude * math.cos(d.frequency * t)) if on else (0.0, 0.0)
+    k = 1.0 + plant.uncertainty
+    return (k * f2 + p.kpp * vp + p.kpy * vy) / f1 + d0, (k * g2 + p.kyp * vp + p.kyy * vy) / g1 + d1
+
+
+@pytest.mark.parametrize("preset", ["paper", "aero2"])
+def test_the_compiled_rk4_step_is_the_equations(preset):
+    """rk4_step (heli_sim.plant_kernel.rk4, compiled) against RK4 over the oracle above: both presets, both cases,
+    before, inside and after the disturbance's window, random states and inputs."""
+    rng = np.random.default_rng(7)
+    for case in (1, 2):
+        plant = make_plant(preset, case, disturbance_onset=1.0, disturbance_end=2.0)
+        for t in (0.5, 1.0, 1.5, 2.5):
+            for _ in range(50):
+                x, u, h = rng.normal(0, 0.5, 4), rng.normal(0, 10, 2), 0.002
+                acc = lambda tt, y: np.array([y[2], y[3], *_reference_accel(tt, y[0], y[2], y[3], u[0], u[1], plant)])  # noqa: E731
+                k1 = acc(t, x)
+                k2 = acc(t + h / 2, x + h / 2 * k1)
+                k3 = acc(t + h / 2, x + h / 2 * k2)
+                k4 = acc(t + h, x + h * k3)
+                want = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                assert np.allclose(rk4_step(t, x, u, h, plant), want, rtol=0, atol=1e-12), (case, t)

@@ -11,6 +11,7 @@
   <exec_depend>heli_msgs_py</exec_depend>
   <exec_depend>heli_nodekit</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
 
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "heli_msgs_py", "heli_nodekit"],
+    install_requires=["setuptools", "numpy", "numba", "heli_msgs_py", "heli_nodekit"],
     zip_safe=True,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",

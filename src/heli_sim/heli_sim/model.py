@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
+
 
 __all__ = [
     "VOLTAGE_LIMIT",
@@ -59,6 +61,11 @@ class PlantParams:
     kpy: float  # pitch torque per rear-rotor volt
     kyp: float  # yaw torque per front-rotor volt
     kyy: float  # yaw torque per rear-rotor volt
+
+    @cached_property
+    def packed(self):
+        """The nominal model as heli_sim.plant_kernel's packed vector (no uncertainty, no disturbance)."""
+        return _kernel().pack_params(self)
 
 
 _QUANSER_DT = 0.16743  # m, thrust displacement used with the identified gains
@@ -113,23 +120,22 @@ class TruePlant:
     uncertainty: float = 0.0  # c in dL = c * L
     disturbance: Disturbance = field(default_factory=lambda: Disturbance(amplitude=0.0))
 
+    @cached_property
+    def packed(self):
+        """The true plant as heli_sim.plant_kernel's packed vector."""
+        return _kernel().pack_plant(self)
 
-def _terms(theta: float, theta_dot: float, phi_dot: float, p: PlantParams):
-    """f1, f2, g1, g2 of eq. (3) (with the optional stiffness ``ksp``)."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    ml2 = p.m * p.l_cm * p.l_cm
-    f1 = p.jp + ml2
-    f2 = -p.m * p.g * p.l_cm * c - p.dp * theta_dot - p.ksp * theta - ml2 * s * c * phi_dot * phi_dot
-    g1 = p.jy + ml2 * c * c
-    g2 = -p.dy * phi_dot + 2.0 * ml2 * phi_dot * theta_dot * s * c
-    return f1, f2, g1, g2
+
+def _kernel():
+    """heli_sim.plant_kernel, imported on first use (numba: what needs only the presets does not pay it)."""
+    from . import plant_kernel
+
+    return plant_kernel
 
 
 def nominal_terms_scalar(theta: float, theta_dot: float, phi_dot: float, p: PlantParams):
-    """``L(x)`` and ``B(x)`` of eq. (5) as floats ``(L0, L1, B00, B01, B10, B11)``."""
-    f1, f2, g1, g2 = _terms(theta, theta_dot, phi_dot, p)
-    return f2 / f1, g2 / g1, p.kpp / f1, p.kpy / f1, p.kyp / g1, p.kyy / g1
+    """``L(x)`` and ``B(x)`` of eq. (5) as floats ``(L0, L1, B00, B01, B10, B11)`` (heli_sim.plant_kernel)."""
+    return _kernel().nominal(theta, theta_dot, phi_dot, p.packed)
 
 
 def nominal_terms(x, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
@@ -138,44 +144,18 @@ def nominal_terms(x, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
     return np.array([l0, l1]), np.array([[b00, b01], [b10, b11]])
 
 
-def _accel(t: float, theta: float, theta_dot: float, phi_dot: float, vp: float, vy: float, plant: TruePlant):
-    """``x2_dot`` of the true plant (4): ``(1+c) L + B u + d(t)``, as two floats."""
-    p = plant.params
-    f1, f2, g1, g2 = _terms(theta, theta_dot, phi_dot, p)
-    d0, d1 = plant.disturbance(t)
-    k = 1.0 + plant.uncertainty
-    return (k * f2 + p.kpp * vp + p.kpy * vy) / f1 + d0, (k * g2 + p.kyp * vp + p.kyy * vy) / g1 + d1
-
-
 def f(t: float, x, u, plant: TruePlant) -> np.ndarray:
     """State derivative of the true plant (4): ``[x2, (1+c) L + B u + d(t)]``."""
     theta_dot, phi_dot = float(x[2]), float(x[3])
-    acc = _accel(t, float(x[0]), theta_dot, phi_dot, float(u[0]), float(u[1]), plant)
+    acc = _kernel().accel(t, float(x[0]), theta_dot, phi_dot, float(u[0]), float(u[1]), plant.packed)
     return np.array([theta_dot, phi_dot, *acc])
 
 
 def rk4_step(t: float, x, u, h: float, plant: TruePlant) -> np.ndarray:
-    """One classical Runge-Kutta step of length ``h`` with ``u`` held constant (ZOH).
-
-    Written with floats (the yaw angle does not enter the dynamics): every numpy call on a
-    4-vector pays its dispatch cost, and a step makes dozens (docs/performance.md).
-    """
-    th, ph, thd, phd = float(x[0]), float(x[1]), float(x[2]), float(x[3])
-    vp, vy = float(u[0]), float(u[1])
-    a1, b1 = _accel(t, th, thd, phd, vp, vy, plant)  # k1 = [thd, phd, a1, b1]
-    hh = 0.5 * h
-    t2 = t + hh
-    a2, b2 = _accel(t2, th + hh * thd, thd + hh * a1, phd + hh * b1, vp, vy, plant)
-    thd2, phd2 = thd + hh * a1, phd + hh * b1  # k2 = [thd2, phd2, a2, b2]
-    a3, b3 = _accel(t2, th + hh * thd2, thd + hh * a2, phd + hh * b2, vp, vy, plant)
-    thd3, phd3 = thd + hh * a2, phd + hh * b2  # k3
-    a4, b4 = _accel(t + h, th + h * thd3, thd + h * a3, phd + h * b3, vp, vy, plant)
-    thd4, phd4 = thd + h * a3, phd + h * b3  # k4
-    w = h / 6.0
-    return np.array([th + w * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4),
-                     ph + w * (phd + 2.0 * phd2 + 2.0 * phd3 + phd4),
-                     thd + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-                     phd + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)])
+    """One classical Runge-Kutta step of length ``h`` with ``u`` held constant (ZOH); the step is
+    heli_sim.plant_kernel.rk4 (compiled: the one home of the equations)."""
+    return np.array(_kernel().rk4(t, float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(u[0]), float(u[1]),
+                                  h, plant.packed))
 
 
 def make_plant(preset: str = "paper", case: int = 2, disturbance_amplitude: float | None = None,
