@@ -32,9 +32,11 @@ level, and (7) still holds for ``|u| <= limit``).
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
+from bisect import bisect_right
 
 import numpy as np
+
+from .quantizer_kernel import quantize_channel
 
 __all__ = ["HysteresisQuantizer", "QuantizerConfigError", "levels"]
 
@@ -102,53 +104,30 @@ class HysteresisQuantizer:
         self.mode = mode
         self.limit = float(limit)
         self.channels = int(channels)
-        self._a, self._r, self._f = levels(self.delta, self.u_min)
-        self._kmax = bisect_right(self._a, self.limit) - 1
+        a, r, f = levels(self.delta, self.u_min)
+        self._a, self._r, self._f = (np.array(v, dtype=np.float64) for v in (a, r, f))
+        self._kmax = bisect_right(a, self.limit) - 1
+        self._literal = int(mode == "literal")
         self.reset()
 
     def reset(self) -> None:
         """Back to the start-up state: output 0 on every channel."""
-        self._k = [0] * self.channels  # ladder index of each channel's output
-        self._sign = [0.0] * self.channels  # sign of the output (0 while k = 0)
-        self._prev = [0.0] * self.channels  # previous input (literal mode)
-        self.changes = [0] * self.channels  # how often each channel's output changed
+        self._k = np.zeros(self.channels, dtype=np.int64)  # ladder index of each channel's output
+        self._sign = np.zeros(self.channels)  # sign of the output (0 while k = 0)
+        self._prev = np.zeros(self.channels)  # previous input (literal mode)
+        self._changes = np.zeros(self.channels, dtype=np.int64)  # how often each channel's output changed
 
-    def _up(self, v: float) -> int:
-        return bisect_left(self._r, v) - 1
-
-    def _down(self, v: float) -> int:
-        return bisect_right(self._f, v) - 1
+    @property
+    def changes(self) -> list[int]:
+        """How often each channel's output changed since the start (or the last reset)."""
+        return [int(c) for c in self._changes]
 
     def _step(self, ch: int, u: float) -> float:
+        """One channel's H(u): heli_control.quantizer_kernel.quantize_channel (compiled; the rule's one home)."""
         if not math.isfinite(u):
             raise ValueError(f"quantizer input on channel {ch} is not finite: {u!r}")
-        v = abs(u)
-        s = 1.0 if u > 0.0 else -1.0 if u < 0.0 else 0.0
-        k = self._k[ch]
-        prev = self._prev[ch]
-        crossed = s != 0.0 and (
-            (self._sign[ch] != 0.0 and s != self._sign[ch])
-            or (self.mode == "literal" and prev * u < 0.0)
-        )
-        if crossed:  # |u| went through the dead zone: rise again from 0
-            k = self._up(v)
-        elif self.mode == "relay":
-            if k + 1 < len(self._r) and v > self._r[k + 1]:
-                k = self._up(v)
-            elif v < self._f[k]:
-                k = self._down(v)
-        elif v > abs(prev):
-            k = self._up(v)
-        elif v < abs(prev):
-            k = self._down(v)
-        k = min(k, self._kmax)
-        self._prev[ch] = u
-        sign = s if k > 0 else 0.0
-        if k != self._k[ch] or sign != self._sign[ch]:
-            self.changes[ch] += 1
-        self._k[ch] = k
-        self._sign[ch] = sign
-        return sign * self._a[k]
+        return quantize_channel(u, ch, self._a, self._r, self._f, self._kmax, self._literal, self._k, self._sign,
+                                self._prev, self._changes)
 
     def __call__(self, u) -> np.ndarray:
         """Quantize one sample ``u`` (one value per channel); returns ``H(u)``."""
