@@ -15,7 +15,8 @@ import math
 import numpy as np
 from numba import float64, njit, types
 
-__all__ = ["PLANT_FIELDS", "pack_params", "pack_plant", "terms", "nominal", "accel", "rk4"]
+__all__ = ["PLANT_FIELDS", "pack_params", "pack_plant", "terms", "nominal", "accel", "rk4", "TACH_FIELDS",
+           "tach_update"]
 
 #: The packed plant vector: PlantParams' numbers, k = 1 + c of dL = c L, and the disturbance (49).
 PLANT_FIELDS = ("jp", "jy", "m", "l_cm", "g", "dp", "dy", "ksp", "kpp", "kpy", "kyp", "kyy", "k",
@@ -91,3 +92,36 @@ def rk4(t, th, ph, thd, phd, vp, vy, h, P):
             ph + w * (phd + 2.0 * phd2 + 2.0 * phd3 + phd4),
             thd + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
             phd + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
+
+
+#: A tachometer's state (heli_sim.sensor.Tachometer; one row per encoder in the batch loop).
+TACH_FIELDS = ("has_prev", "prev_t", "prev_counts", "has_edge", "edge_t", "direction", "interval")
+(T_HAS_PREV, T_PREV_T, T_PREV_A, T_HAS_EDGE, T_EDGE_T, T_DIR, T_INTERVAL) = range(len(TACH_FIELDS))
+
+
+@njit(_F(_F, _F, _F, _P), fastmath=False, cache=True)
+def tach_update(t, counts_angle, timeout, S):
+    """The period-measuring software tachometer (heli_sim.sensor's docstring): the rate at time ``t`` (counts/s)
+    for the angle ``counts_angle`` (in counts, not floored); ``S`` its state (:data:`TACH_FIELDS`), updated."""
+    if S[T_HAS_PREV] == 0.0:
+        S[T_HAS_PREV], S[T_PREV_T], S[T_PREV_A] = 1.0, t, counts_angle
+        return 0.0
+    t0, a0 = S[T_PREV_T], S[T_PREV_A]
+    S[T_PREV_T], S[T_PREV_A] = t, counts_angle
+    c0, c1 = math.floor(a0), math.floor(counts_angle)
+    if c1 != c0:
+        d = 1.0 if c1 > c0 else -1.0
+        last = c1 if d > 0 else c1 + 1  # the boundary crossed last
+        t_last = t0 + (last - a0) / (counts_angle - a0) * (t - t0)
+        t_before = t0 + (last - d - a0) / (counts_angle - a0) * (t - t0)
+        if abs(c1 - c0) >= 2:
+            S[T_INTERVAL] = t_last - t_before
+        elif S[T_DIR] == d and S[T_HAS_EDGE] != 0.0:
+            S[T_INTERVAL] = t_last - S[T_EDGE_T]
+        else:
+            S[T_INTERVAL] = math.inf  # a reversal or the first edge: no period yet
+        S[T_HAS_EDGE], S[T_EDGE_T], S[T_DIR] = 1.0, t_last, d
+    if S[T_HAS_EDGE] == 0.0 or t - S[T_EDGE_T] > timeout:
+        return 0.0
+    since = max(t - S[T_EDGE_T], 0.0)
+    return S[T_DIR] / max(S[T_INTERVAL], since, 1e-9)

@@ -68,38 +68,20 @@ def sensor_model(name: str | None, preset: str) -> SensorModel:
 
 
 class Tachometer:
-    """The period-measuring tachometer of one encoder (module docstring), in counts/s."""
+    """The period-measuring tachometer of one encoder (module docstring), in counts/s: its rule is
+    heli_sim.plant_kernel.tach_update (compiled, the one home), its state a row of TACH_FIELDS."""
 
     def __init__(self, timeout: float = 0.05):
+        from .plant_kernel import TACH_FIELDS, tach_update  # numba, on first use (the module's importers need not)
+
         self.timeout = timeout
-        self._prev: tuple[float, float] | None = None  # (time, angle in counts) of the last sample
-        self._edge_t: float | None = None  # time of the last edge
-        self._dir = 0  # direction of the last edge
-        self._interval = math.inf  # time between the last two edges of one direction
+        self.state = np.zeros(len(TACH_FIELDS))
+        self.state[TACH_FIELDS.index("interval")] = math.inf  # time between the last two edges of one direction
+        self._update = tach_update
 
     def update(self, t: float, counts_angle: float) -> float:
         """The rate at time ``t`` for the angle ``counts_angle`` (in counts, not floored)."""
-        if self._prev is None:
-            self._prev = (t, counts_angle)
-            return 0.0
-        t0, a0 = self._prev
-        self._prev = (t, counts_angle)
-        c0, c1 = math.floor(a0), math.floor(counts_angle)
-        if c1 != c0:
-            d = 1 if c1 > c0 else -1
-            last = c1 if d > 0 else c1 + 1  # the boundary crossed last
-            times = [t0 + (b - a0) / (counts_angle - a0) * (t - t0) for b in (last, last - d)]
-            if abs(c1 - c0) >= 2:
-                self._interval = times[0] - times[1]
-            elif self._dir == d and self._edge_t is not None:
-                self._interval = times[0] - self._edge_t
-            else:
-                self._interval = math.inf  # a reversal or the first edge: no period yet
-            self._edge_t, self._dir = times[0], d
-        if self._edge_t is None or t - self._edge_t > self.timeout:
-            return 0.0
-        since = max(t - self._edge_t, 0.0)
-        return self._dir / max(self._interval, since, 1e-9)
+        return self._update(t, counts_angle, self.timeout, self.state)
 
 
 class Sensor:
