@@ -80,7 +80,7 @@ if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)"
         -r "$reqs" "${editable[@]}") 2>&1 \
         | { grep -v "^WARNING: Location '.*' is ignored" || true; } >&2
     # compile the IRLC step and the plant's once into numba's cache, so no node pays it at start-up
-    "$HELI_VENV/bin/python" -c "import heli_control.irlc, heli_control.quantizer, heli_sim.plant_kernel" >&2
+    "$HELI_VENV/bin/python" -c "import heli_control.irlc, heli_control.quantizer, heli_control.loop_kernel, heli_sim.plant_kernel" >&2
     echo "$HELI_STAMP_WANT" > "$HELI_STAMP_FILE"
     echo "heli: environment ready" >&2
 fi

@@ -29,40 +29,22 @@ __all__ = ["MeasurementFilter"]
 
 
 class MeasurementFilter:
-    """The two stages of the module docstring on ``y = [theta, phi, theta_dot, phi_dot]``."""
+    """The two stages of the module docstring on ``y = [theta, phi, theta_dot, phi_dot]``: the rule is
+    heli_control.loop_kernel.filter_step (compiled, the one home), the state a vector of FILTER_FIELDS."""
 
     def __init__(self):
-        self._q = None  # filtered angles
-        self._v = None  # filtered rates
-        self._d = (0.0, 0.0)  # the acceleration the nominal model misses (model-aided)
+        from .loop_kernel import FILTER_FIELDS, filter_step
+
+        self._state = np.zeros(len(FILTER_FIELDS))
+        self._step = filter_step
 
     def reset(self) -> None:
-        self._q = self._v = None
-        self._d = (0.0, 0.0)
+        self._state[:] = 0.0
 
     def __call__(self, y: np.ndarray, dt: float, angle_bandwidth: float, velocity_tau: float,
                  accel: tuple[float, float] | None = None) -> np.ndarray:
-        if angle_bandwidth <= 0.0 and velocity_tau <= 0.0:
-            self.reset()
-            return y
-        q, v = (float(y[0]), float(y[1])), (float(y[2]), float(y[3]))
-        if self._q is None or dt <= 0.0:
-            self._q, self._v, self._d = q, v, (0.0, 0.0)
-            return y
-        if accel is None:  # the first-order low-pass
-            a = dt / (velocity_tau + dt) if velocity_tau > 0.0 else 1.0
-            vf = tuple(self._v[i] + a * (v[i] - self._v[i]) for i in range(2))
-        else:  # model-aided: predicted with the nominal acceleration and d, then pulled to the measured rate
-            d = self._d
-            pred = tuple(self._v[i] + dt * (accel[i] + d[i]) for i in range(2))
-            e = tuple(v[i] - pred[i] for i in range(2))
-            ka = min(2.0 * dt / velocity_tau, 1.0) if velocity_tau > 0.0 else 1.0
-            kd = dt / (velocity_tau * velocity_tau) if velocity_tau > 0.0 else 0.0
-            vf = tuple(pred[i] + ka * e[i] for i in range(2))
-            self._d = tuple(d[i] + kd * e[i] for i in range(2))
-        if angle_bandwidth > 0.0:
-            qf = tuple(self._q[i] + dt * (vf[i] + angle_bandwidth * (q[i] - self._q[i])) for i in range(2))
-        else:
-            qf = q
-        self._q, self._v = qf, vf
-        return np.array((qf[0], qf[1], vf[0], vf[1]))
+        out = np.empty(4)
+        a0, a1 = accel if accel is not None else (0.0, 0.0)
+        on = self._step(np.asarray(y, dtype=np.float64), float(dt), float(angle_bandwidth), float(velocity_tau),
+                        accel is not None, float(a0), float(a1), self._state, out)
+        return out if on else y

@@ -33,17 +33,12 @@ class SineReference:
     ramp: float = 0.0
 
     def __call__(self, t: float) -> Reference:
-        w = self.frequency
-        a0, a1 = self.amplitude
-        s, c = math.sin(w * t), math.cos(w * t)
-        if 0.0 <= t < self.ramp:  # product rule with the envelope e(t)
-            k = math.pi / self.ramp
-            e, e1, e2 = 0.5 * (1.0 - math.cos(k * t)), 0.5 * k * math.sin(k * t), 0.5 * k * k * math.cos(k * t)
-            p, v, acc = e * s, e1 * s + e * w * c, e2 * s + 2.0 * e1 * w * c - e * w * w * s
-        else:
-            p, v, acc = s, w * c, -w * w * s
-        return Reference(xd=np.array((a0 * p, a1 * p)), xd_dot=np.array((a0 * v, a1 * v)),
-                         xd_ddot=np.array((a0 * acc, a1 * acc)))
+        """The sample at ``t``: heli_control.loop_kernel.sine_reference (compiled, the one home)."""
+        from .loop_kernel import sine_reference
+
+        p0, p1, v0, v1, acc0, acc1 = sine_reference(t, self.amplitude[0], self.amplitude[1], self.frequency,
+                                                    self.ramp)
+        return Reference(xd=np.array((p0, p1)), xd_dot=np.array((v0, v1)), xd_ddot=np.array((acc0, acc1)))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,66 @@
+"""The controller's parts around the IRLC step, compiled: the reference (Section IV's sine with its ramp-in)
+and the measurement filter (not in the paper) -- the one home of each, used by heli_control.reference and
+heli_control.measurement_filter and (issue 31) by the compiled batch loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import boolean, float64, njit, types
+
+__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step"]
+
+_F = float64
+_V = float64[:]
+
+
+@njit(types.UniTuple(_F, 6)(_F, _F, _F, _F, _F), fastmath=False, cache=True)
+def sine_reference(t, a0, a1, w, ramp):
+    """``x_d``, ``x_d_dot``, ``x_d_ddot`` of ``e(t) * amplitude * sin(w t)`` per axis, as (xd0, xd1, v0, v1, acc0,
+    acc1); ``e(t) = (1 - cos(pi t / ramp)) / 2`` over the first ``ramp`` s (0: none)."""
+    s, c = math.sin(w * t), math.cos(w * t)
+    if 0.0 <= t < ramp:  # product rule with the envelope e(t)
+        k = math.pi / ramp
+        e, e1, e2 = 0.5 * (1.0 - math.cos(k * t)), 0.5 * k * math.sin(k * t), 0.5 * k * k * math.cos(k * t)
+        p, v, acc = e * s, e1 * s + e * w * c, e2 * s + 2.0 * e1 * w * c - e * w * w * s
+    else:
+        p, v, acc = s, w * c, -w * w * s
+    return a0 * p, a1 * p, a0 * v, a1 * v, a0 * acc, a1 * acc
+
+
+#: The measurement filter's state: whether it started, the filtered angles and rates, the acceleration the
+#: nominal model misses (model-aided).
+FILTER_FIELDS = ("started", "q0", "q1", "v0", "v1", "d0", "d1")
+
+
+@njit(boolean(_V, _F, _F, _F, boolean, _F, _F, _V, _V), fastmath=False, cache=True)
+def filter_step(y, dt, angle_bandwidth, velocity_tau, aided, acc0, acc1, S, out):
+    """One step of heli_control.measurement_filter (its docstring) on ``y = [theta, phi, theta_dot, phi_dot]``
+    into ``out``; ``S`` its state (:data:`FILTER_FIELDS`), updated.  False: ``y`` passes as it is (the filter
+    off, or its first measurement and one after a restart, which start its state); ``out`` is ``y`` then."""
+    out[:] = y
+    if angle_bandwidth <= 0.0 and velocity_tau <= 0.0:
+        S[:] = 0.0
+        return False
+    if S[0] == 0.0 or dt <= 0.0:
+        S[0], S[1], S[2], S[3], S[4], S[5], S[6] = 1.0, y[0], y[1], y[2], y[3], 0.0, 0.0
+        return False
+    if not aided:  # the first-order low-pass
+        a = dt / (velocity_tau + dt) if velocity_tau > 0.0 else 1.0
+        vf0, vf1 = S[3] + a * (y[2] - S[3]), S[4] + a * (y[3] - S[4])
+    else:  # model-aided: predicted with the nominal acceleration and d, then pulled to the measured rate
+        p0, p1 = S[3] + dt * (acc0 + S[5]), S[4] + dt * (acc1 + S[6])
+        e0, e1 = y[2] - p0, y[3] - p1
+        ka = min(2.0 * dt / velocity_tau, 1.0) if velocity_tau > 0.0 else 1.0
+        kd = dt / (velocity_tau * velocity_tau) if velocity_tau > 0.0 else 0.0
+        vf0, vf1 = p0 + ka * e0, p1 + ka * e1
+        S[5], S[6] = S[5] + kd * e0, S[6] + kd * e1
+    if angle_bandwidth > 0.0:
+        qf0 = S[1] + dt * (vf0 + angle_bandwidth * (y[0] - S[1]))
+        qf1 = S[2] + dt * (vf1 + angle_bandwidth * (y[1] - S[2]))
+    else:
+        qf0, qf1 = y[0], y[1]
+    S[1], S[2], S[3], S[4] = qf0, qf1, vf0, vf1
+    out[0], out[1], out[2], out[3] = qf0, qf1, vf0, vf1
+    return True
