@@ -9,7 +9,9 @@ import math
 
 from numba import boolean, float64, njit, types
 
-__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step"]
+from heli_sim.plant_kernel import nominal
+
+__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step", "pd_law"]
 
 _F = float64
 _V = float64[:]
@@ -64,3 +66,29 @@ def filter_step(y, dt, angle_bandwidth, velocity_tau, aided, acc0, acc1, S, out)
     S[1], S[2], S[3], S[4] = qf0, qf1, vf0, vf1
     out[0], out[1], out[2], out[3] = qf0, qf1, vf0, vf1
     return True
+
+
+@njit(types.UniTuple(_F, 2)(_V, _V, _V, _V, _V, _F, _V, _V), fastmath=False, cache=True)
+def pd_law(y, xd, xd_dot, xd_ddot, gains, voltage_limit, P, out):
+    """The PD baseline (heli_control.pd): ``u = B^-1 (-L + alpha_1_dot - z1 - K2 z2)``, the certainty-equivalent
+    backstepping law, scaled as a vector into ``voltage_limit``; ``gains`` = (k1 pitch, k1 yaw, k2 pitch, k2 yaw),
+    ``P`` the nominal model (heli_sim.plant_kernel); ``out`` gets z1, z2 and whether it saturated."""
+    k10, k11, k20, k21 = gains[0], gains[1], gains[2], gains[3]
+    th, ph, thd, phd = y[0], y[1], y[2], y[3]
+    z10, z11 = th - xd[0], ph - xd[1]
+    z20 = thd - (-k10 * z10 + xd_dot[0])  # z2 = x2 - alpha_1
+    z21 = phd - (-k11 * z11 + xd_dot[1])
+    a0 = -k10 * (thd - xd_dot[0]) + xd_ddot[0]  # alpha_1_dot
+    a1 = -k11 * (phd - xd_dot[1]) + xd_ddot[1]
+    l0, l1, b00, b01, b10, b11 = nominal(th, thd, phd, P)
+    r0 = -l0 + a0 - z10 - k20 * z20  # u = B^-1 r
+    r1 = -l1 + a1 - z11 - k21 * z21
+    det = b00 * b11 - b01 * b10
+    u0, u1 = (b11 * r0 - b01 * r1) / det, (-b10 * r0 + b00 * r1) / det
+    peak = max(abs(u0), abs(u1))
+    saturated = peak > voltage_limit
+    if saturated:
+        s = voltage_limit / peak
+        u0, u1 = u0 * s, u1 * s
+    out[0], out[1], out[2], out[3], out[4] = z10, z11, z20, z21, 1.0 if saturated else 0.0
+    return u0, u1

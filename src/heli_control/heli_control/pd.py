@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heli_sim.model import VOLTAGE_LIMIT, PlantParams, nominal_terms_scalar
+from heli_sim.model import VOLTAGE_LIMIT, PlantParams
 
 from .irlc import ControllerConfigError
 from .reference import Reference
@@ -57,25 +57,13 @@ class PDController:
         return self._internals.copy()
 
     def update(self, t: float, dt: float, y, ref: Reference) -> np.ndarray:
-        """Written with floats: every numpy call on a 2-vector pays its dispatch cost (docs/performance.md)."""
+        """``u`` of heli_control.loop_kernel.pd_law (compiled, the one home of the law)."""
+        from .loop_kernel import pd_law
+
         p = self.params
-        (k10, k11), (k20, k21) = p.k1, p.k2
-        th, ph, thd, phd = float(y[0]), float(y[1]), float(y[2]), float(y[3])
-        xd, xv, xa = ref.xd, ref.xd_dot, ref.xd_ddot
-        z10, z11 = th - float(xd[0]), ph - float(xd[1])
-        z20 = thd - (-k10 * z10 + float(xv[0]))  # z2 = x2 - alpha_1
-        z21 = phd - (-k11 * z11 + float(xv[1]))
-        a0 = -k10 * (thd - float(xv[0])) + float(xa[0])  # alpha_1_dot
-        a1 = -k11 * (phd - float(xv[1])) + float(xa[1])
-        l0, l1, b00, b01, b10, b11 = nominal_terms_scalar(th, thd, phd, self.plant)
-        r0 = -l0 + a0 - z10 - k20 * z20  # u = B^-1 r
-        r1 = -l1 + a1 - z11 - k21 * z21
-        det = b00 * b11 - b01 * b10
-        u0, u1 = (b11 * r0 - b01 * r1) / det, (-b10 * r0 + b00 * r1) / det
-        peak = max(abs(u0), abs(u1))
-        saturated = peak > p.voltage_limit
-        if saturated:
-            s = p.voltage_limit / peak
-            u0, u1 = u0 * s, u1 * s
-        self._internals = np.array([z10, z11, z20, z21, 1.0 if saturated else 0.0])
+        gains = np.array((p.k1[0], p.k1[1], p.k2[0], p.k2[1]))
+        internals = np.empty(len(LABELS))
+        u0, u1 = pd_law(np.asarray(y, dtype=np.float64), ref.xd, ref.xd_dot, ref.xd_ddot, gains, p.voltage_limit,
+                        self.plant.packed, internals)
+        self._internals = internals
         return np.array([u0, u1])
