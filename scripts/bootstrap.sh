@@ -79,8 +79,11 @@ if [ ! -x "$HELI_VENV/bin/python" ] || [ "$(cat "$HELI_STAMP_FILE" 2>/dev/null)"
     (cd "$HELI_ROOT" && "$HELI_VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
         -r "$reqs" "${editable[@]}") 2>&1 \
         | { grep -v "^WARNING: Location '.*' is ignored" || true; } >&2
-    # compile the IRLC step and the plant's once into numba's cache, so no node pays it at start-up
-    "$HELI_VENV/bin/python" -c "import heli_control.irlc, heli_control.quantizer, heli_control.loop_kernel, heli_sim.plant_kernel" >&2
+    # compile the IRLC step, the plant's, the quantizer's and the batch loop once into numba's cache, so no node
+    # and no batch run pays it (the batch loop compiles on its first call: one short run of each kind)
+    "$HELI_VENV/bin/python" -c "import heli_control.irlc, heli_control.quantizer_kernel, heli_sim.plant_kernel
+from heli_control.experiment import Scenario, run
+run('irlc', Scenario(duration=0.01)); run('pd', Scenario(duration=0.01))" >&2
     echo "$HELI_STAMP_WANT" > "$HELI_STAMP_FILE"
     echo "heli: environment ready" >&2
 fi

@@ -117,6 +117,7 @@ def test_a_live_parameter_check_imports_only_what_it_needs():
     probe = ("import sys\nfrom heli_bringup.cli import parser\nfrom heli_bringup.overrides import check_live\n"
              "parser('param').parse_args(['param', 'get', 'heli_controller', 'k1'])\n"
              "assert check_live('heli_controller', 'lambda_a', '25') == 25.0\n"
+             "assert check_live('heli_quantizer', 'delta', '0.05') == 0.05\n"  # its node's spec: no compiled rule
              "mods = ('numba', 'heli_control.irlc', 'heli_control.controller_node', 'heli_bringup.cli.verbs.batch', "
              "'heli_bringup.cli.verbs.run')\n"
              "print(sorted(m for m in mods if m in sys.modules))")

@@ -40,6 +40,8 @@ from heli_msgs_py.interface import NODE_NAMES
 from heli_nodekit.params import ParamSpec
 from heli_sim.model import VOLTAGE_LIMIT
 
+from .tables import TIMINGS
+
 __all__ = ["SCENARIO_SPECS", "Axis", "Sweep", "parse_axis", "jobs_of", "run_job", "run_sweep", "summary",
            "STUDIES", "JOURNAL", "read_journal"]
 
@@ -64,7 +66,7 @@ SCENARIO_SPECS = {s.name: s for s in (
     ParamSpec("duration", Scenario().duration, "plant seconds", lo=1.0, hi=600.0),
 )}
 #: Wall-clock figures are the bench's, not a sweep's (they differ run to run: local pool against Dask).
-TIMING_METRICS = ("controller_us_median",)
+TIMING_METRICS = TIMINGS
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,10 @@ import math
 
 from heli_control.experiment import window_label, window_tag
 
-__all__ = ["metric_rows", "format_table", "clean"]
+__all__ = ["metric_rows", "format_table", "clean", "TIMINGS"]
+
+#: Wall-clock rows, left out where no run has them (a bag's, the controller's own time in the compiled loop).
+TIMINGS = ("controller_us_median", "loop_us_per_step")
 
 
 def metric_rows(windows) -> list[tuple[str, str, str, str]]:
@@ -33,7 +36,8 @@ def metric_rows(windows) -> list[tuple[str, str, str, str]]:
              ("du_per_count_pitch", "|du| per encoder count pitch", "V", "{:.3f}"),
              ("du_per_count_yaw", "|du| per encoder count yaw", "V", "{:.3f}"),
              ("saturated_fraction", "steps at the voltage limit", "%", "%"),
-             ("controller_us_median", "controller time per step", "us", "{:.1f}")]
+             ("controller_us_median", "controller time per step", "us", "{:.1f}"),
+             ("loop_us_per_step", "loop time per step", "us", "{:.1f}")]
     return rows
 
 
@@ -49,7 +53,8 @@ def format_table(runs: list[dict], names: list[str] | None = None) -> str:
     as n/a."""
     windows = list(dict.fromkeys(tuple(w) for r in runs for w in r.get("windows", [])))
     head = ["metric", "unit"] + (names or [str(r.get("controller", "?")).upper() for r in runs])
-    body = [[label, unit] + [_cell(r.get(key), fmt) for r in runs] for key, label, unit, fmt in metric_rows(windows)]
+    body = [[label, unit] + [_cell(r.get(key), fmt) for r in runs] for key, label, unit, fmt in metric_rows(windows)
+            if key not in TIMINGS or any(_cell(r.get(key), fmt) != "n/a" for r in runs)]
     widths = [max(len(row[i]) for row in [head] + body) for i in range(len(head))]
     fmt_row = lambda row: "  ".join([row[0].ljust(widths[0]), row[1].ljust(widths[1])]  # noqa: E731
                                     + [c.rjust(w) for c, w in zip(row[2:], widths[2:])])

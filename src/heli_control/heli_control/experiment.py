@@ -24,7 +24,8 @@ from .reference import SineReference
 #: Reference ramp-in (s) on the aero2 preset.
 AERO2_RAMP = 2.0
 
-__all__ = ["Scenario", "Trajectory", "run", "open_loop", "metrics", "chatter", "metric_windows", "window_tag",
+__all__ = ["Scenario", "Trajectory", "run", "LOOPS", "python_only", "open_loop",
+           "metrics", "chatter", "metric_windows", "window_tag",
            "window_label", "WINDOW_STARTS", "MIN_WINDOW", "disturbance_bound"]
 
 #: Tracking errors are reported over [a, T] for each start a (T: the run's end), the paper's
@@ -87,31 +88,77 @@ class Trajectory:
     h: np.ndarray  # (n, 2) quantized, applied
     internals: np.ndarray  # (n, k), columns named by ``labels``
     labels: tuple[str, ...]
-    step_ns: np.ndarray  # controller wall time per step
+    step_ns: np.ndarray | None  # controller wall time per step (None: not measured, the compiled loop)
     quantizer_changes: tuple[int, int]
     params: object = None  # the controller's parameters (IRLCParams or PDParams), when known
+    loop: str = ""  # how the batch loop ran: "compiled" or "python (why)" (heli_control.experiment.run)
+    wall_s: float = math.nan  # the loop's wall time
 
 
-def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajectory:
-    """Run ``controller`` (irlc | annc | rlc | pd) through ``scenario``."""
+#: How :func:`run` steps the loop: ``auto`` (compiled unless the scenario needs Python), ``compiled``, ``python``.
+LOOPS = ("auto", "compiled", "python")
+
+
+def python_only(scenario: Scenario) -> str | None:
+    """Why ``scenario`` cannot take the compiled loop (heli_control.batch_kernel), or None."""
+    from .reference import SineReference
+
+    if scenario.sensor_model().angle_noise:
+        return "the sensor's angle noise draws from numpy's Generator"
+    if not isinstance(scenario.ref(), SineReference):
+        return f"the reference is a {type(scenario.ref()).__name__}, not a SineReference"
+    return None
+
+
+def run(controller: str, scenario: Scenario = Scenario(), loop: str = "auto", **overrides) -> Trajectory:
+    """Run ``controller`` (irlc | annc | rlc | pd) through ``scenario``: by the compiled loop
+    (heli_control.batch_kernel) unless ``loop`` is ``python`` or the scenario needs Python (:func:`python_only`;
+    ``loop="compiled"`` then refuses); ``Trajectory.loop`` says which ran, and why."""
+    if loop not in LOOPS:
+        raise ValueError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
+    why = python_only(scenario)
+    if loop == "compiled" and why:
+        raise ValueError(f"the compiled loop cannot run this scenario: {why}")
+    parts = _parts(controller, scenario, overrides)
+    if loop == "python" or why:
+        return _run_python(controller, scenario, *parts, why=why or "asked for")
+    return _run_compiled(controller, scenario, *parts)
+
+
+def _parts(controller: str, scenario: Scenario, overrides: dict):
+    """The plant, the controller, the quantizer and the sensor of a run."""
     plant = scenario.plant()
     overrides.setdefault("voltage_limit", scenario.voltage_limit)
     ctrl = make_controller(controller, plant.params, **overrides)
     quant = HysteresisQuantizer(scenario.delta, scenario.u_min, mode=scenario.quantizer_mode,
                                 limit=ctrl.params.voltage_limit)
+    return plant, ctrl, quant, Sensor(scenario.sensor_model())
+
+
+def _arrays(ctrl, scenario: Scenario):
+    """The trajectory's arrays for ``scenario``: t, x, xd, u, h, internals (zeros)."""
+    n = int(round(scenario.duration / scenario.period)) + 1
+    t = np.arange(n) * scenario.period
+    return t, np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2)), \
+        np.zeros((n, len(ctrl.internals())))
+
+
+def _trajectory(controller, scenario, ctrl, quant, arrays, step_ns, loop: str, wall_s: float) -> Trajectory:
+    kc = getattr(ctrl.params, "kc", IRLCParams().kc)  # PD has no constraint: report against the paper's
+    return Trajectory(controller, scenario, tuple(kc), *arrays, internal_labels(controller), step_ns,
+                      tuple(quant.changes), ctrl.params, loop, wall_s)
+
+
+def _run_python(controller, scenario, plant, ctrl, quant, sensor, why: str) -> Trajectory:
+    """The loop in Python, each part an object (the reference the compiled loop is checked against)."""
     T = scenario.period
-    n = int(round(scenario.duration / T)) + 1
-    t = np.arange(n) * T
-    x = np.zeros((n, 4))
-    xd = np.zeros((n, 2))
-    u = np.zeros((n, 2))
-    h = np.zeros((n, 2))
-    internals = np.zeros((n, len(ctrl.internals())))
+    t, x, xd, u, h, internals = arrays = _arrays(ctrl, scenario)
+    n = len(t)
     step_ns = np.zeros(n, dtype=np.int64)
     reference = scenario.ref()
-    sensor = Sensor(scenario.sensor_model())
     state = np.array(scenario.x0, dtype=float)  # x(0) = 0 in Section IV
     clock = time.perf_counter_ns
+    start = time.perf_counter()
     for k in range(n):
         tk = t[k]
         ref = reference(tk)
@@ -124,9 +171,48 @@ def run(controller: str, scenario: Scenario = Scenario(), **overrides) -> Trajec
         if not math.isfinite(sum(state.tolist())):  # NaN or inf anywhere (cheaper than np.isfinite)
             break
         state = rk4_step(tk, state, hk, T, plant)
-    kc = getattr(ctrl.params, "kc", IRLCParams().kc)  # PD has no constraint: report against the paper's
-    return Trajectory(controller, scenario, tuple(kc), t, x, xd, u, h, internals,
-                      internal_labels(controller), step_ns, tuple(quant.changes), ctrl.params)
+    return _trajectory(controller, scenario, ctrl, quant, arrays, step_ns, f"python ({why})",
+                       time.perf_counter() - start)
+
+
+def _run_compiled(controller, scenario, plant, ctrl, quant, sensor) -> Trajectory:
+    """heli_control.batch_kernel.closed_loop on the parts' own state (they end the run as the Python loop
+    leaves them)."""
+    from .batch_kernel import NONFINITE_COMMAND, closed_loop
+
+    t, x, xd, u, h, internals = arrays = _arrays(ctrl, scenario)
+    ref = scenario.ref()
+    m = sensor.model
+    cpr = m.counts_per_rev or (0, 0)
+    sens = np.array([float(m.counts_per_rev is not None), float(m.tachometer), cpr[0], cpr[1], m.tach_timeout])
+    pd = controller == "pd"
+    if pd:
+        p = ctrl.params
+        gains, vlim, irlc = np.array((*p.k1, *p.k2), dtype=np.float64), float(p.voltage_limit), \
+            _irlc_placeholder(plant.params.packed, internals.shape[1])
+    else:
+        gains, vlim, irlc = np.zeros(4), 0.0, ctrl.kernel_state()
+    start = time.perf_counter()
+    steps, status, nonfinite = closed_loop(
+        scenario.period, np.array(scenario.x0, dtype=np.float64),
+        np.array((ref.amplitude[0], ref.amplitude[1], ref.frequency, ref.ramp), dtype=np.float64), plant.packed,
+        sens, m.delay_steps, sensor.tachometers[0].state, sensor.tachometers[1].state, *quant.kernel_state(),
+        pd, gains, vlim, irlc, x, xd, u, h, internals, np.zeros((len(t), 4)))
+    wall = time.perf_counter() - start
+    if status >= NONFINITE_COMMAND:  # what the Python loop's quantizer raises
+        ch = status - NONFINITE_COMMAND
+        raise ValueError(f"quantizer input on channel {ch} is not finite: {float(u[steps, ch])!r}")
+    if not pd:
+        ctrl.nonfinite += nonfinite
+    return _trajectory(controller, scenario, ctrl, quant, arrays, None, "compiled", wall)
+
+
+def _irlc_placeholder(packed_nominal: np.ndarray, n_internals: int) -> tuple:
+    """IRLCController.kernel_state()'s types for a PD run (one compiled closed_loop for every controller): the
+    nominal model first, the internals 14th, the rest unused."""
+    z = np.zeros
+    return (packed_nominal, z(1), z(1), z(2), z((1, 1)), 1.0, z((1, 1)), 1.0, z((1, 2)), z((1, 2)), z(1), z(3),
+            z(2), z(n_internals), z((1, 2)), z((1, 2)), z(1), z(3), z(4))
 
 
 def open_loop(ctrl, t: np.ndarray, x: np.ndarray, reference) -> np.ndarray:
@@ -191,7 +277,8 @@ def metrics(tr: Trajectory, kc: tuple[float, float] | None = None, windows=None)
     out["quantizer_changes_per_s_yaw"] = tr.quantizer_changes[1] / duration
     out["saturated_fraction"] = float(np.mean(tr.internals[:, tr.labels.index("saturated")]))
     out.update(chatter(tr.u, tr.x))
-    out["controller_us_median"] = float(np.median(tr.step_ns[1:]) / 1000.0)
+    out["controller_us_median"] = float(np.median(tr.step_ns[1:]) / 1000.0) if tr.step_ns is not None else math.nan
+    out["loop_us_per_step"] = 1e6 * tr.wall_s / len(tr.t) if len(tr.t) else math.nan
     out["finite"] = bool(np.all(np.isfinite(tr.x)) and math.isfinite(out["max_abs_u"]))
     return out
 

@@ -9,20 +9,21 @@ ANNC and RLC baselines (docs/algorithm.md, "Baselines"):
 * an input limit with anti-windup (docs/algorithm.md, "Input limit and anti-windup").
 
 Every number the paper leaves open is a named field of :class:`IRLCParams`.  This module holds
-the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled; ``guarded_step`` makes
-it all or nothing).
+the parameters and the state; the step itself is ``irlc_kernel.irlc_step`` (compiled, all or nothing;
+``loop_kernel.irlc_update`` puts the measurement filter and the nominal model around it).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from heli_sim.model import PlantParams, nominal_terms_scalar
+from heli_sim.model import PlantParams
 
-from .irlc_kernel import EST_KAPPA, EST_ZETA, INTERNAL_LABELS, guarded_step, pack  # labels: the step's output layout
+from .irlc_kernel import EST_KAPPA, EST_ZETA, INTERNAL_LABELS, pack  # labels: the step's output layout
 # the parameters live in irlc_params (no compiled code); here for the controller's users
 from .irlc_params import (ANNC_OVERRIDES, CHOICES, PARAM_DOCS, READ_ONLY, RLC_OVERRIDES,  # noqa: F401
                           ControllerConfigError, IRLCParams, param_range)
+from .loop_kernel import irlc_update
 from .measurement_filter import MeasurementFilter
 from .rbf import grid_centres
 from .reference import Reference
@@ -92,9 +93,10 @@ class IRLCController:
         self._nu = np.zeros(n_c + n_a)
         self._internals = np.zeros(len(INTERNAL_LABELS))
         self._filter.reset()
-        self._accel = (0.0, 0.0)  # nominal acceleration under the last command (velocity_model_aid)
+        self._accel = np.zeros(2)  # nominal acceleration under the last command (velocity_model_aid)
+        self._yf = np.zeros(4)  # the filtered measurement (scratch)
         # the learned state before the step, restored if the step produced anything non-finite
-        self._saved = (self.Wc.copy(), self.Wa.copy(), self._nu_prev.copy(), self._est.copy())  # guarded_step scratch
+        self._saved = (self.Wc.copy(), self.Wa.copy(), self._nu_prev.copy(), self._est.copy())  # irlc_step's scratch
         self.nonfinite = 0  # steps refused for a non-finite result (0 V returned, learning undone)
 
     kappa = _estimate(EST_KAPPA, "kappa-hat, its adaptive law (38)")
@@ -108,22 +110,19 @@ class IRLCController:
     def update(self, t: float, dt: float, y, ref: Reference) -> np.ndarray:
         """One step of (37) and, if ``dt > 0``, of the learning laws; returns ``u`` (V).
 
-        The maths is :func:`heli_control.irlc_kernel.irlc_step` (compiled); the nominal model
-        comes from heli_sim.model, its one home.
+        The maths is :func:`heli_control.loop_kernel.irlc_update` (compiled: the measurement filter, the
+        nominal model of heli_sim.plant_kernel, the step of heli_control.irlc_kernel all or nothing).
         """
-        p = self.params
-        y = self._filter(np.asarray(y, dtype=float), float(dt), p.angle_filter_bandwidth, p.velocity_filter_tau,
-                         self._accel if p.velocity_model_aid else None)
-        lb = nominal_terms_scalar(float(y[0]), float(y[2]), float(y[3]), self.plant)
-        # all or nothing: a non-finite command or learned state (a sum per array: NaN/inf anywhere, or an
-        # overflow) puts the state back as it was
-        u0, u1, ok = guarded_step(y, ref.xd, ref.xd_dot, ref.xd_ddot, float(dt), lb, self._packed,
-                                  self.critic_centres, self._inv_w2[0], self.actor_centres, self._inv_w2[1],
-                                  self.Wc, self.Wa, self._nu_prev, self._est, self._nu, self._internals, *self._saved)
+        u0, u1, ok = irlc_update(np.asarray(y, dtype=np.float64), float(dt), ref.xd, ref.xd_dot, ref.xd_ddot,
+                                 *self.kernel_state())
         if not ok:
             self.nonfinite += 1
-            u0 = u1 = 0.0  # 0 V: the plant's safe input (the driver's too), the learned state kept
-        if p.velocity_model_aid:  # the nominal acceleration under this command, for the next step's filter
-            l0, l1, b00, b01, b10, b11 = lb
-            self._accel = (l0 + b00 * u0 + b01 * u1, l1 + b10 * u0 + b11 * u1)
         return np.array((u0, u1))
+
+    def kernel_state(self) -> tuple:
+        """The arguments of heli_control.loop_kernel.irlc_update after the reference: the nominal model, the
+        packed parameters, the filter's and the model aid's state, the networks, the learned state, scratch
+        (the arrays are this controller's own: the compiled batch loop updates them in place)."""
+        return (self.plant.packed, self._packed, self._filter.state, self._accel, self.critic_centres,
+                self._inv_w2[0], self.actor_centres, self._inv_w2[1], self.Wc, self.Wa, self._nu_prev, self._est,
+                self._nu, self._internals, *self._saved, self._yf)

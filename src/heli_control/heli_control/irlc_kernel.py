@@ -17,17 +17,19 @@ import math
 import numpy as np
 from numba import float64, njit, types
 
-__all__ = ["CFG_FIELDS", "pack", "irlc_step", "guarded_step", "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV",
+__all__ = ["CFG_FIELDS", "ANGLE_BANDWIDTH", "VELOCITY_TAU", "MODEL_AID", "pack", "irlc_step",
+           "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV",
            "INTERNAL_LABELS"]
 
 #: The numbers of IRLCParams the step reads, in the order of the packed vector ``c``.
 CFG_FIELDS = ("k1_p", "k1_y", "k2_p", "k2_y", "kc_p", "kc_y", "cost_threshold", "integration_interval",
               "discount", "lambda_c", "sigma_c", "lambda_a", "sigma_a", "lambda_1", "lambda_2", "sigma_1",
               "sigma_2", "b1", "delta_bar", "barrier_ratio_max", "voltage_limit", "use_critic",
-              "quadratic_cost", "printed_form", "barrier", "anti_windup")
+              "quadratic_cost", "printed_form", "barrier", "anti_windup", "angle_filter_bandwidth",
+              "velocity_filter_tau", "velocity_model_aid")
 (K1P, K1Y, K2P, K2Y, KCP, KCY, E, T, VARSIGMA, LAMBDA_C, SIGMA_C, LAMBDA_A, SIGMA_A, LAMBDA_1, LAMBDA_2,
  SIGMA_1, SIGMA_2, B1, DELTA_BAR, RATIO_MAX, U_LIMIT, USE_CRITIC, QUADRATIC, PRINTED, BARRIER,
- ANTI_WINDUP) = range(len(CFG_FIELDS))
+ ANTI_WINDUP, ANGLE_BANDWIDTH, VELOCITY_TAU, MODEL_AID) = range(len(CFG_FIELDS))
 #: Entries of the estimate vector ``est``.
 EST_KAPPA, EST_ZETA, EST_HAS_PREV = 0, 1, 2
 #: The step's output vector ``out`` (the controller's internals, /heli/controller/state), in order;
@@ -47,13 +49,15 @@ def pack(p) -> np.ndarray:
                      p.integration_interval, p.discount, p.lambda_c, p.sigma_c, p.lambda_a, p.sigma_a,
                      p.lambda_1, p.lambda_2, p.sigma_1, p.sigma_2, p.b1, p.delta_bar, p.barrier_ratio_max,
                      p.voltage_limit, float(p.use_critic), float(p.cost == "quadratic"),
-                     float(p.critic_form == "printed"), float(p.barrier), float(p.anti_windup)])
+                     float(p.critic_form == "printed"), float(p.barrier), float(p.anti_windup),
+                     p.angle_filter_bandwidth, p.velocity_filter_tau, float(p.velocity_model_aid)])
 
 
 _V = float64[:]
 _M = float64[:, :]
-_SIGNATURE = types.UniTuple(float64, 2)(_V, _V, _V, _V, float64, types.UniTuple(float64, 6), _V,
-                                        _M, float64, _M, float64, _M, _M, _V, _V, _V, _V)
+_SIGNATURE = types.Tuple((float64, float64, types.boolean))(
+    _V, _V, _V, _V, float64, types.UniTuple(float64, 6), _V, _M, float64, _M, float64, _M, _M, _V, _V, _V, _V,
+    _M, _M, _V, _V)
 
 
 @njit(fastmath=False, cache=True)
@@ -67,15 +71,38 @@ def _gaussians(x, centres, inv_w2, out):
         out[i] = math.exp(-inv_w2 * d2)
 
 
+@njit(fastmath=False, cache=True)
+def _sums(W):
+    """``np.sum(W)`` and ``np.sum(W * W)``, in the same (C) order, in one pass and without a temporary."""
+    s = s2 = 0.0
+    for i in range(W.shape[0]):
+        for j in range(W.shape[1]):
+            s += W[i, j]
+            s2 += W[i, j] * W[i, j]
+    return s, s2
+
+
+@njit(fastmath=False, cache=True)
+def _copy(src, dst):
+    """dst[...] = src for 2-d arrays of one shape (a plain loop: numba's slice assignment is slower)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
 @njit(_SIGNATURE, fastmath=False, cache=True)
 def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa, nu_prev, est,
-              nu, out):
-    """One step: returns ``u`` (V); learns if ``dt > 0``; writes the internals into ``out``.
+              nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved):
+    """One step, all or nothing: returns ``(u0, u1, ok)`` (V); learns if ``dt > 0``; writes the internals
+    into ``out``.
 
     ``y = [theta, phi, theta_dot, phi_dot]``; ``lb = (L0, L1, B00, B01, B10, B11)`` the nominal
     model (5) at ``y``; ``c`` the packed parameters; ``Wc (n_c, 2)``, ``Wa (n_a, 2)``, ``nu_prev``
     (the previous critic basis), ``est = [kappa, zeta, has_prev]`` are updated in place; ``nu`` is
-    scratch of length ``n_c + n_a``.  ``out`` follows :data:`INTERNAL_LABELS`.
+    scratch of length ``n_c + n_a``.  ``out`` follows :data:`INTERNAL_LABELS`.  If the command or the
+    learned state (``Wc``, ``Wa``, ``est``) came out non-finite, the state is put back as it was before the
+    step and ``ok`` is False (the caller sends 0 V); the ``*_saved`` arrays (the shapes of ``Wc``, ``Wa``,
+    ``nu_prev``, ``est``) are its scratch.
     """
     th, ph, thd, phd = y[0], y[1], y[2], y[3]
     z10, z11 = th - xd[0], ph - xd[1]
@@ -99,8 +126,8 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
 
     n_c = centres_c.shape[0]
     nu_c, nu_a = nu[:n_c], nu[n_c:]
-    _gaussians(np.array((th, ph, z10, z11)), centres_c, inv_wc2, nu_c)  # X_c = [x1, z1]
-    _gaussians(np.array((th, ph, thd, phd, a0, a1)), centres_a, inv_wa2, nu_a)  # X_a = [x1, x2, alpha1_dot]
+    _gaussians((th, ph, z10, z11), centres_c, inv_wc2, nu_c)  # X_c = [x1, z1]
+    _gaussians((th, ph, thd, phd, a0, a1), centres_a, inv_wa2, nu_a)  # X_a = [x1, x2, alpha1_dot]
     q0 = q1 = wa0 = wa1 = 0.0
     if c[USE_CRITIC] > 0.0:
         for i in range(n_c):  # Q_hat = W_c' nu_c (20)
@@ -125,8 +152,15 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
         s = c[U_LIMIT] / peak
         u0, u1 = u0 * s, u1 * s
 
+    # all or nothing: what the step changes is saved as it goes (in the loops that change it), and the
+    # weights' sums (for the finiteness check) and squared norms are summed there too, in C order as np.sum
+    # would: the same numbers without a pass of their own over the arrays
+    est_saved[0], est_saved[1], est_saved[2] = est[0], est[1], est[2]
+    wc_changed = wa_changed = False
+    wc_sum = wa_sum = wc2 = wa2 = 0.0
     ec0 = ec1 = 0.0
     if dt > 0.0:
+        wa_changed = True
         # Critic (25) on the integral Bellman residual e_c (22) with the cost p_e of (16)/(18).
         if c[USE_CRITIC] > 0.0 and est[EST_HAS_PREV] > 0.0:
             gamma = c[VARSIGMA] ** (dt / c[T])
@@ -144,10 +178,17 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
             ec0, ec1 = ec0 + pe0, ec1 + pe1
             rate = dt * c[LAMBDA_C]
             leak = 1.0 - rate * c[SIGMA_C]
+            wc_sum = wc2 = 0.0
             for i in range(n_c):
                 dnu = g_now * nu_c[i] - g_prev * nu_prev[i]
+                Wc_saved[i, 0], Wc_saved[i, 1] = Wc[i, 0], Wc[i, 1]
                 Wc[i, 0] = Wc[i, 0] * leak - rate * dnu * ec0
                 Wc[i, 1] = Wc[i, 1] * leak - rate * dnu * ec1
+                wc_sum += Wc[i, 0]
+                wc_sum += Wc[i, 1]
+                wc2 += Wc[i, 0] * Wc[i, 0]
+                wc2 += Wc[i, 1] * Wc[i, 1]
+            wc_changed = True
 
         dkappa = c[LAMBDA_1] * ((z20 * xi0 + z21 * xi1) - c[SIGMA_1] * kappa)  # (38)
         dzeta = c[LAMBDA_2] * ((z20 * tz0 + z21 * tz1) - c[SIGMA_2] * zeta)  # (39)
@@ -156,55 +197,54 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
             for i in range(nu_a.shape[0]):
                 d0 = c[LAMBDA_A] * (nu_a[i] * ea0 - c[SIGMA_A] * Wa[i, 0])
                 d1 = c[LAMBDA_A] * (nu_a[i] * ea1 - c[SIGMA_A] * Wa[i, 1])
+                Wa_saved[i, 0], Wa_saved[i, 1] = Wa[i, 0], Wa[i, 1]
                 if d0 * Wa[i, 0] < 0.0:
                     Wa[i, 0] += dt * d0
                 if d1 * Wa[i, 1] < 0.0:
                     Wa[i, 1] += dt * d1
+                wa_sum += Wa[i, 0]
+                wa_sum += Wa[i, 1]
+                wa2 += Wa[i, 0] * Wa[i, 0]
+                wa2 += Wa[i, 1] * Wa[i, 1]
             dkappa = dkappa if dkappa * kappa < 0.0 else 0.0
             dzeta = dzeta if dzeta * zeta < 0.0 else 0.0
         else:  # (41)
             rate = dt * c[LAMBDA_A]
             leak = 1.0 - rate * c[SIGMA_A]
             for i in range(nu_a.shape[0]):
+                Wa_saved[i, 0], Wa_saved[i, 1] = Wa[i, 0], Wa[i, 1]
                 Wa[i, 0] = Wa[i, 0] * leak + rate * nu_a[i] * ea0
                 Wa[i, 1] = Wa[i, 1] * leak + rate * nu_a[i] * ea1
+                wa_sum += Wa[i, 0]
+                wa_sum += Wa[i, 1]
+                wa2 += Wa[i, 0] * Wa[i, 0]
+                wa2 += Wa[i, 1] * Wa[i, 1]
         est[EST_KAPPA] = kappa + dt * dkappa
         est[EST_ZETA] = zeta + dt * dzeta
-    nu_prev[:] = nu_c
+    for i in range(n_c):
+        nu_prev_saved[i] = nu_prev[i]
+        nu_prev[i] = nu_c[i]
     est[EST_HAS_PREV] = 1.0
 
     out[O_Z1P], out[O_Z1Y], out[O_Z2P], out[O_Z2Y] = z10, z11, z20, z21
     out[O_KAPPA], out[O_ZETA] = est[EST_KAPPA], est[EST_ZETA]
     out[O_QP], out[O_QY], out[O_ECP], out[O_ECY] = q0, q1, ec0, ec1
-    out[O_WA] = math.sqrt(np.sum(Wa * Wa))
-    out[O_WC] = math.sqrt(np.sum(Wc * Wc))
+    if not wc_changed:
+        wc_sum, wc2 = _sums(Wc)
+    if not wa_changed:
+        wa_sum, wa2 = _sums(Wa)
+    out[O_WA] = math.sqrt(wa2)
+    out[O_WC] = math.sqrt(wc2)
     out[O_SAT] = 1.0 if saturated else 0.0
     out[O_GUARD] = guard
-    return u0, u1
-
-
-_GUARDED_SIGNATURE = types.Tuple((float64, float64, types.boolean))(
-    _V, _V, _V, _V, float64, types.UniTuple(float64, 6), _V, _M, float64, _M, float64, _M, _M, _V, _V, _V, _V,
-    _M, _M, _V, _V)
-
-
-@njit(_GUARDED_SIGNATURE, fastmath=False, cache=True)
-def guarded_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa, nu_prev, est,
-                 nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved):
-    """:func:`irlc_step` all or nothing: returns ``(u0, u1, ok)``; if the command or the learned state
-    (``Wc``, ``Wa``, ``est``) came out non-finite, the state is put back as it was before the step and
-    ``ok`` is False (the caller sends 0 V).  The ``*_saved`` arrays are scratch of the same shapes.
-    One compiled call: the copies and the check as numpy calls cost the step ~15 us."""
-    Wc_saved[:, :] = Wc
-    Wa_saved[:, :] = Wa
-    nu_prev_saved[:] = nu_prev
-    est_saved[:] = est
-    u0, u1 = irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa, nu_prev,
-                       est, nu, out)
-    ok = math.isfinite(u0 + u1) and math.isfinite(np.sum(Wc) + np.sum(Wa) + np.sum(est))
+    # a non-finite command or learned state (a sum per array: NaN/inf anywhere, or an overflow): put it back
+    ok = math.isfinite(u0 + u1) and math.isfinite(wc_sum + wa_sum + (est[0] + est[1] + est[2]))
     if not ok:
-        Wc[:, :] = Wc_saved
-        Wa[:, :] = Wa_saved
-        nu_prev[:] = nu_prev_saved
-        est[:] = est_saved
+        if wc_changed:
+            _copy(Wc_saved, Wc)
+        if wa_changed:
+            _copy(Wa_saved, Wa)
+        for i in range(n_c):
+            nu_prev[i] = nu_prev_saved[i]
+        est[0], est[1], est[2] = est_saved[0], est_saved[1], est_saved[2]
     return u0, u1, ok

@@ -1,6 +1,7 @@
-"""The controller's parts around the IRLC step, compiled: the reference (Section IV's sine with its ramp-in)
-and the measurement filter (not in the paper) -- the one home of each, used by heli_control.reference and
-heli_control.measurement_filter and (issue 31) by the compiled batch loop.
+"""The controller's parts around the IRLC step, compiled: the reference (Section IV's sine with its ramp-in),
+the measurement filter (not in the paper), the whole IRLC update (filter, nominal model, guarded step, model
+aid) and the PD law -- the one home of each, used by heli_control.reference, .measurement_filter, .irlc and .pd
+and by the compiled batch loop (heli_control.batch_kernel).
 """
 
 from __future__ import annotations
@@ -11,10 +12,13 @@ from numba import boolean, float64, njit, types
 
 from heli_sim.plant_kernel import nominal
 
-__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step", "pd_law"]
+from .irlc_kernel import ANGLE_BANDWIDTH, MODEL_AID, VELOCITY_TAU, irlc_step
+
+__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step", "irlc_update", "pd_law"]
 
 _F = float64
 _V = float64[:]
+_M = float64[:, :]
 
 
 @njit(types.UniTuple(_F, 6)(_F, _F, _F, _F, _F), fastmath=False, cache=True)
@@ -92,3 +96,28 @@ def pd_law(y, xd, xd_dot, xd_ddot, gains, voltage_limit, P, out):
         u0, u1 = u0 * s, u1 * s
     out[0], out[1], out[2], out[3], out[4] = z10, z11, z20, z21, 1.0 if saturated else 0.0
     return u0, u1
+
+
+_UPDATE_SIGNATURE = types.Tuple((_F, _F, boolean))(_V, _F, _V, _V, _V, _V, _V, _V, _V, _M, _F, _M, _F, _M, _M, _V, _V,
+                                                   _V, _V, _M, _M, _V, _V, _V)
+
+
+@njit(_UPDATE_SIGNATURE, fastmath=False, cache=True)
+def irlc_update(y, dt, xd, xd_dot, xd_ddot, Pn, c, S, accel, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa,
+                nu_prev, est, nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved, yf):
+    """One update of heli_control.irlc.IRLCController on the measured ``y``: the measurement filter (``S``, its
+    state), the nominal model ``Pn`` (heli_sim.plant_kernel) at the filtered state, the all-or-nothing step
+    (heli_control.irlc_kernel.irlc_step: the arguments from ``c`` on are its) and, with the model aid, the
+    nominal acceleration under the command into ``accel`` for the next step's filter.  Returns ``(u0, u1, ok)``:
+    0 V and False when the step came out non-finite (the learned state put back).  ``yf``: scratch (4,)."""
+    aided = c[MODEL_AID] > 0.0
+    filter_step(y, dt, c[ANGLE_BANDWIDTH], c[VELOCITY_TAU], aided, accel[0], accel[1], S, yf)
+    lb = nominal(yf[0], yf[2], yf[3], Pn)
+    u0, u1, ok = irlc_step(yf, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa,
+                           nu_prev, est, nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved)
+    if not ok:
+        u0 = u1 = 0.0  # 0 V: the plant's safe input (the driver's too), the learned state kept
+    if aided:
+        l0, l1, b00, b01, b10, b11 = lb
+        accel[0], accel[1] = l0 + b00 * u0 + b01 * u1, l1 + b10 * u0 + b11 * u1
+    return u0, u1, ok

@@ -35,16 +35,16 @@ class MeasurementFilter:
     def __init__(self):
         from .loop_kernel import FILTER_FIELDS, filter_step
 
-        self._state = np.zeros(len(FILTER_FIELDS))
+        self.state = np.zeros(len(FILTER_FIELDS))
         self._step = filter_step
 
     def reset(self) -> None:
-        self._state[:] = 0.0
+        self.state[:] = 0.0
 
     def __call__(self, y: np.ndarray, dt: float, angle_bandwidth: float, velocity_tau: float,
                  accel: tuple[float, float] | None = None) -> np.ndarray:
         out = np.empty(4)
         a0, a1 = accel if accel is not None else (0.0, 0.0)
         on = self._step(np.asarray(y, dtype=np.float64), float(dt), float(angle_bandwidth), float(velocity_tau),
-                        accel is not None, float(a0), float(a1), self._state, out)
+                        accel is not None, float(a0), float(a1), self.state, out)
         return out if on else y

@@ -36,8 +36,6 @@ from bisect import bisect_right
 
 import numpy as np
 
-from .quantizer_kernel import quantize_channel
-
 __all__ = ["HysteresisQuantizer", "QuantizerConfigError", "levels"]
 
 #: Largest input magnitude the level table covers (V); beyond it the top level is held.
@@ -108,6 +106,9 @@ class HysteresisQuantizer:
         self._a, self._r, self._f = (np.array(v, dtype=np.float64) for v in (a, r, f))
         self._kmax = bisect_right(a, self.limit) - 1
         self._literal = int(mode == "literal")
+        from .quantizer_kernel import quantize_channel  # numba, on first use: the constants' readers need not
+
+        self._quantize = quantize_channel
         self.reset()
 
     def reset(self) -> None:
@@ -122,11 +123,18 @@ class HysteresisQuantizer:
         """How often each channel's output changed since the start (or the last reset)."""
         return [int(c) for c in self._changes]
 
+    def kernel_state(self) -> tuple:
+        """The arguments of heli_control.quantizer_kernel.quantize_channel after the channel, as
+        heli_control.batch_kernel.closed_loop takes them: ``(top index, literal)``, the ladder and its thresholds,
+        the per-channel state arrays (this quantizer's own: updated in place)."""
+        return (np.array((self._kmax, self._literal), dtype=np.float64), self._a, self._r, self._f, self._k,
+                self._sign, self._prev, self._changes)
+
     def _step(self, ch: int, u: float) -> float:
         """One channel's H(u): heli_control.quantizer_kernel.quantize_channel (compiled; the rule's one home)."""
         if not math.isfinite(u):
             raise ValueError(f"quantizer input on channel {ch} is not finite: {u!r}")
-        return quantize_channel(u, ch, self._a, self._r, self._f, self._kmax, self._literal, self._k, self._sign,
+        return self._quantize(u, ch, self._a, self._r, self._f, self._kmax, self._literal, self._k, self._sign,
                                 self._prev, self._changes)
 
     def __call__(self, u) -> np.ndarray:

@@ -91,7 +91,7 @@ class Sensor:
     def __init__(self, model: SensorModel, seed: int = 0):
         self.model = model
         self._rng = np.random.default_rng(seed)
-        self._tach = [Tachometer(model.tach_timeout), Tachometer(model.tach_timeout)]
+        self.tachometers = [Tachometer(model.tach_timeout), Tachometer(model.tach_timeout)]
         self._queue: list[np.ndarray] = []
 
     def read(self, t: float, x) -> tuple[list[int], list[float]]:
@@ -104,7 +104,7 @@ class Sensor:
             ac = a * cpr[i] / (2.0 * math.pi)
             counts.append(math.floor(ac))
             ideal = float(x[2 + i]) * cpr[i] / (2 * math.pi)
-            rates.append(self._tach[i].update(t, ac) if self.model.tachometer else ideal)
+            rates.append(self.tachometers[i].update(t, ac) if self.model.tachometer else ideal)
         return counts, rates
 
     def measure(self, t: float, x) -> np.ndarray:

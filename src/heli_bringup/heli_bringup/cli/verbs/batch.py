@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from heli_control import CONTROLLERS
+from heli_control.experiment import LOOPS
 from heli_nodekit.exit_codes import Exit
 from heli_sim.model import PRESETS, VOLTAGE_LIMIT
 from heli_sim.sensor import SENSORS
@@ -27,6 +28,9 @@ def add_arguments(b) -> None:
                         "software tachometer); default: the preset's (paper: ideal, aero2: aero2)")
     b.add_argument("--set", nargs="+", default=[], metavar="heli_controller.PARAM=VALUE", dest="sets",
                    help="IRLC/ANNC/RLC parameters, as for run --set, e.g. heli_controller.angle_filter_bandwidth=5.0")
+    b.add_argument("--loop", choices=LOOPS, default="auto",
+                   help="the batch loop: compiled (heli_control.batch_kernel), python (the reference it is checked "
+                        "against), auto: compiled unless the scenario needs Python (said in the output)")
     b.add_argument("--out", help="output directory (default: runs/batch-case<N>-<time>/ in the current directory)")
     add_report_options(b, batch=True)
 
@@ -49,9 +53,15 @@ def main(args) -> int:
     except ValueError as e:
         print(f"heli batch: {e}", file=sys.stderr)
         return Exit.USAGE
-    rows, paths = run_batch(names, scenario, out, windows=args.windows, overrides=overrides)
+    try:
+        rows, paths = run_batch(names, scenario, out, windows=args.windows, overrides=overrides, loop=args.loop)
+    except ValueError as e:  # --loop compiled where the scenario needs Python
+        print(f"heli batch: {e}", file=sys.stderr)
+        return Exit.USAGE
+    loops = sorted({r["loop"] for r in rows})
     print(f"case {args.case}, preset {args.preset}, sensor {scenario.sensor_model().name}, {args.duration:g} s, "
-          f"voltage limit {limit_text(args.voltage_limit)}")
+          f"voltage limit {limit_text(args.voltage_limit)}; loop {', '.join(loops)}, "
+          f"{sum(r['wall_s'] for r in rows):.2f} s for {len(rows)} run{'s' * (len(rows) != 1)}")
     print(format_table(rows))
     case = args.case if args.preset == "paper" else None
     print("\n".join(verdict_lines(rows, [r["controller"].upper() for r in rows], case, period=scenario.period)))
