@@ -113,3 +113,13 @@ def test_the_compiled_run_reports_its_loop_time_not_a_controller_time():
     assert math.isnan(m["controller_us_median"]) and m["loop_us_per_step"] > 0.0
     m = metrics(run("irlc", Scenario(duration=1.0), loop="python"))
     assert m["controller_us_median"] > 0.0 and m["loop_us_per_step"] > m["controller_us_median"]
+
+
+def test_the_compiled_loop_writes_the_controller_s_own_internals():
+    from heli_control.controllers import make_controller
+    from heli_control.loop_kernel import STATE_INTERNALS
+    from heli_sim.model import PRESETS
+
+    c = make_controller("irlc", PRESETS["paper"])
+    c.kernel_state()[STATE_INTERNALS][:] = 7.0  # what closed_loop copies into each row is what internals() says
+    assert np.all(c.internals() == 7.0)

@@ -6,6 +6,7 @@ import os
 import pytest
 
 from heli_bringup import bench
+from heli_bringup.bench.batch import spread
 from heli_bringup.bench.runs import median_of
 from heli_bringup.bench.soak import per_minute
 
@@ -18,8 +19,11 @@ def _graph(steps=500.0, fresh=99.7, jitter=0.1):
 
 RESULT = {
     "machine": {"cpus": 2}, "duration_s": 4.0, "quick": True,
-    "controllers": {"irlc": {"p50_us": 17.0, "p99_us": 33.0}, "pd": {"p50_us": 9.0, "p99_us": 18.0},
-                    "batch_30s_wall_s": 0.9},
+    "controllers": {"irlc": {"p50_us": 17.0, "p99_us": 33.0}, "pd": {"p50_us": 9.0, "p99_us": 18.0}},
+    "batch": {"batch_30s_s": spread([0.09, 0.08, 0.12]), "loop_step_us": spread([6.0, 5.5, 8.0]),
+              "irlc_step_us": spread([5.0, 4.5, 6.0]), "python_loop_step_us": spread([30.0, 33.0]),
+              "sweep": {"jobs": 120, "failed": 0, "wall_s": 12.0, "runs_per_s": 10.0, "study_jobs": 520,
+                        "study_s": 52.0, "projected": True}},
     "dds_round_trip": {"round_trips": 100, "rtt_us_p50": 300.0, "rtt_us_p99": 450.0,
                        "lockstep_ceiling_steps_per_s": 2222.0},
     "dds_ring": {"round_trips": 100, "rtt_us_p50": 400.0, "rtt_us_p99": 700.0, "steps_per_s": 2500.0},
@@ -82,6 +86,30 @@ def test_verdicts_follow_the_targets():
     assert "hardware_split_recorded            skipped: network namespaces need root" in bench.table(worse)
     worse["recorder_500"]["cpu_pct"]["heli_recorder"] = 12.5
     assert bench.verdicts(worse)["recorder at 500 Hz, every topic: <= 10 % of a core"] == ("12.5 %", False)
+
+
+def test_the_batch_rows_judge_the_median_the_loop_against_the_step_and_the_study_s_time():
+    batch, loop = "30 s batch (the compiled loop) <= 0.1 s (median of 5)", \
+        "loop step: the whole compiled loop <= 1.5 x the IRLC step alone (medians)"
+    study = "sweep: the robustness study's 520 runs of 30 s <= 60 s (default workers)"
+    v = bench.verdicts(RESULT)
+    assert v[batch] == ("0.090 s (0.080-0.120)", True)
+    assert v[loop] == ("6.00 us against 5.00 us (1.20 x)", True)
+    assert v[study] == ("52.0 s (projected from 120 runs), 10.0 runs/s, 0 failed", True)
+    worse = copy.deepcopy(RESULT)
+    worse["batch"]["batch_30s_s"] = spread([0.12, 0.09, 0.11])
+    worse["batch"]["loop_step_us"] = spread([8.0])
+    worse["batch"]["sweep"].update(study_s=61.0)
+    v = bench.verdicts(worse)
+    assert not v[batch][1] and v[loop] == ("8.00 us against 5.00 us (1.60 x)", False) and not v[study][1]
+    worse["batch"]["sweep"].update(study_s=40.0, failed=1)
+    assert not bench.verdicts(worse)[study][1]  # a failed run is not a throughput
+    text = bench.table(RESULT)
+    assert "30 s batch run (irlc, compiled loop), median (min-max) of 3: 0.090 (0.080-0.120) s; per step: the " \
+           "whole loop 6.00 (5.50-8.00) us, the IRLC update alone 5.00 (4.50-6.00) us, the Python loop 31.50 " \
+           "(30.00-33.00) us" in text
+    assert "sweep (robustness study, a subset): 120 runs of 30 s in 12.0 s = 10.0 runs/s -> the study's 520 runs " \
+           "52.0 s" in text
 
 
 def test_a_median_row_keeps_every_run_s_losses():

@@ -17,6 +17,7 @@
   <exec_depend>heli_control</exec_depend>
   <exec_depend>heli_driver</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

@@ -20,7 +20,7 @@ from numba import njit
 
 from heli_sim.plant_kernel import rk4, tach_update
 
-from .loop_kernel import irlc_update, pd_law, sine_reference
+from .loop_kernel import STATE_INTERNALS, irlc_update, pd_law, sine_reference
 from .quantizer_kernel import quantize_channel
 
 __all__ = ["closed_loop", "OK", "NONFINITE_COMMAND"]
@@ -65,7 +65,7 @@ def closed_loop(T, x0, reference, P, sensor, delay, tach0, tach1, quantizer, qa,
     x = x0.copy()
     xd, xd_dot, xd_ddot = np.empty(2), np.empty(2), np.empty(2)
     kmax, literal = np.int64(quantizer[0]), np.int64(quantizer[1])
-    out = irlc[13]  # the controller's internals (PD: its own below)
+    out = irlc[STATE_INTERNALS]  # the controller's internals (PD: its own below)
     pd_out = np.empty(INT.shape[1])
     nonfinite = 0
     for k in range(n):

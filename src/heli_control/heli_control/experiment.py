@@ -209,9 +209,9 @@ def _run_compiled(controller, scenario, plant, ctrl, quant, sensor) -> Trajector
 
 def _irlc_placeholder(packed_nominal: np.ndarray, n_internals: int) -> tuple:
     """IRLCController.kernel_state()'s types for a PD run (one compiled closed_loop for every controller): the
-    nominal model first, the internals 14th, the rest unused."""
-    z = np.zeros
-    return (packed_nominal, z(1), z(1), z(2), z((1, 1)), 1.0, z((1, 1)), 1.0, z((1, 2)), z((1, 2)), z(1), z(3),
+    nominal model first, the internals at loop_kernel.STATE_INTERNALS, the rest unused."""
+    z, n = np.zeros, np.zeros(1, dtype=np.int64)
+    return (packed_nominal, z(1), z(1), z(2), z((1, 1)), n, 1.0, z((1, 1)), n, 1.0, z((1, 2)), z((1, 2)), z(1), z(3),
             z(2), z(n_internals), z((1, 2)), z((1, 2)), z(1), z(3), z(4))
 
 

@@ -25,7 +25,7 @@ from .irlc_params import (ANNC_OVERRIDES, CHOICES, PARAM_DOCS, READ_ONLY, RLC_OV
                           ControllerConfigError, IRLCParams, param_range)
 from .loop_kernel import irlc_update
 from .measurement_filter import MeasurementFilter
-from .rbf import grid_centres
+from .rbf import grid_centres, grid_table
 from .reference import Reference
 
 __all__ = [
@@ -63,6 +63,8 @@ class IRLCController:
         p = self.params
         self.critic_centres = grid_centres(p.critic_counts, p.critic_half_ranges)  # n_c x 4, X_c = [x1, z1]
         self.actor_centres = grid_centres(p.actor_counts, p.actor_half_ranges)  # n_a x 6, X_a = [x1, x2, a1_dot]
+        self._grids = (*grid_table(p.critic_counts, p.critic_half_ranges),  # the same, as the kernel walks them
+                       *grid_table(p.actor_counts, p.actor_half_ranges))
         self._inv_w2 = (1.0 / (p.width_c * p.width_c), 1.0 / (p.width_a * p.width_a))  # widths are read-only
         self._packed = pack(p)
         self._filter = MeasurementFilter()
@@ -121,8 +123,10 @@ class IRLCController:
 
     def kernel_state(self) -> tuple:
         """The arguments of heli_control.loop_kernel.irlc_update after the reference: the nominal model, the
-        packed parameters, the filter's and the model aid's state, the networks, the learned state, scratch
-        (the arrays are this controller's own: the compiled batch loop updates them in place)."""
-        return (self.plant.packed, self._packed, self._filter.state, self._accel, self.critic_centres,
-                self._inv_w2[0], self.actor_centres, self._inv_w2[1], self.Wc, self.Wa, self._nu_prev, self._est,
-                self._nu, self._internals, *self._saved, self._yf)
+        packed parameters, the filter's and the model aid's state, the networks, the learned state, the internals
+        (at STATE_INTERNALS), scratch (the arrays are this controller's own: the compiled batch loop updates them in
+        place)."""
+        g = self._grids
+        return (self.plant.packed, self._packed, self._filter.state, self._accel, g[0], g[1], self._inv_w2[0], g[2],
+                g[3], self._inv_w2[1], self.Wc, self.Wa, self._nu_prev, self._est, self._nu, self._internals,
+                *self._saved, self._yf)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import float64, njit, types
+from numba import float64, int64, njit, types
 
 __all__ = ["CFG_FIELDS", "ANGLE_BANDWIDTH", "VELOCITY_TAU", "MODEL_AID", "pack", "irlc_step",
            "EST_KAPPA", "EST_ZETA", "EST_HAS_PREV",
@@ -55,20 +55,56 @@ def pack(p) -> np.ndarray:
 
 _V = float64[:]
 _M = float64[:, :]
+_I = int64[:]
 _SIGNATURE = types.Tuple((float64, float64, types.boolean))(
-    _V, _V, _V, _V, float64, types.UniTuple(float64, 6), _V, _M, float64, _M, float64, _M, _M, _V, _V, _V, _V,
-    _M, _M, _V, _V)
+    _V, _V, _V, _V, float64, types.UniTuple(float64, 6), _V, _M, _I, float64, _M, _I, float64, _M, _M, _V, _V, _V,
+    _V, _M, _M, _V, _V)
 
 
 @njit(fastmath=False, cache=True)
-def _gaussians(x, centres, inv_w2, out):
-    """nu_i = exp(-|x - c_i|^2 / w^2) of (13) for every centre row c_i."""
-    for i in range(centres.shape[0]):
-        d2 = 0.0
-        for j in range(centres.shape[1]):
-            d = x[j] - centres[i, j]
-            d2 += d * d
-        out[i] = math.exp(-inv_w2 * d2)
+def _gaussians4(x, P, n, inv_w2, out):
+    """nu_i = exp(-|x - c_i|^2 / w^2) of (13) for every centre c_i of a 4-dimensional grid (heli_control.rbf:
+    ``P[j, :n[j]]`` dimension j's points, the last fastest).  |x - c_i|^2 is summed over j in order, as for a
+    list of centres, but each partial sum is shared by the centres it belongs to."""
+    i = 0
+    for a in range(n[0]):
+        d = x[0] - P[0, a]
+        s0 = d * d
+        for b in range(n[1]):
+            d = x[1] - P[1, b]
+            s1 = s0 + d * d
+            for c in range(n[2]):
+                d = x[2] - P[2, c]
+                s2 = s1 + d * d
+                for e in range(n[3]):
+                    d = x[3] - P[3, e]
+                    out[i] = math.exp(-inv_w2 * (s2 + d * d))
+                    i += 1
+
+
+@njit(fastmath=False, cache=True)
+def _gaussians6(x, P, n, inv_w2, out):
+    """:func:`_gaussians4` for a 6-dimensional grid."""
+    i = 0
+    for a in range(n[0]):
+        d = x[0] - P[0, a]
+        s0 = d * d
+        for b in range(n[1]):
+            d = x[1] - P[1, b]
+            s1 = s0 + d * d
+            for c in range(n[2]):
+                d = x[2] - P[2, c]
+                s2 = s1 + d * d
+                for e in range(n[3]):
+                    d = x[3] - P[3, e]
+                    s3 = s2 + d * d
+                    for f in range(n[4]):
+                        d = x[4] - P[4, f]
+                        s4 = s3 + d * d
+                        for g in range(n[5]):
+                            d = x[5] - P[5, g]
+                            out[i] = math.exp(-inv_w2 * (s4 + d * d))
+                            i += 1
 
 
 @njit(fastmath=False, cache=True)
@@ -91,13 +127,14 @@ def _copy(src, dst):
 
 
 @njit(_SIGNATURE, fastmath=False, cache=True)
-def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa, nu_prev, est,
-              nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved):
+def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, grid_c, n_grid_c, inv_wc2, grid_a, n_grid_a, inv_wa2, Wc, Wa,
+              nu_prev, est, nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved):
     """One step, all or nothing: returns ``(u0, u1, ok)`` (V); learns if ``dt > 0``; writes the internals
     into ``out``.
 
     ``y = [theta, phi, theta_dot, phi_dot]``; ``lb = (L0, L1, B00, B01, B10, B11)`` the nominal
-    model (5) at ``y``; ``c`` the packed parameters; ``Wc (n_c, 2)``, ``Wa (n_a, 2)``, ``nu_prev``
+    model (5) at ``y``; ``c`` the packed parameters; ``grid_c, n_grid_c`` and ``grid_a, n_grid_a`` the networks'
+    centre grids (heli_control.rbf.grid_table), ``inv_w*2`` 1 / width^2; ``Wc (n_c, 2)``, ``Wa (n_a, 2)``, ``nu_prev``
     (the previous critic basis), ``est = [kappa, zeta, has_prev]`` are updated in place; ``nu`` is
     scratch of length ``n_c + n_a``.  ``out`` follows :data:`INTERNAL_LABELS`.  If the command or the
     learned state (``Wc``, ``Wa``, ``est``) came out non-finite, the state is put back as it was before the
@@ -124,10 +161,10 @@ def irlc_step(y, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, 
     else:  # quadratic Lyapunov function: the cross term is z1 itself
         beta0, beta1 = z10, z11
 
-    n_c = centres_c.shape[0]
+    n_c = nu_prev.shape[0]
     nu_c, nu_a = nu[:n_c], nu[n_c:]
-    _gaussians((th, ph, z10, z11), centres_c, inv_wc2, nu_c)  # X_c = [x1, z1]
-    _gaussians((th, ph, thd, phd, a0, a1), centres_a, inv_wa2, nu_a)  # X_a = [x1, x2, alpha1_dot]
+    _gaussians4((th, ph, z10, z11), grid_c, n_grid_c, inv_wc2, nu_c)  # X_c = [x1, z1]
+    _gaussians6((th, ph, thd, phd, a0, a1), grid_a, n_grid_a, inv_wa2, nu_a)  # X_a = [x1, x2, alpha1_dot]
     q0 = q1 = wa0 = wa1 = 0.0
     if c[USE_CRITIC] > 0.0:
         for i in range(n_c):  # Q_hat = W_c' nu_c (20)

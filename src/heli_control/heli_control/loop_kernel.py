@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import math
 
-from numba import boolean, float64, njit, types
+from numba import boolean, float64, int64, njit, types
 
 from heli_sim.plant_kernel import nominal
 
 from .irlc_kernel import ANGLE_BANDWIDTH, MODEL_AID, VELOCITY_TAU, irlc_step
 
-__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step", "irlc_update", "pd_law"]
+__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step", "irlc_update", "STATE_INTERNALS", "pd_law"]
 
 _F = float64
 _V = float64[:]
@@ -98,13 +98,17 @@ def pd_law(y, xd, xd_dot, xd_ddot, gains, voltage_limit, P, out):
     return u0, u1
 
 
-_UPDATE_SIGNATURE = types.Tuple((_F, _F, boolean))(_V, _F, _V, _V, _V, _V, _V, _V, _V, _M, _F, _M, _F, _M, _M, _V, _V,
-                                                   _V, _V, _M, _M, _V, _V, _V)
+_I = int64[:]
+_UPDATE_SIGNATURE = types.Tuple((_F, _F, boolean))(_V, _F, _V, _V, _V, _V, _V, _V, _V, _M, _I, _F, _M, _I, _F, _M, _M,
+                                                   _V, _V, _V, _V, _M, _M, _V, _V, _V)
+#: The index of the controller's internals in heli_control.irlc.IRLCController.kernel_state() (irlc_update's
+#: arguments after the reference).
+STATE_INTERNALS = 15
 
 
 @njit(_UPDATE_SIGNATURE, fastmath=False, cache=True)
-def irlc_update(y, dt, xd, xd_dot, xd_ddot, Pn, c, S, accel, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa,
-                nu_prev, est, nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved, yf):
+def irlc_update(y, dt, xd, xd_dot, xd_ddot, Pn, c, S, accel, grid_c, n_grid_c, inv_wc2, grid_a, n_grid_a, inv_wa2,
+                Wc, Wa, nu_prev, est, nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved, yf):
     """One update of heli_control.irlc.IRLCController on the measured ``y``: the measurement filter (``S``, its
     state), the nominal model ``Pn`` (heli_sim.plant_kernel) at the filtered state, the all-or-nothing step
     (heli_control.irlc_kernel.irlc_step: the arguments from ``c`` on are its) and, with the model aid, the
@@ -113,8 +117,8 @@ def irlc_update(y, dt, xd, xd_dot, xd_ddot, Pn, c, S, accel, centres_c, inv_wc2,
     aided = c[MODEL_AID] > 0.0
     filter_step(y, dt, c[ANGLE_BANDWIDTH], c[VELOCITY_TAU], aided, accel[0], accel[1], S, yf)
     lb = nominal(yf[0], yf[2], yf[3], Pn)
-    u0, u1, ok = irlc_step(yf, xd, xd_dot, xd_ddot, dt, lb, c, centres_c, inv_wc2, centres_a, inv_wa2, Wc, Wa,
-                           nu_prev, est, nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved)
+    u0, u1, ok = irlc_step(yf, xd, xd_dot, xd_ddot, dt, lb, c, grid_c, n_grid_c, inv_wc2, grid_a, n_grid_a, inv_wa2,
+                           Wc, Wa, nu_prev, est, nu, out, Wc_saved, Wa_saved, nu_prev_saved, est_saved)
     if not ok:
         u0 = u1 = 0.0  # 0 V: the plant's safe input (the driver's too), the learned state kept
     if aided:

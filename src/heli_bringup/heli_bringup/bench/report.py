@@ -56,7 +56,8 @@ def table(res: dict) -> str:
     c = res["controllers"]
     lines.append("controller step (batch loop): " + ", ".join(
         f"{k} {v['p50_us']:.1f}/{v['p99_us']:.1f} us" for k, v in c.items() if isinstance(v, dict)) + " (p50/p99)")
-    lines.append(f"30 s batch run (irlc): {c['batch_30s_wall_s']:.2f} s wall")
+    if "batch" in res:  # results before issue 31 have only the controllers' row
+        lines += _batch_lines(res["batch"])
     r = res["recorder_500"]
     lines.append("recorder at 500 Hz, published/recorded: " + ", ".join(
         f"{t} {p}/{n}" for t, (p, n) in r["published_recorded"].items()) + f"; lost {r['lost']}")
@@ -83,3 +84,17 @@ def table(res: dict) -> str:
     for name, (value, met) in verdicts(res).items():
         lines.append(f"  {'met    ' if met else 'NOT MET'}  {name}: {value}")
     return "\n".join(lines)
+
+
+def _batch_lines(b: dict) -> list[str]:
+    """The batch rows: a 30 s run, the loop's step against the IRLC step alone, the sweep's throughput."""
+    out = []
+    sp = lambda d, f="{:.2f}": f"{fmt(d['median'], f)} ({fmt(d['min'], f)}-{fmt(d['max'], f)})"  # noqa: E731
+    out.append(f"30 s batch run (irlc, compiled loop), median (min-max) of {len(b['batch_30s_s']['runs'])}: "
+               f"{sp(b['batch_30s_s'], '{:.3f}')} s; per step: the whole loop {sp(b['loop_step_us'])} us, "
+               f"the IRLC update alone {sp(b['irlc_step_us'])} us, the Python loop {sp(b['python_loop_step_us'])} us")
+    w = b["sweep"]
+    out.append(f"sweep (robustness study{', a subset' if w['projected'] else ''}): {w['jobs']} runs of 30 s in "
+               f"{w['wall_s']:.1f} s = {w['runs_per_s']:.1f} runs/s -> the study's {w['study_jobs']} runs "
+               f"{w['study_s']:.1f} s")
+    return out

@@ -16,6 +16,7 @@ import numpy as np
 from heli_nodekit import dds
 
 from ..procs import stop_process
+from .batch import batch_rows
 from .ring import round_trip
 
 
@@ -145,13 +146,10 @@ def _controllers(duration: float) -> dict:
     from heli_control.experiment import Scenario, run
 
     out = {}
-    for name in CONTROLLERS:
-        tr = run(name, Scenario(duration=duration))
+    for name in CONTROLLERS:  # the step as the controller node calls it: from Python (the Python loop times it)
+        tr = run(name, Scenario(duration=duration), loop="python")
         us = tr.step_ns[1:] / 1000.0
         out[name] = {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99))}
-    t0 = time.perf_counter()
-    run("irlc", Scenario(duration=30.0))
-    out["batch_30s_wall_s"] = time.perf_counter() - t0
     return out
 
 
@@ -240,6 +238,7 @@ def run_bench(quick: bool = False) -> dict:
     res = {"machine": machine(), "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
            "duration_s": d, "quick": quick}
     res["controllers"] = _controllers(2.0 if quick else 10.0)
+    res["batch"] = batch_rows(quick)
     res["dds_round_trip"] = round_trip(2.0 if quick else 5.0)
     res["dds_ring"] = round_trip(2.0 if quick else 5.0, hops=3, kinds=("joint_state", "array", "array"),
                                   loop_writers=True)

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+def _sweep_text(w: dict) -> str:
+    projected = f" (projected from {w['jobs']} runs)" if w["projected"] else ""
+    return f"{w['study_s']:.1f} s{projected}, {w['runs_per_s']:.1f} runs/s, {w['failed']} failed"
+
+
 #: The project's performance targets (set for a 2-core lab PC): (what, measured value from the results, is it met).
 TARGETS = {
     "500 Hz separate: fresh >= 99.5 %, p99 jitter <= 0.5 ms": lambda r: (
@@ -22,8 +27,16 @@ TARGETS = {
         f"{r['lockstep_composed']['steps_per_s']:.0f}", r["lockstep_composed"]["steps_per_s"] >= 8000),
     "IRLC step <= 30 us (p50)": lambda r: (
         f"{r['controllers']['irlc']['p50_us']:.1f} us", r["controllers"]["irlc"]["p50_us"] <= 30.0),
-    "30 s batch <= 1 s": lambda r: (
-        f"{r['controllers']['batch_30s_wall_s']:.2f} s", r["controllers"]["batch_30s_wall_s"] <= 1.0),
+    "30 s batch (the compiled loop) <= 0.1 s (median of 5)": lambda r: (
+        f"{r['batch']['batch_30s_s']['median']:.3f} s ({r['batch']['batch_30s_s']['min']:.3f}-"
+        f"{r['batch']['batch_30s_s']['max']:.3f})", r["batch"]["batch_30s_s"]["median"] <= 0.1),
+    "loop step: the whole compiled loop <= 1.5 x the IRLC step alone (medians)": lambda r: (
+        f"{r['batch']['loop_step_us']['median']:.2f} us against {r['batch']['irlc_step_us']['median']:.2f} us "
+        f"({r['batch']['loop_step_us']['median'] / r['batch']['irlc_step_us']['median']:.2f} x)",
+        r["batch"]["loop_step_us"]["median"] <= 1.5 * r["batch"]["irlc_step_us"]["median"]),
+    "sweep: the robustness study's 520 runs of 30 s <= 60 s (default workers)": lambda r: (
+        _sweep_text(r["batch"]["sweep"]),
+        r["batch"]["sweep"]["study_s"] <= 60.0 and r["batch"]["sweep"]["failed"] == 0),
     "recorder: no losses": lambda r: (f"{r['recorder_500']['lost']} lost", r["recorder_500"]["lost"] == 0),
     "recorder at 500 Hz, every topic: <= 10 % of a core": lambda r: (
         f"{r['recorder_500']['cpu_pct']['heli_recorder']:.1f} %",
