@@ -23,16 +23,11 @@ def _step_alone(repeats: int) -> list[float]:
     """us per step of the IRLC update alone (heli_control.loop_kernel.irlc_update, compiled, called from a compiled
     loop) on the measurements and references of a 30 s batch run: what the loop costs beyond it is the rest."""
     import numpy as np
-    from numba import njit
 
     from heli_control.controllers import make_controller
     from heli_control.experiment import Scenario, run
-    from heli_control.loop_kernel import irlc_update
 
-    @njit(cache=False)
-    def replay(Y, R, T, state):
-        for k in range(Y.shape[0]):
-            irlc_update(Y[k], T if k else 0.0, R[k, 0:2], R[k, 2:4], R[k, 4:6], *state)
+    from .replay_kernel import replay
 
     sc = Scenario(duration=30.0)
     tr = run("irlc", sc)
