@@ -30,6 +30,7 @@ heli_driver:
     loop_reader: "best_effort" # read-only: in real time a lost sample is not waited for (a reliable reader that lost
                                # samples in a stall hears nothing newer until they are repaired: 1.3 s measured)
     emulated_case: 2
+    emulated_preset: "aero2"    # the emulated plant: aero2, paper or a preset file (heli run hardware --emulated --preset)
     emulated_fault: ""
     emulated_fault_after: 0.0
     emulated_trace: ""

@@ -40,7 +40,8 @@ TIERS = {
     "unit": ("test_bag_format", "test_batch", "test_batch_kernel", "test_bench",
              "test_board", "test_cli_args", "test_front_door",
              "test_house", "test_irlc", "test_lint", "test_loop", "test_model", "test_no_rclpy", "test_orchestrate",
-             "test_pages", "test_quantizer", "test_rbf", "test_safety", "test_sensor", "test_stamps", "test_sweep",
+             "test_pages", "test_presets", "test_quantizer", "test_rbf", "test_safety", "test_sensor", "test_stamps",
+             "test_sweep",
              "test_two_hosts_plan", "test_verdict", "test_figures"),
     "node": ("test_fuzz", "test_interface", "test_intra", "test_resume"),
     "graph": ("test_bag", "test_cli", "test_dds", "test_dds_ring", "test_demo", "test_graph", "test_integrity",
@@ -64,13 +65,15 @@ def pytest_collection_modifyitems(config, items):
 
 
 def assert_metrics_equal(m: dict, b: dict, rel: float, abs_: float) -> None:
-    """Every metric of ``b`` (a batch run's) equal in ``m`` (a report's); the wall time per step is not in a bag."""
+    """Every metric of ``b`` (a batch run's) equal in ``m`` (a report's); the wall times per step are not in a bag."""
     import math
 
     import pytest
 
+    from heli_bringup.tables import TIMINGS
+
     for k, v in b.items():
-        if k == "controller_us_median":
+        if k in TIMINGS:
             continue
         if isinstance(v, float):
             assert (math.isnan(v) and math.isnan(m[k])) or m[k] == pytest.approx(v, rel=rel, abs=abs_), k

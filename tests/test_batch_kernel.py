@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from heli_control.experiment import Scenario, run
-from heli_sim import sensor as sensor_mod
+from heli_sim.presets import sensor_model
 from heli_sim.sensor import SENSORS, SensorModel
 
 TOL = 1e-9
@@ -103,7 +103,7 @@ def test_a_scenario_the_compiled_loop_cannot_run_takes_the_python_one_and_says_s
         run("irlc", sc, loop="compiled")
     with pytest.raises(ValueError, match="loop must be one of"):
         run("irlc", sc, loop="fast")
-    assert sensor_mod.sensor_model("shaky", "paper").angle_noise == 1e-3
+    assert sensor_model("shaky", "paper").angle_noise == 1e-3
 
 
 def test_the_compiled_run_reports_its_loop_time_not_a_controller_time():
@@ -118,8 +118,8 @@ def test_the_compiled_run_reports_its_loop_time_not_a_controller_time():
 def test_the_compiled_loop_writes_the_controller_s_own_internals():
     from heli_control.controllers import make_controller
     from heli_control.loop_kernel import STATE_INTERNALS
-    from heli_sim.model import PRESETS
+    from heli_sim.presets import plant_params
 
-    c = make_controller("irlc", PRESETS["paper"])
+    c = make_controller("irlc", plant_params("paper"))
     c.kernel_state()[STATE_INTERNALS][:] = 7.0  # what closed_loop copies into each row is what internals() says
     assert np.all(c.internals() == 7.0)

@@ -338,13 +338,13 @@ def test_every_read_only_field_is_refused_by_set_params():
 
     from heli_control.controller_params import controller_specs
     from heli_control.irlc import READ_ONLY, ControllerConfigError, IRLCController, IRLCParams
-    from heli_sim.model import PRESETS
+    from heli_sim.presets import plant_params
 
     specs = {s.name: s for s in controller_specs()}
     assert {n for n in READ_ONLY} == {n for n,
                                       s in specs.items() if s.read_only and n in IRLCParams.__dataclass_fields__}
     p = IRLCParams()
-    ctrl = IRLCController(p, PRESETS["paper"])
+    ctrl = IRLCController(p, plant_params("paper"))
     other = {"critic_counts": (3, 4, 2, 2), "critic_half_ranges": (0.3, 0.281, 0.02, 0.02),
              "actor_counts": (3, 4, 2, 2, 2, 2), "actor_half_ranges": (0.3, 0.281, 0.5, 0.5, 0.5, 0.5),
              "width_c": 2.0, "width_a": 2.0, "cost": "quadratic", "critic_form": "printed", "use_critic": False,
@@ -365,10 +365,10 @@ def test_internal_labels_name_what_the_kernel_writes_under_them():
     from heli_control.irlc import INTERNAL_LABELS
     from heli_control.irlc_kernel import INTERNAL_LABELS as KERNEL_LABELS
     from heli_control.reference import SineReference
-    from heli_sim.model import PRESETS
+    from heli_sim.presets import plant_params
 
     assert INTERNAL_LABELS is KERNEL_LABELS
-    ctrl = make_controller("irlc", PRESETS["paper"])
+    ctrl = make_controller("irlc", plant_params("paper"))
     ref = SineReference()
     y = np.array([0.05, -0.03, 0.2, 0.1])
     ctrl.update(0.0, 0.0, y, ref(0.0))

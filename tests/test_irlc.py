@@ -9,9 +9,10 @@ from heli_control.controllers import make_controller, make_params
 from heli_control.experiment import Scenario, metrics, run
 from heli_control.irlc import ControllerConfigError, IRLCController, IRLCParams
 from heli_control.reference import Reference, SineReference
-from heli_sim.model import PRESETS, nominal_terms
+from heli_sim.model import nominal_terms
+from heli_sim.presets import plant_params
 
-PAPER = PRESETS["paper"]
+PAPER = plant_params("paper")
 
 
 def ref_at(xd=(0.0, 0.0), v=(0.0, 0.0), a=(0.0, 0.0)):
@@ -244,9 +245,9 @@ def test_a_non_finite_step_gives_0_volts_and_keeps_the_learned_state():
 
     from heli_control.controllers import make_controller
     from heli_control.reference import SineReference
-    from heli_sim.model import PRESETS
+    from heli_sim.presets import plant_params
 
-    ctrl = make_controller("irlc", PRESETS["paper"])
+    ctrl = make_controller("irlc", plant_params("paper"))
     ref = SineReference()
     y = np.array([0.02, -0.01, 0.1, 0.0])
     for k in range(50):

@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from heli_sim.model import CASE_UNCERTAINTY, PRESETS, Disturbance, TruePlant, f, make_plant, nominal_terms, rk4_step
+from heli_sim.model import CASE_UNCERTAINTY, Disturbance, TruePlant, f, nominal_terms, rk4_step
+from heli_sim.presets import make_plant, plant_params
 
-PAPER = PRESETS["paper"]
+PAPER = plant_params("paper")
 
 
 def test_eq1_eq2_known_answer_level_attitude():
@@ -59,7 +60,7 @@ def test_cases_and_presets():
     assert CASE_UNCERTAINTY == {1: -0.1, 2: -0.6}
     assert make_plant("paper", 1).uncertainty == -0.1
     assert make_plant("paper", 2).disturbance.amplitude == 2.0
-    aero2 = PRESETS["aero2"]
+    aero2 = plant_params("aero2")
     # Quanser's identified torque constants: Dt * K (Quanser's Aero 2 model).
     assert aero2.kpp == pytest.approx(5.374e-4, rel=1e-3)
     assert aero2.kyp == pytest.approx(-5.341e-4, rel=1e-3)
@@ -71,7 +72,7 @@ def test_cases_and_presets():
 
 def test_aero2_preset_is_quanser_structure():
     """Jp th'' = -Dp th' - Ksp th + Kpp Vp + Kpy Vy (no gravity term)."""
-    p = PRESETS["aero2"]
+    p = plant_params("aero2")
     x = [0.2, 0.0, 0.5, -0.1]
     xdot = f(0.0, x, [4.0, 1.0], TruePlant(p))
     assert xdot[2] == pytest.approx((-p.dp * 0.5 - p.ksp * 0.2 + p.kpp * 4 + p.kpy * 1) / p.jp)

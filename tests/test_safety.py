@@ -175,9 +175,10 @@ def test_arming_an_armed_driver_changes_nothing():
 
 
 def _b(lim=LIM, theta=0.0):
-    from heli_sim.model import PRESETS, nominal_terms
+    from heli_sim.model import nominal_terms
+    from heli_sim.presets import plant_params
 
-    return nominal_terms(np.array([theta, 0.0, 0.0, 0.0]), PRESETS[lim.brake_model])[1]
+    return nominal_terms(np.array([theta, 0.0, 0.0, 0.0]), plant_params(lim.brake_model))[1]
 
 
 def test_the_brake_decelerates_each_axis_by_gain_times_its_motion_beyond_the_deadband():

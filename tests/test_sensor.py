@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from heli_control.experiment import Scenario, chatter, metrics, run
-from heli_sim.sensor import ENCODER_COUNTS, SENSORS, Sensor, SensorModel, Tachometer, encoder_counts, sensor_model
+from heli_sim.presets import sensor_model
+from heli_sim.sensor import ENCODER_COUNTS, SENSORS, Sensor, SensorModel, Tachometer, encoder_counts
 
 Q = [2 * math.pi / c for c in ENCODER_COUNTS]  # rad per count: pitch, yaw
 

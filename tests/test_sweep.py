@@ -31,7 +31,7 @@ def _heli(args, cwd, **kw):
     ("uncertainty=-2:0:3", "axis uncertainty: uncertainty must be in [-0.95, 2], got -2.0"),
     ("lambda_a=abc", "axis lambda_a: lambda_a needs a number, got 'abc'"),
     ("no_such_thing=1,2", "no scenario value or IRLC parameter 'no_such_thing'"),
-    ("preset=paper,mars", "axis preset: preset must be one of paper, aero2, got 'mars'"),
+    ("preset=paper,mars", "axis preset: preset: 'mars' is neither a shipped preset (paper, aero2) nor a file"),
     ("uncertainty=0:1:x", "the number of points in '0:1:x' is not an integer"),
 ])
 def test_a_value_outside_its_range_is_refused_before_any_job_starts_naming_it(axis, says, tmp_path, capsys):

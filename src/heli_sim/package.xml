@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>heli_msgs_py</exec_depend>
   <exec_depend>heli_nodekit</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

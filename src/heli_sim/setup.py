@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "heli_sim"
@@ -9,8 +11,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/presets", sorted(glob("../../config/presets/*.yaml"))),  # heli_sim.presets
     ],
-    install_requires=["setuptools", "numpy", "numba", "heli_msgs_py", "heli_nodekit"],
+    install_requires=["setuptools", "numpy", "numba", "PyYAML", "heli_msgs_py", "heli_nodekit"],
     zip_safe=True,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",

@@ -275,7 +275,7 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
     ``sets`` override from t = 0 (a recorded change of an overridden parameter is not applied)."""
     from heli_control.controller_node import build_config
     from heli_control.controllers import controller_from_params
-    from heli_sim.model import PRESETS
+    from heli_sim.presets import plant_params
 
     from .from_messages import answered_steps, trajectory_from_bag
 
@@ -290,7 +290,7 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
     timeline = parameter_timeline(Path(bag))
     cfg = build_config(values)
     start = cfg.params
-    ctrl = controller_from_params(cfg.controller, cfg.params, PRESETS[cfg.preset])
+    ctrl = controller_from_params(cfg.controller, cfg.params, plant_params(cfg.preset))
     # the steps the controller answered (a step whose command the quantizer dropped is one it learned from)
     stamps, ys, recorded_u, refs = answered_steps(bag)
     t = stamps * 1e-9
@@ -309,7 +309,7 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
             values = rerun_values({**values, **change}, [], None)
             new = build_config(values)
             if new.controller != cfg.controller:
-                ctrl = controller_from_params(new.controller, new.params, PRESETS[new.preset])
+                ctrl = controller_from_params(new.controller, new.params, plant_params(new.preset))
             else:
                 ctrl.set_params(new.params)
             cfg = new

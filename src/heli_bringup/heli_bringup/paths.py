@@ -13,10 +13,11 @@ import os
 import time
 from pathlib import Path
 
+from heli_nodekit.share import share_candidates
+
 __all__ = ["config_dir", "runs_dir", "new_run_dir", "ConfigNotFound"]
 
 PACKAGE = "heli_bringup"
-_HERE = Path(__file__).resolve()
 
 
 class ConfigNotFound(FileNotFoundError):
@@ -28,22 +29,7 @@ def _candidates():
     if env:
         yield Path(env)
         return
-    checkout = _HERE.parents[3]  # <checkout>/src/heli_bringup/heli_bringup/paths.py
-    if (checkout / "src" / PACKAGE / "package.xml").is_file():
-        yield checkout / "config"
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            yield Path(get_package_share_directory(PACKAGE)) / "config"
-        except (PackageNotFoundError, LookupError, ValueError, OSError):  # not indexed, or no AMENT_PREFIX_PATH
-            pass
-    except ImportError:
-        pass
-    for parent in _HERE.parents:  # <prefix>/lib/pythonX.Y/site-packages/heli_bringup/paths.py
-        if parent.name in ("site-packages", "dist-packages"):
-            yield parent.parents[2] / "share" / PACKAGE / "config"
-            break
+    yield from share_candidates(PACKAGE, __file__, "config", "config")
 
 
 def config_dir() -> Path:

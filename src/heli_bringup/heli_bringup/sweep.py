@@ -39,6 +39,7 @@ from heli_control.quantizer import DELTA, U_MIN
 from heli_msgs_py.interface import NODE_NAMES
 from heli_nodekit.params import ParamSpec
 from heli_sim.model import VOLTAGE_LIMIT
+from heli_sim.presets import why_not
 
 from .tables import TIMINGS
 
@@ -61,7 +62,8 @@ SCENARIO_SPECS = {s.name: s for s in (
     ParamSpec("delta", DELTA, "quantizer delta of (6)", lo=1e-6, hi=0.999),
     ParamSpec("u_min", U_MIN, "quantizer dead zone u_min of (6), V", lo=1e-6, hi=100.0),
     ParamSpec("voltage_limit", VOLTAGE_LIMIT, "V before the quantizer", lo=1e-3, hi=math.inf),
-    ParamSpec("preset", "paper", "plant parameters", choices=("paper", "aero2")),
+    ParamSpec("preset", "paper", "plant parameters: paper, aero2 or a preset file (heli_sim.presets)",
+              validate=why_not),
     ParamSpec("case", 2, "Section IV case (its uncertainty unless 'uncertainty' is swept)", choices=(1, 2)),
     ParamSpec("duration", Scenario().duration, "plant seconds", lo=1.0, hi=600.0),
 )}

@@ -21,7 +21,7 @@ from heli_msgs_py.interface import (APPLIED, COMMAND, LOOP_READERS, LOOP_WRITER_
 from heli_msgs_py.stamps import BELIEVED, REPEAT, SWITCHED, Lateness, StampGate
 from heli_nodekit.loop_node import LoopNode
 from heli_nodekit.runner import main_for
-from heli_sim.model import PRESETS
+from heli_sim.presets import plant_params
 
 from .controller_params import controller_specs
 from .controllers import BASELINE_OVERRIDES, controller_from_params, internal_labels, make_params
@@ -105,7 +105,7 @@ class ControllerNode(LoopNode):
 
     def _apply(self, cfg: Config, new_instance: bool) -> None:
         if new_instance:
-            self.ctrl = controller_from_params(cfg.controller, cfg.params, PRESETS[cfg.preset])
+            self.ctrl = controller_from_params(cfg.controller, cfg.params, plant_params(cfg.preset))
             self.state_layout = ArrayLayout(internal_labels(cfg.controller))
             self._state = self.state_layout.make()
         else:

@@ -9,7 +9,7 @@ from dataclasses import fields
 
 from heli_nodekit.guard import expected_spec, loop_reader_spec
 from heli_nodekit.params import ParamSpec
-from heli_sim.model import PRESETS
+from heli_sim.presets import why_not
 
 from . import CONTROLLERS
 from .irlc_params import CHOICES, PARAM_DOCS, READ_ONLY, IRLCParams, param_range
@@ -22,7 +22,8 @@ def controller_specs() -> list[ParamSpec]:
     specs = [
         ParamSpec("controller", "irlc", "controller: irlc | annc | rlc | pd (switching resets learning)",
                   choices=CONTROLLERS),
-        ParamSpec("preset", "paper", "nominal model L(x), B(x) the controller uses", choices=tuple(PRESETS),
+        ParamSpec("preset", "paper", "nominal model L(x), B(x) the controller uses: paper, aero2 or a preset file's "
+                  "path (heli_sim.presets)", validate=why_not,
                   read_only=True),
         ParamSpec("reference_amplitude", (math.pi / 9, math.pi / 12), "x_d amplitude [pitch, yaw], rad",
                   lo=0.0, hi=1.0, length=2),

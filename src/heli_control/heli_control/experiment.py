@@ -13,16 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heli_sim.model import VOLTAGE_LIMIT, TruePlant, make_plant, rk4_step
-from heli_sim.sensor import ENCODER_COUNTS, Sensor, sensor_model
+from heli_sim.model import VOLTAGE_LIMIT, TruePlant, rk4_step
+from heli_sim.presets import make_plant, sensor_model
+from heli_sim.sensor import ENCODER_COUNTS, Sensor
 
 from .controllers import internal_labels, make_controller
 from .irlc import IRLCParams
 from .quantizer import DELTA, MODE, U_MIN, HysteresisQuantizer
 from .reference import SineReference
-
-#: Reference ramp-in (s) on the aero2 preset.
-AERO2_RAMP = 2.0
 
 __all__ = ["Scenario", "Trajectory", "run", "LOOPS", "python_only", "open_loop",
            "metrics", "chatter", "metric_windows", "window_tag",
@@ -65,12 +63,14 @@ class Scenario:
         return sensor_model(self.sensor, self.preset)
 
     def ref(self) -> SineReference:
-        """The reference: Section IV's on the paper preset; on aero2 with a 2 s ramp-in,
-        because the real Aero 2 torque constants cannot follow the paper's velocity step
-        at t = 0 within 24 V without overshooting the constraint (docs/algorithm.md)."""
+        """The reference: Section IV's with the preset's ramp-in (heli_sim.presets: none on the paper preset,
+        2 s on aero2, because the real Aero 2 torque constants cannot follow the paper's velocity step at t = 0
+        within 24 V without overshooting the constraint; docs/algorithm.md)."""
         if self.reference is not None:
             return self.reference
-        return SineReference(ramp=AERO2_RAMP if self.preset == "aero2" else 0.0)
+        from heli_sim.presets import load
+
+        return SineReference(ramp=load(self.preset).reference_ramp)
 
 
 @dataclass
@@ -306,12 +306,13 @@ def disturbance_bound(preset: str = "paper", uncertainty: float = -0.6, limit: f
     reference: with the state on x_d, the input the true plant (4) needs is
     ``u(t) = B(x_d)^-1 (x_d'' - (1+c) L(x_d) - D s(t))``, ``s = [sin t, cos t]`` after the onset; each axis
     ``|a_i(t) - D b_i(t)| <= limit`` for all t bounds D.  Computed on a time grid, not swept."""
-    from heli_sim.model import PRESETS, nominal_terms
+    from heli_sim.model import nominal_terms
+    from heli_sim.presets import plant_params
 
     from .reference import SineReference
 
     ref = reference or SineReference()
-    p = PRESETS[preset]
+    p = plant_params(preset)
     lo, hi = 0.0, math.inf
     for t in np.arange(onset + dt, duration + 1e-9, dt):
         r = ref(t)

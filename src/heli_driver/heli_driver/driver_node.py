@@ -36,7 +36,7 @@ from heli_nodekit.guard import expected_spec, loop_reader_spec
 from heli_nodekit.loop_node import LoopNode
 from heli_nodekit.params import ParamSpec
 from heli_nodekit.runner import StartupError, main_for
-from heli_sim.model import PRESETS
+from heli_sim.presets import why_not
 
 from . import safety
 from .board import BoardError, QuanserAero2Board
@@ -67,7 +67,7 @@ def driver_specs() -> list[ParamSpec]:
         ParamSpec("brake_deadband", d.brake_deadband, "motion the controlled stop leaves alone, rad/s", lo=0.0,
                   hi=1.0),
         ParamSpec("brake_model", d.brake_model, "the preset whose nominal B turns the braking deceleration into "
-                  "volts", choices=tuple(PRESETS)),
+                  "volts: paper, aero2 or a preset file's path", validate=why_not),
         ParamSpec("command_loss_trip", d.command_loss_trip, "trip (latched) when commands that were flowing since "
                   "arming stop for this long, s (0: never, the watchdog's 0 V holds until they resume; a graph split "
                   "across hosts, run --only, sets 0.2)", lo=0.0, hi=safety.MAX_COMMAND_LOSS),
@@ -93,6 +93,8 @@ def driver_specs() -> list[ParamSpec]:
         ParamSpec("wait_for_subscribers", 1, "publish once this many nodes subscribe to the measurements",
                   lo=0, hi=100, read_only=True),
         ParamSpec("emulated_case", 2, "emulated board: Section IV uncertainty case", choices=(1, 2), read_only=True),
+        ParamSpec("emulated_preset", "aero2", "emulated board: the plant's preset (aero2, paper or a preset file's "
+                  "path: a lab's identified rig)", validate=why_not, read_only=True),
         ParamSpec("emulated_fault", "", "emulated board: injected fault", choices=FAULTS, read_only=True),
         ParamSpec("emulated_fault_after", 0.0, "emulated board: fault starts this long after the amplifiers are "
                   "first enabled (armed), s", lo=0.0,
@@ -162,7 +164,7 @@ class DriverNode(LoopNode):
         make = EmulatedAero2Board if p["board"] == "emulated" else QuanserAero2Board
         emulation = {}
         if p["board"] == "emulated":
-            emulation = {"case": p["emulated_case"], "fault": p["emulated_fault"],
+            emulation = {"case": p["emulated_case"], "preset": p["emulated_preset"], "fault": p["emulated_fault"],
                          "fault_after": p["emulated_fault_after"], "trace": p["emulated_trace"] or None,
                          "disturbance_amplitude": None if p["emulated_disturbance"] < 0 else p["emulated_disturbance"],
                          "hand": p["emulated_hand"]}

@@ -64,7 +64,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from heli_sim.model import VOLTAGE_LIMIT, make_plant, rk4_step
+from heli_sim.model import VOLTAGE_LIMIT, rk4_step
+from heli_sim.presets import make_plant
 from heli_sim.sensor import SENSORS, Sensor, encoder_counts
 
 from .board import Aero2Board
@@ -181,8 +182,8 @@ class _TraceWriter:
 class EmulatedHIL:
     """An Aero 2 on the bench that exists only in this process (see the module docstring)."""
 
-    def __init__(self, case: int = 2, disturbance_amplitude: float | None = None, fault: str = "",
-                 fault_after: float = 0.0, trace: str | None = None, record_calls: bool = False,
+    def __init__(self, case: int = 2, disturbance_amplitude: float | None = None, preset: str = "aero2",
+                 fault: str = "", fault_after: float = 0.0, trace: str | None = None, record_calls: bool = False,
                  clock=time.monotonic, clear_restores: bool = True, reads_blocked: bool = False,
                  led_expiry_refused: bool = False, watchdog: str = "full", left_expired: bool = False,
                  wiring: str = "correct", hand: str = ""):
@@ -201,7 +202,7 @@ class EmulatedHIL:
         self.violations: list[str] = []  # calls the driver must never make (module docstring)
         self._reading = 0  # threads inside task_read
         self._before_expiry: tuple[np.ndarray, np.ndarray] | None = None  # outputs an expiry replaced
-        self.plant = make_plant("aero2", case, disturbance_amplitude)
+        self.plant = make_plant(preset, case, disturbance_amplitude)  # a lab's identified rig, or Quanser's numbers
         self.fault, self.fault_after = fault, fault_after
         self._clock = clock
         self._trace = _TraceWriter(trace) if trace else None

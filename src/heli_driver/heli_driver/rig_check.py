@@ -32,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from heli_sim.model import PRESETS, nominal_terms
+from heli_sim.model import nominal_terms
+from heli_sim.presets import plant_params
 
 from .board import LED, Aero2Board, BoardError
 from .hil_facts import ENCODER_COUNTS
@@ -322,7 +323,7 @@ class RigCheck:
         # displacement is the pulse's own
         drift = (s.position - first.position) / max(time.monotonic() - t_first, 1e-3)
         start = s.position.copy()
-        _L, B = nominal_terms(np.array([start[0], 0.0, 0.0, 0.0]), PRESETS["aero2"])
+        _L, B = nominal_terms(np.array([start[0], 0.0, 0.0, 0.0]), plant_params("aero2"))
         axis = motor  # front rotor -> pitch, rear -> yaw: the diagonal of B(x) the controller relies on
         predicted = math.copysign(1.0, B[axis, motor])
         b.write(np.zeros(2))

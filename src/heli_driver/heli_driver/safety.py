@@ -31,7 +31,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from heli_sim.model import PRESETS, VOLTAGE_LIMIT, nominal_terms_scalar
+from heli_sim.model import VOLTAGE_LIMIT, nominal_terms_scalar
+from heli_sim.presets import plant_params, why_not
 
 __all__ = ["SafetyLimits", "SafetyState", "Output", "clamp", "command_fresh", "trip_reason", "step", "arm",
            "reset", "latch", "overdue", "brake", "MAX_VOLTAGE", "MAX_COMMAND_TIMEOUT", "MAX_COMMAND_LOSS",
@@ -74,8 +75,9 @@ class SafetyLimits:
         if not (self.brake_gain > 0.0 and self.brake_deadband >= 0.0):
             raise ValueError(f"brake_gain must be > 0 and brake_deadband >= 0, got {self.brake_gain}, "
                              f"{self.brake_deadband}")
-        if self.brake_model not in PRESETS:
-            raise ValueError(f"brake_model must be one of {', '.join(PRESETS)}, got {self.brake_model!r}")
+        why = why_not(self.brake_model)
+        if why:
+            raise ValueError(f"brake_model: {why}")
         return self
 
 
@@ -129,7 +131,7 @@ def brake(position, velocity, limits: SafetyLimits) -> np.ndarray:
     g, db = limits.brake_gain, limits.brake_deadband
     a0 = -g * math.copysign(max(abs(v0) - db, 0.0), v0)
     a1 = -g * math.copysign(max(abs(v1) - db, 0.0), v1)
-    _l0, _l1, b00, b01, b10, b11 = nominal_terms_scalar(th, v0, v1, PRESETS[limits.brake_model])
+    _l0, _l1, b00, b01, b10, b11 = nominal_terms_scalar(th, v0, v1, plant_params(limits.brake_model))
     det = b00 * b11 - b01 * b10
     u = np.array(((b11 * a0 - b01 * a1) / det, (-b10 * a0 + b00 * a1) / det))
     peak = float(np.max(np.abs(u)))

@@ -22,7 +22,6 @@ import numpy as np
 __all__ = [
     "VOLTAGE_LIMIT",
     "PlantParams",
-    "PRESETS",
     "CASE_UNCERTAINTY",
     "Disturbance",
     "TruePlant",
@@ -30,7 +29,6 @@ __all__ = [
     "nominal_terms_scalar",
     "f",
     "rk4_step",
-    "make_plant",
 ]
 
 
@@ -67,26 +65,6 @@ class PlantParams:
         """The nominal model as heli_sim.plant_kernel's packed vector (no uncertainty, no disturbance)."""
         return _kernel().pack_params(self)
 
-
-_QUANSER_DT = 0.16743  # m, thrust displacement used with the identified gains
-
-PRESETS: dict[str, PlantParams] = {
-    # Section IV as printed (docs/algorithm.md, "Plant presets").
-    "paper": PlantParams(
-        name="paper", jp=0.0232, jy=0.0238, m=1.07, l_cm=0.0071, g=0.98,
-        dp=0.0071, dy=0.022, ksp=0.0,
-        kpp=0.0011, kpy=0.0022, kyp=-0.0027, kyy=0.0022,
-    ),
-    # Quanser's identified Aero 2 model (Quanser's Aero 2 lab guide / user manual):
-    # Jp th'' + Dp th' + Ksp th = Dt (Kpp Vp + Kpy Vy), Jy ps'' + Dy ps' = Dt (Kyp Vp + Kyy Vy).
-    # It has no gravity or centrifugal terms, hence l_cm = 0.
-    "aero2": PlantParams(
-        name="aero2", jp=0.0232, jy=0.0238, m=1.07, l_cm=0.0, g=9.81,
-        dp=0.00199, dy=0.00192, ksp=0.00744,
-        kpp=_QUANSER_DT * 0.00321, kpy=_QUANSER_DT * 0.00137,
-        kyp=_QUANSER_DT * -0.00319, kyy=_QUANSER_DT * 0.00610,
-    ),
-}
 
 #: ``c`` in ``dL = c * L`` for the paper's two cases (Section IV-A, IV-B).
 CASE_UNCERTAINTY: dict[int, float] = {1: -0.1, 2: -0.6}
@@ -156,31 +134,3 @@ def rk4_step(t: float, x, u, h: float, plant: TruePlant) -> np.ndarray:
     heli_sim.plant_kernel.rk4 (compiled: the one home of the equations)."""
     return np.array(_kernel().rk4(t, float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(u[0]), float(u[1]),
                                   h, plant.packed))
-
-
-def make_plant(preset: str = "paper", case: int = 2, disturbance_amplitude: float | None = None,
-               disturbance_onset: float = 10.0, uncertainty: float | None = None,
-               disturbance_end: float = math.inf) -> TruePlant:
-    """The Section IV plant for ``case`` (1 or 2) on a parameter preset; ``uncertainty`` (c in
-    ``dL = c L``) replaces the case's when given (a sweep's).
-
-    ``disturbance_amplitude`` defaults to the paper's 2 rad/s^2 on the paper
-    preset and to :data:`AERO2_DISTURBANCE` on the aero2 preset, whose real
-    torque constants cannot reject 2 rad/s^2 within 24 V (docs/algorithm.md).
-    """
-    if preset not in PRESETS:
-        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
-    if case not in CASE_UNCERTAINTY:
-        raise ValueError(f"case must be one of {sorted(CASE_UNCERTAINTY)}, got {case!r}")
-    if disturbance_amplitude is None:
-        disturbance_amplitude = 2.0 if preset == "paper" else AERO2_DISTURBANCE
-    return TruePlant(
-        params=PRESETS[preset],
-        uncertainty=CASE_UNCERTAINTY[case] if uncertainty is None else uncertainty,
-        disturbance=Disturbance(amplitude=disturbance_amplitude, onset=disturbance_onset, end=disturbance_end),
-    )
-
-
-#: Disturbance amplitude (rad/s^2) used with the aero2 preset by default.
-AERO2_DISTURBANCE = 0.2
-

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ENCODER_COUNTS", "SensorModel", "SENSORS", "Sensor", "Tachometer", "encoder_counts", "sensor_model"]
+__all__ = ["ENCODER_COUNTS", "SensorModel", "SENSORS", "Sensor", "Tachometer", "encoder_counts"]
 
 #: Counts per revolution of the Aero 2's pitch and yaw encoders (UM p.7: 720 and 1024 lines, 4X).
 ENCODER_COUNTS = (2880, 4096)
@@ -55,16 +55,6 @@ SENSORS: dict[str, SensorModel] = {
     "ideal": SensorModel("ideal"),
     "aero2": SensorModel("aero2", counts_per_rev=ENCODER_COUNTS, tachometer=True),
 }
-
-
-def sensor_model(name: str | None, preset: str) -> SensorModel:
-    """The sensor ``name`` (a key of :data:`SENSORS`); ``None`` or "": the preset's -- the exact state on
-    the paper preset (the paper's assumption), the rig's encoders and tachometer on the aero2 preset."""
-    if not name:
-        name = "aero2" if preset == "aero2" else "ideal"
-    if name not in SENSORS:
-        raise ValueError(f"sensor must be one of {sorted(SENSORS)}, got {name!r}")
-    return SENSORS[name]
 
 
 class Tachometer:

@@ -43,8 +43,9 @@ from heli_nodekit.loop_node import LoopNode
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import main_for
 
-from .model import CASE_UNCERTAINTY, PRESETS, VOLTAGE_LIMIT, make_plant, rk4_step
-from .sensor import SENSORS, Sensor, sensor_model
+from .model import CASE_UNCERTAINTY, VOLTAGE_LIMIT, rk4_step
+from .presets import make_plant, sensor_model, why_not
+from .sensor import SENSORS, Sensor
 
 __all__ = ["SimNode", "sim_specs", "main"]
 
@@ -54,7 +55,8 @@ def sim_specs() -> list[ParamSpec]:
         ParamSpec("rate_hz", 500.0, "plant step rate, Hz (step T = 1/rate_hz)", lo=1.0, hi=10000.0, read_only=True),
         ParamSpec("case", 2, "Section IV case: 1 (dL = -0.1 L) or 2 (dL = -0.6 L)",
                   choices=tuple(CASE_UNCERTAINTY), read_only=True),
-        ParamSpec("preset", "paper", "plant parameter preset", choices=tuple(PRESETS), read_only=True),
+        ParamSpec("preset", "paper", "plant parameter preset: paper, aero2 or a preset file's path (heli_sim.presets)",
+                  validate=why_not, read_only=True),
         ParamSpec("sensor", "", "what the measurement is: ideal (the exact state) or aero2 (the rig's encoders and "
                   "software tachometer, heli_sim.sensor); empty: the preset's", choices=("", *SENSORS),
                   read_only=True),

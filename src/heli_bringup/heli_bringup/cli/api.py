@@ -38,6 +38,19 @@ def duration(text: str) -> float:
     return _checked(text, "duration", lambda v: 0.0 < v <= 3600.0, "in (0, 3600] s")
 
 
+def preset(text: str) -> str:
+    """A plant preset: a shipped name (paper, aero2) as it is, a file as its absolute path (the nodes of a run
+    start elsewhere), checked whole (heli_sim.presets)."""
+    from pathlib import Path
+
+    from heli_sim.presets import SHIPPED, why_not
+
+    why = why_not(text)
+    if why:
+        raise argparse.ArgumentTypeError(why)
+    return text if text in SHIPPED else str(Path(text).expanduser().resolve())
+
+
 def armed_duration(text: str) -> float:
     return _checked(text, "duration", lambda v: 0.0 <= v <= 1e6, "in [0, 1e6] s (0: until stopped)")
 

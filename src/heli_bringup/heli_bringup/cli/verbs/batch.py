@@ -8,10 +8,10 @@ from pathlib import Path
 from heli_control import CONTROLLERS
 from heli_control.experiment import LOOPS
 from heli_nodekit.exit_codes import Exit
-from heli_sim.model import PRESETS, VOLTAGE_LIMIT
+from heli_sim.model import VOLTAGE_LIMIT
 from heli_sim.sensor import SENSORS
 
-from ..api import add_report_options, duration, voltage
+from ..api import add_report_options, duration, preset, voltage
 
 NAME = "batch"
 HELP = "batch reproduction of the paper's Section IV (no ROS)"
@@ -22,7 +22,8 @@ def add_arguments(b) -> None:
     b.add_argument("--controller", choices=(*CONTROLLERS, "all"), default="all", help="controller(s) to run")
     b.add_argument("--duration", type=duration, default=30.0, help="simulated seconds")
     b.add_argument("--voltage-limit", type=voltage, default=VOLTAGE_LIMIT, help="V before the quantizer; inf for none")
-    b.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="plant parameters")
+    b.add_argument("--preset", type=preset, default="paper", metavar="NAME|FILE",
+                   help="plant parameters: paper, aero2 or a preset file (config/presets/*.yaml shows the form)")
     b.add_argument("--sensor", choices=tuple(SENSORS), default=None,
                    help="what the controller measures: ideal (the exact state) or aero2 (the rig's encoders and "
                         "software tachometer); default: the preset's (paper: ideal, aero2: aero2)")

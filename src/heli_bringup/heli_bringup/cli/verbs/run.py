@@ -10,7 +10,7 @@ from heli_nodekit.exit_codes import Exit
 
 from ...graphs import GRAPHS, HOLD_SETS, RECORDER
 from ..api import (add_domain, add_live, add_network, add_report_options, armed_duration, duration, live_line,
-                   node_list, seconds, sub_parser)
+                   node_list, preset, seconds, sub_parser)
 from .report import report_bags
 
 NAME = "run"
@@ -36,6 +36,10 @@ def _common(p, nodes: str) -> None:
     p.add_argument("--case", type=int, choices=(1, 2), default=2,
                    help="uncertainty case of the plant (hardware: of the emulated board)")
     p.add_argument("--controller", choices=CONTROLLERS, default="irlc", help="controller")
+    p.add_argument("--preset", type=preset, metavar="NAME|FILE",
+                   help="the machine: paper, aero2 or a preset file -- the plant's (sim; hardware: the emulated "
+                        "board's), the controller's nominal model and the reference's ramp-in, as batch --preset "
+                        "(default: the config files')")
     p.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
     p.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
                    help=f"parameter overrides, e.g. heli_controller.k1=[12.0,12.0] (nodes: {nodes})")
@@ -92,6 +96,12 @@ def options(args, record: str | None):
 
     hardware = args.target == "hardware"
     sets = list(args.sets)
+    if args.preset:  # before the user's own --set, which may override it
+        from heli_sim.presets import load
+
+        plant = ("heli_driver.emulated_preset" if args.emulated else None) if hardware else "heli_sim.preset"
+        sets = [*(f"{node}={args.preset}" for node in (plant, "heli_controller.preset") if node),
+                f"heli_controller.reference_ramp={load(args.preset).reference_ramp!r}", *sets]  # as batch --preset
     if hardware and args.hold:  # the first arming on a new rig: before the user's own --set, which may override it
         sets = [*HOLD_SETS, *sets]
     return RunOptions(case=args.case, controller=args.controller, duration=args.duration,
