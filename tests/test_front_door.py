@@ -47,7 +47,7 @@ def _values(tmp: Path) -> dict[str, str]:
     bag.mkdir(exist_ok=True)
     preset = tmp / "rig.yaml"
     preset.write_text((ROOT / "config" / "presets" / "aero2.yaml").read_text())
-    return {"PRESET.yaml": str(preset),
+    return {"PRESET.yaml": str(preset), "my_rig.yaml": str(preset),
         "DIR": str(tmp / "dir"), "BAG": str(bag), "HW_BAG": str(bag), "SIM_BAG": str(bag), "FILE": str(tmp / "f.json"),
         "SWEEP.yaml": str(sweep), "S": "5", "N": "2", "R": "2.0", "T": "/heli/joint_states", "C": "pd",
         "A:B": "5:10", "PORT": "8766", "NODE": "heli_controller", "NAME": "k1", "VALUE": "[12.0,12.0]",

@@ -299,7 +299,12 @@ def test_a_node_that_stops_answering_is_left_out_of_the_parameters_until_it_answ
             time.sleep(0.2)
         quant.proc.send_signal(signal.SIGSTOP)
         live.wait_for("heli_quantizer did not answer", timeout=30)
-        assert names("stopped") == {"heli_controller"}
+        # an answer the quantizer sent just before it stopped may still arrive once after the timeout (a loaded
+        # host: CI failed on it twice) and put it back until the next refresh times out: left out within 30 s
+        end = time.monotonic() + 30
+        while names(f"s{time.monotonic()}") != {"heli_controller"}:
+            assert time.monotonic() < end
+            time.sleep(0.2)
         c.send("setParameters", parameters=[{"name": "heli_controller.k2", "value": [5.0, 5.0]}], id="set")
         c.pump(lambda: c.reply("parameterValues", "set") is not None)  # the others still answer
         assert c.reply("parameterValues", "set")["parameters"][0]["value"] == [5.0, 5.0]

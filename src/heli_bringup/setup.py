@@ -16,7 +16,8 @@ setup(
         # colcon: a hook (listed in colcon.pkg) that puts lib/heli_bringup, where heli lands, on PATH
         ("share/" + package_name + "/hook", ["hook/heli_path.dsv", "hook/heli_path.sh"]),
     ],
-    install_requires=["setuptools", "numpy", "numba", "PyYAML", "scipy", "websockets", "distributed", "heli_msgs_py",
+    install_requires=["setuptools", "numpy", "numba", "matplotlib", "PyYAML", "scipy", "websockets", "distributed",
+                      "heli_msgs_py",
                       "heli_sim", "heli_control", "heli_driver", "heli_nodekit", "heli_bag", "heli_foxglove"],
     zip_safe=True,
     maintainer="heli_irlc maintainers",

@@ -13,7 +13,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/presets", sorted(glob("../../config/presets/*.yaml"))),  # heli_sim.presets
     ],
-    install_requires=["setuptools", "numpy", "numba", "PyYAML", "heli_msgs_py", "heli_nodekit"],
+    install_requires=["setuptools", "numpy", "numba", "scipy", "PyYAML", "heli_msgs_py", "heli_nodekit"],
     zip_safe=True,
     maintainer="heli_irlc maintainers",
     maintainer_email="heli-lab@example.org",

@@ -106,6 +106,23 @@ def answered_steps(bag) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, n
             np.array([cmd[s] for s in stamps]).reshape(n, 2), ref)
 
 
+def applied_steps(bag) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every measured step and the voltage the plant held over it: ``(t s, measurements, H)``, H the quantized
+    command answering the step, or where none did (dropped on a loaded host, or recorded lost) the previous one,
+    as a plant holds it (heli identify: the plant's input at every step; a command that came late is taken as
+    applied on its own step, the driver's stale count says how often that was wrong)."""
+    try:
+        js, _ref, _cmd, quant, _state, _labels = _by_stamp(messages_from_bag(bag))
+    except InvalidMessage as e:
+        raise BagError(f"a recorded loop message is not one this graph writes: {e}") from None
+    stamps = sorted(js)
+    h, last = np.zeros((len(stamps), 2)), np.zeros(2)
+    for i, s in enumerate(stamps):
+        last = quant.get(s, last)
+        h[i] = last
+    return np.array(stamps, dtype=float) * 1e-9, np.array([js[s] for s in stamps]).reshape(len(stamps), 4), h
+
+
 def loop_stamps(bag) -> dict[str, np.ndarray]:
     """The stamps each loop topic of a bag carries (ns, sorted), by TOPICS key: who answered which step."""
     try:

@@ -76,7 +76,7 @@ def closed_loop(T, x0, reference, P, sensor, delay, tach0, tach1, quantizer, qa,
         y = Y[max(k - delay, 0)]
         dt = T if k else 0.0
         if pd:
-            u0, u1 = pd_law(y, xd, xd_dot, xd_ddot, gains, vlim, irlc[0], pd_out)
+            u0, u1 = pd_law(t, y, xd, xd_dot, xd_ddot, gains, vlim, irlc[0], pd_out)
             INT[k] = pd_out
         else:
             u0, u1, ok = irlc_update(y, dt, xd, xd_dot, xd_ddot, *irlc)

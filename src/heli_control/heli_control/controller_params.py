@@ -9,10 +9,14 @@ from dataclasses import fields
 
 from heli_nodekit.guard import expected_spec, loop_reader_spec
 from heli_nodekit.params import ParamSpec
+from heli_sim.model import VOLTAGE_LIMIT
 from heli_sim.presets import why_not
 
 from . import CONTROLLERS
 from .irlc_params import CHOICES, PARAM_DOCS, READ_ONLY, IRLCParams, param_range
+from .pd import PDParams
+
+PD = PDParams()
 
 __all__ = ["controller_specs"]
 
@@ -47,6 +51,11 @@ def controller_specs() -> list[ParamSpec]:
         ParamSpec("measurement_limits", (math.pi, math.pi, 50.0, 50.0), "measurements beyond these are rejected "
                   "(out_of_range) before anything else: |pitch|, |yaw| (rad), |pitch rate|, |yaw rate| (rad/s)",
                   lo=0.01, hi=1e3, length=4),
+        ParamSpec("excitation_amplitude", PD.excitation_amplitude, "pd: the identification signal's amplitude on "
+                  "each rotor, V (0: none; heli run --excite; heli_control.loop_kernel.multisine)", lo=0.0,
+                  hi=VOLTAGE_LIMIT),
+        ParamSpec("excitation_band", PD.excitation_band, "pd: the identification signal's band [low, high], Hz",
+                  lo=1e-3, hi=100.0, length=2),
     ]
     defaults = IRLCParams()
     for f in fields(IRLCParams):

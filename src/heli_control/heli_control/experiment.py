@@ -188,10 +188,10 @@ def _run_compiled(controller, scenario, plant, ctrl, quant, sensor) -> Trajector
     pd = controller == "pd"
     if pd:
         p = ctrl.params
-        gains, vlim, irlc = np.array((*p.k1, *p.k2), dtype=np.float64), float(p.voltage_limit), \
+        gains, vlim, irlc = p.packed(), float(p.voltage_limit), \
             _irlc_placeholder(plant.params.packed, internals.shape[1])
     else:
-        gains, vlim, irlc = np.zeros(4), 0.0, ctrl.kernel_state()
+        gains, vlim, irlc = np.zeros(7), 0.0, ctrl.kernel_state()
     start = time.perf_counter()
     steps, status, nonfinite = closed_loop(
         scenario.period, np.array(scenario.x0, dtype=np.float64),

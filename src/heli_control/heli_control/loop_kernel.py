@@ -14,7 +14,8 @@ from heli_sim.plant_kernel import nominal
 
 from .irlc_kernel import ANGLE_BANDWIDTH, MODEL_AID, VELOCITY_TAU, irlc_step
 
-__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step", "irlc_update", "STATE_INTERNALS", "pd_law"]
+__all__ = ["sine_reference", "FILTER_FIELDS", "filter_step", "irlc_update", "STATE_INTERNALS", "multisine",
+           "MULTISINE_COMPONENTS", "pd_law"]
 
 _F = float64
 _V = float64[:]
@@ -72,11 +73,36 @@ def filter_step(y, dt, angle_bandwidth, velocity_tau, aided, acc0, acc1, S, out)
     return True
 
 
-@njit(types.UniTuple(_F, 2)(_V, _V, _V, _V, _V, _F, _V, _V), fastmath=False, cache=True)
-def pd_law(y, xd, xd_dot, xd_ddot, gains, voltage_limit, P, out):
+#: Components of each rotor's multisine (:func:`multisine`).
+MULTISINE_COMPONENTS = 8
+
+
+@njit(_F(_F, _F, _F, _F, types.int64), fastmath=False, cache=True)
+def multisine(t, amplitude, f_lo, f_hi, channel):
+    """The identification signal added to rotor ``channel``'s command (V): :data:`MULTISINE_COMPONENTS` sines at
+    frequencies spaced logarithmically over [f_lo, f_hi] Hz, the two rotors taking alternate frequencies of one
+    grid (so their signals are uncorrelated and both columns of B are seen), Schroeder's phases (a low crest
+    factor), the sum scaled to an RMS of amplitude / 2 and clipped to +-amplitude.  A function of time only: the
+    graph and the batch loop add the same volts at the same stamp."""
+    if amplitude <= 0.0:
+        return 0.0
+    n = 2 * MULTISINE_COMPONENTS
+    a = amplitude * 0.5 * math.sqrt(2.0 / MULTISINE_COMPONENTS)  # RMS of the sum: amplitude / 2
+    s = 0.0
+    for k in range(MULTISINE_COMPONENTS):
+        i = 2 * k + channel
+        f = f_lo * (f_hi / f_lo) ** (i / (n - 1))
+        s += a * math.sin(2.0 * math.pi * f * t - math.pi * k * (k - 1) / MULTISINE_COMPONENTS)
+    return min(max(s, -amplitude), amplitude)
+
+
+@njit(types.UniTuple(_F, 2)(_F, _V, _V, _V, _V, _V, _F, _V, _V), fastmath=False, cache=True)
+def pd_law(t, y, xd, xd_dot, xd_ddot, gains, voltage_limit, P, out):
     """The PD baseline (heli_control.pd): ``u = B^-1 (-L + alpha_1_dot - z1 - K2 z2)``, the certainty-equivalent
-    backstepping law, scaled as a vector into ``voltage_limit``; ``gains`` = (k1 pitch, k1 yaw, k2 pitch, k2 yaw),
-    ``P`` the nominal model (heli_sim.plant_kernel); ``out`` gets z1, z2 and whether it saturated."""
+    backstepping law, plus the identification signal (:func:`multisine`, for ``heli run --excite``), scaled as a
+    vector into ``voltage_limit``; ``gains`` = (k1 pitch, k1 yaw, k2 pitch, k2 yaw, excitation amplitude V, its
+    band's low and high end Hz), ``P`` the nominal model (heli_sim.plant_kernel); ``out`` gets z1, z2 and whether
+    it saturated."""
     k10, k11, k20, k21 = gains[0], gains[1], gains[2], gains[3]
     th, ph, thd, phd = y[0], y[1], y[2], y[3]
     z10, z11 = th - xd[0], ph - xd[1]
@@ -89,6 +115,9 @@ def pd_law(y, xd, xd_dot, xd_ddot, gains, voltage_limit, P, out):
     r1 = -l1 + a1 - z11 - k21 * z21
     det = b00 * b11 - b01 * b10
     u0, u1 = (b11 * r0 - b01 * r1) / det, (-b10 * r0 + b00 * r1) / det
+    if gains[4] > 0.0:
+        u0 += multisine(t, gains[4], gains[5], gains[6], 0)
+        u1 += multisine(t, gains[4], gains[5], gains[6], 1)
     peak = max(abs(u0), abs(u1))
     saturated = peak > voltage_limit
     if saturated:

@@ -8,13 +8,14 @@ law on ``z1`` with gravity/damping compensation and feed-forward of ``xd_ddot``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from heli_sim.model import VOLTAGE_LIMIT, PlantParams
 
-from .irlc import ControllerConfigError
+from .irlc_params import ControllerConfigError
 from .reference import Reference
 
 __all__ = ["PDParams", "PDController"]
@@ -25,6 +26,9 @@ class PDParams:
     k1: tuple[float, float] = (10.0, 10.0)
     k2: tuple[float, float] = (8.0, 8.0)
     voltage_limit: float = VOLTAGE_LIMIT
+    # the identification run's signal on each rotor (heli_control.loop_kernel.multisine; 0 V: none)
+    excitation_amplitude: float = 0.0
+    excitation_band: tuple[float, float] = (0.05, 2.0)  # Hz
 
     def validate(self) -> "PDParams":
         for name in ("k1", "k2"):
@@ -33,7 +37,18 @@ class PDParams:
                 raise ControllerConfigError(f"{name} must be 2 values in (0, 10000], got {v!r}")
         if not self.voltage_limit > 0.0:
             raise ControllerConfigError(f"voltage_limit must be in (0, inf], got {self.voltage_limit!r}")
+        if not 0.0 <= self.excitation_amplitude <= VOLTAGE_LIMIT:
+            raise ControllerConfigError(f"excitation_amplitude must be in [0, {VOLTAGE_LIMIT:g}] V, got "
+                                        f"{self.excitation_amplitude!r}")
+        lo, hi = (tuple(self.excitation_band) + (math.nan, math.nan))[:2]
+        if len(self.excitation_band) != 2 or not 0.0 < lo < hi <= 100.0:
+            raise ControllerConfigError(f"excitation_band must be [low, high] Hz with 0 < low < high <= 100, got "
+                                        f"{self.excitation_band!r}")
         return self
+
+    def packed(self) -> np.ndarray:
+        """heli_control.loop_kernel.pd_law's ``gains``: k1, k2, the excitation's amplitude and band."""
+        return np.array((*self.k1, *self.k2, self.excitation_amplitude, *self.excitation_band), dtype=np.float64)
 
 
 LABELS = ("z1_pitch", "z1_yaw", "z2_pitch", "z2_yaw", "saturated")
@@ -61,9 +76,8 @@ class PDController:
         from .loop_kernel import pd_law
 
         p = self.params
-        gains = np.array((p.k1[0], p.k1[1], p.k2[0], p.k2[1]))
         internals = np.empty(len(LABELS))
-        u0, u1 = pd_law(np.asarray(y, dtype=np.float64), ref.xd, ref.xd_dot, ref.xd_ddot, gains, p.voltage_limit,
-                        self.plant.packed, internals)
+        u0, u1 = pd_law(float(t), np.asarray(y, dtype=np.float64), ref.xd, ref.xd_dot, ref.xd_ddot, p.packed(),
+                        p.voltage_limit, self.plant.packed, internals)
         self._internals = internals
         return np.array([u0, u1])

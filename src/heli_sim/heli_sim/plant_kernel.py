@@ -15,8 +15,8 @@ import math
 import numpy as np
 from numba import float64, njit, types
 
-__all__ = ["PLANT_FIELDS", "pack_params", "pack_plant", "terms", "nominal", "accel", "rk4", "TACH_FIELDS",
-           "tach_update"]
+__all__ = ["PLANT_FIELDS", "pack_params", "pack_plant", "terms", "nominal", "accel", "rk4", "segments",
+           "TACH_FIELDS", "tach_update"]
 
 #: The packed plant vector: PlantParams' numbers, k = 1 + c of dL = c L, and the disturbance (49).
 PLANT_FIELDS = ("jp", "jy", "m", "l_cm", "g", "dp", "dy", "ksp", "kpp", "kpy", "kyp", "kyy", "k",
@@ -92,6 +92,20 @@ def rk4(t, th, ph, thd, phd, vp, vy, h, P):
             ph + w * (phd + 2.0 * phd2 + 2.0 * phd3 + phd4),
             thd + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
             phd + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
+
+
+@njit(cache=True)
+def segments(DT, X0, H, starts, P, out):
+    """The plant simulated from each initial state ``X0[i]`` at sample ``starts[i]`` with the recorded inputs
+    ``H[k]`` held over each step of length ``DT[k]`` (to the next sample; ZOH, no disturbance: what
+    heli_sim.identify fits): ``out[i, j]`` the angles (pitch, yaw) ``j`` samples after the start."""
+    for i in range(X0.shape[0]):
+        th, ph, thd, phd = X0[i, 0], X0[i, 1], X0[i, 2], X0[i, 3]
+        for j in range(out.shape[1]):
+            out[i, j, 0], out[i, j, 1] = th, ph
+            k = starts[i] + j
+            if j + 1 < out.shape[1]:
+                th, ph, thd, phd = rk4(0.0, th, ph, thd, phd, H[k, 0], H[k, 1], DT[k], P)
 
 
 #: A tachometer's state (heli_sim.sensor.Tachometer; one row per encoder in the batch loop).

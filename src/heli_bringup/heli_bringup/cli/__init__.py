@@ -3,6 +3,7 @@
     heli demo                      case 2 IRLC through the graph (lockstep), recorded; metrics and figures
     heli batch [options]           batch reproduction of Section IV (no ROS)
     heli run sim|hardware ...      the simulated graph, or the Aero 2 graph (--emulated: the emulated board)
+    heli identify BAG --out FILE   a preset file of the rig from an identification run (run --excite)
     heli report | rerun | replay BAG, heli bag info | recover BAG
     heli bench [--quick] [--json FILE]   the performance targets (instead: --soak MINUTES, or --faults: stalls)
     heli param list|get|set|dump NODE ...; heli arm | disarm | reset | zero-encoders
@@ -26,8 +27,8 @@ from .api import build_parser, refuse_unknown
 __all__ = ["main", "parser", "verb_modules", "VERB_MODULES", "DRIVER_VERBS"]
 
 #: The verbs' modules (``verbs/``), in --help order; a module is named after its verb, but for ``driver``.
-VERB_MODULES = ("demo", "batch", "sweep", "run", "report", "rerun", "replay", "bag", "bench", "param", "status",
-                "rig", "nodes", "limit", "driver")
+VERB_MODULES = ("demo", "batch", "sweep", "run", "identify", "report", "rerun", "replay", "bag", "bench", "param",
+                "status", "rig", "nodes", "limit", "driver")
 #: The verbs of the ``driver`` module (its NAMES; tests/test_front_door.py holds the two equal).
 DRIVER_VERBS = ("arm", "disarm", "reset", "zero-encoders")
 

@@ -51,6 +51,10 @@ def preset(text: str) -> str:
     return text if text in SHIPPED else str(Path(text).expanduser().resolve())
 
 
+def excitation(text: str) -> float:
+    return _checked(text, "excitation", lambda v: 0.0 < v <= 12.0, "in (0, 12] V")
+
+
 def armed_duration(text: str) -> float:
     return _checked(text, "duration", lambda v: 0.0 <= v <= 1e6, "in [0, 1e6] s (0: until stopped)")
 

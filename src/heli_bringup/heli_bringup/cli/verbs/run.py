@@ -10,7 +10,7 @@ from heli_nodekit.exit_codes import Exit
 
 from ...graphs import GRAPHS, HOLD_SETS, RECORDER
 from ..api import (add_domain, add_live, add_network, add_report_options, armed_duration, duration, live_line,
-                   node_list, preset, seconds, sub_parser)
+                   excitation, node_list, preset, seconds, sub_parser)
 from .report import report_bags
 
 NAME = "run"
@@ -40,6 +40,10 @@ def _common(p, nodes: str) -> None:
                    help="the machine: paper, aero2 or a preset file -- the plant's (sim; hardware: the emulated "
                         "board's), the controller's nominal model and the reference's ramp-in, as batch --preset "
                         "(default: the config files')")
+    p.add_argument("--excite", type=excitation, metavar="V",
+                   help="an identification run (for heli identify): the PD loop with a multisine of V volts added to "
+                        "each rotor (heli_control.loop_kernel.multisine; 0.05-2 Hz; docs/algorithm.md "
+                        "'Identification'); record it, e.g. --duration 60 --record DIR")
     p.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
     p.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
                    help=f"parameter overrides, e.g. heli_controller.k1=[12.0,12.0] (nodes: {nodes})")
@@ -102,9 +106,11 @@ def options(args, record: str | None):
         plant = ("heli_driver.emulated_preset" if args.emulated else None) if hardware else "heli_sim.preset"
         sets = [*(f"{node}={args.preset}" for node in (plant, "heli_controller.preset") if node),
                 f"heli_controller.reference_ramp={load(args.preset).reference_ramp!r}", *sets]  # as batch --preset
+    if args.excite:
+        sets = [f"heli_controller.excitation_amplitude={args.excite!r}", *sets]
     if hardware and args.hold:  # the first arming on a new rig: before the user's own --set, which may override it
         sets = [*HOLD_SETS, *sets]
-    return RunOptions(case=args.case, controller=args.controller, duration=args.duration,
+    return RunOptions(case=args.case, controller="pd" if args.excite else args.controller, duration=args.duration,
                       lockstep=not hardware and args.lockstep,
                       # hardware: composed by default, but a split graph (--only) runs each node in its own process
                       composed=args.composed or (hardware and not args.separate and not args.only),
