@@ -37,7 +37,7 @@ dds.apply()  # the probes of this process and every process a test starts: UDP, 
 #: ``graph`` and ``install`` on three workers side by side (nothing there judges the wall clock), ``realtime``
 #: and ``root`` one test at a time with nothing beside them (their figures are the wall clock's).
 TIERS = {
-    "unit": ("test_bag_format", "test_batch", "test_batch_kernel", "test_bench", "test_identify",
+    "unit": ("test_bag_format", "test_batch", "test_batch_kernel", "test_bench", "test_identify", "test_learned",
              "test_board", "test_cli_args", "test_front_door",
              "test_house", "test_irlc", "test_lint", "test_loop", "test_model", "test_no_rclpy", "test_orchestrate",
              "test_pages", "test_presets", "test_quantizer", "test_rbf", "test_safety", "test_sensor", "test_stamps",
@@ -46,7 +46,7 @@ TIERS = {
     "node": ("test_fuzz", "test_interface", "test_intra", "test_resume"),
     "graph": ("test_bag", "test_cli", "test_dds", "test_dds_ring", "test_demo", "test_graph", "test_identify_run",
               "test_integrity",
-              "test_live"),
+              "test_live", "test_warm_start"),
     "install": ("test_install",),
     "realtime": ("test_checklist", "test_driver", "test_live_graph", "test_rig_check", "test_stalls"),
     "root": ("test_two_hosts",),

@@ -102,6 +102,9 @@ def run_notes(bag: Path, end: float, requested, used) -> list[str]:
     stale = float(plant.get("stale_fraction", "0") or 0)
     if stale > STALE_FRACTION:
         out.append(f"{100 * stale:.2f} % stale commands (the plant held the previous command)")
+    warm = read_parameters(bag).get(CONTROLLER_NODE, {}).get("warm_start", "")
+    if warm:
+        out.append(f"warm start: the controller started from the learned state in {warm}")
     resumes = int(diag.get(CONTROLLER_NODE, {}).get("resumes", "0") or 0)
     if resumes:
         out.append(f"{resumes} resume(s) after a stall (the controller's /diagnostics)")
@@ -291,6 +294,8 @@ def rerun(bag: Path, sets: list[str], controller: str | None) -> RerunResult:
     cfg = build_config(values)
     start = cfg.params
     ctrl = controller_from_params(cfg.controller, cfg.params, plant_params(cfg.preset))
+    if cfg.warm_start is not None:  # the recorded run started from it: so does its rerun
+        ctrl.warm_start(cfg.warm_start)
     # the steps the controller answered (a step whose command the quantizer dropped is one it learned from)
     stamps, ys, recorded_u, refs = answered_steps(bag)
     t = stamps * 1e-9

@@ -36,18 +36,21 @@ def controller_overrides(sets: list[str]) -> dict:
 
 
 def run_batch(names: list[str], scenario: Scenario, out: Path, windows=None,
-              overrides: dict | None = None, loop: str = "auto") -> tuple[list[dict], list[Path]]:
+              overrides: dict | None = None, loop: str = "auto", warm_start=None) -> tuple[list[dict], list[Path]]:
     """Run each controller of ``names`` through ``scenario`` (the IRLC family with ``overrides``, see
     :func:`controller_overrides`; ``loop`` as heli_control.experiment.run's); write ``metrics.json``
     (heli_bringup.results) and the figures (controllers overlaid) into ``out``.  Returns (metrics per controller,
-    each with the ``loop`` that ran it, figure paths)."""
+    each with the ``loop`` that ran it, figure paths); ``warm_start`` (heli_control.learned.Learned): where the
+    IRLC family starts from (PD learns nothing: it runs as always)."""
     from heli_control.figures import write_figures
 
     out.mkdir(parents=True, exist_ok=True)
     runs, rows, records = [], [], []
     for name in names:
         t0 = time.perf_counter()
-        tr = run(name, scenario, loop=loop, **((overrides or {}) if name != "pd" else {}))  # PD: its own parameters
+        irlc = name != "pd"  # PD: its own parameters, nothing learned
+        tr = run(name, scenario, loop=loop, warm_start=warm_start if irlc else None,
+                 **((overrides or {}) if irlc else {}))
         m = metrics(tr, windows=windows)
         m["wall_s"] = time.perf_counter() - t0
         m["loop"] = tr.loop

@@ -135,6 +135,18 @@ def _apply_file(path: Path, apply, only: set | None, strict: bool) -> None:
             apply(node, str(name), value, where)
 
 
+def check_warm_start(values: dict[str, dict]) -> None:
+    """The controller's ``warm_start`` file against the networks the run configures (ValueError, one line): the
+    node would refuse it at start, after the graph came up."""
+    from types import SimpleNamespace
+
+    ctl = values.get(NODE_NAMES["controller"], {})
+    if ctl.get("warm_start"):
+        from heli_control.learned import load
+
+        load(ctl["warm_start"]).check(SimpleNamespace(**ctl))
+
+
 def check_limits(values: dict[str, dict]) -> None:
     """The voltage limits along the loop in order (heli_nodekit.peers.VOLTAGE_LIMITS)."""
     chain = [(NODE_NAMES[r], p) for r, p in VOLTAGE_LIMITS if NODE_NAMES[r] in values]

@@ -26,6 +26,8 @@ from heli_sim.presets import plant_params
 from .controller_params import controller_specs
 from .controllers import BASELINE_OVERRIDES, controller_from_params, internal_labels, make_params
 from .irlc_params import IRLCParams
+from .learned import load as load_learned
+from .learned import to_message_data
 from .pd import PDParams
 from .reference import Rejoin, SineReference
 from .rolling import RollingRms
@@ -46,6 +48,8 @@ class Config:
     resume_ramp: float = 2.0
     max_age: float = 0.0
     max_resume_gap_ns: int = 10_000_000_000
+    warm_start: object = None  # heli_control.learned.Learned, or None: from zero
+    learned_period_ns: int = 1_000_000_000
 
 
 def build_config(v: dict) -> Config:
@@ -58,8 +62,13 @@ def build_config(v: dict) -> Config:
         IRLCParams(**{f.name: v[f.name] for f in fields(IRLCParams)}).validate()
     ref = SineReference(amplitude=tuple(v["reference_amplitude"]), frequency=v["reference_frequency"],
                         ramp=v["reference_ramp"])
+    warm = None
+    if v["warm_start"] and name != "pd":
+        warm = load_learned(v["warm_start"])
+        warm.check(params)  # a network of another shape: refused here, in one line
     return Config(name, v["preset"], params, ref, int(v["max_step_gap"] * 1e9), tuple(v["measurement_limits"]),
-                  v["resume_ramp"], v["max_measurement_age"], int(v["max_resume_gap"] * 1e9))
+                  v["resume_ramp"], v["max_measurement_age"], int(v["max_resume_gap"] * 1e9), warm,
+                  int(v["learned_period"] * 1e9))
 
 
 class ControllerNode(LoopNode):
@@ -97,6 +106,8 @@ class ControllerNode(LoopNode):
         self._pub_state = self.loop_publisher(Float64MultiArray, "controller_state")
         self._applied = APPLIED.make()
         self._pub_applied = self.create_publisher(Float64MultiArray, TOPICS["parameters_applied"], LOOP_WRITER_QOS)
+        self._pub_learned = self.create_publisher(Float64MultiArray, TOPICS["controller_learned"], LOOP_WRITER_QOS)
+        self._learned_ns: int | None = None  # the stamp the learned state was last published at
         reader = LOOP_READERS[self.live.values["loop_reader"]]
         self.loop_subscription(JointState, "joint_states", self._on_joint_state, reader)
         if self.live.values["watch_quantizer"]:  # which measurements the quantizer answered (a stall opens the loop)
@@ -106,6 +117,8 @@ class ControllerNode(LoopNode):
     def _apply(self, cfg: Config, new_instance: bool) -> None:
         if new_instance:
             self.ctrl = controller_from_params(cfg.controller, cfg.params, plant_params(cfg.preset))
+            if cfg.warm_start is not None:  # a restart starts from it again: it is where learning starts here
+                self.ctrl.warm_start(cfg.warm_start)
             self.state_layout = ArrayLayout(internal_labels(cfg.controller))
             self._state = self.state_layout.make()
         else:
@@ -206,6 +219,17 @@ class ControllerNode(LoopNode):
         self._pub_state.publish(self.state_layout.fill(self._state, internals, ns))
         self._rms.add(t, internals[0], internals[1])
         self.health.answered()
+        if self.cfg.controller != "pd" and (self._learned_ns is None
+                                            or ns - self._learned_ns >= self.cfg.learned_period_ns):
+            self._publish_learned(ns)
+
+    def _publish_learned(self, ns: int) -> None:
+        """The learned state after the step of ``ns`` (heli_control.learned's message)."""
+        c = self.ctrl
+        data = to_message_data(c.kappa, c.zeta, c.Wc, c.Wa) + list(map(float, divmod(int(ns), 1_000_000_000)))
+        self._pub_learned.publish(Float64MultiArray(data=data))
+        self.health.published[TOPICS["controller_learned"]] += 1
+        self._learned_ns = ns
 
     def _reference(self, t: float):
         """x_d at step time ``t``: on the way back after a stall (Rejoin), else the trajectory behind by the

@@ -51,6 +51,11 @@ def controller_specs() -> list[ParamSpec]:
         ParamSpec("measurement_limits", (math.pi, math.pi, 50.0, 50.0), "measurements beyond these are rejected "
                   "(out_of_range) before anything else: |pitch|, |yaw| (rad), |pitch rate|, |yaw rate| (rad/s)",
                   lo=0.01, hi=1e3, length=4),
+        ParamSpec("warm_start", "", "irlc/annc/rlc: start from this learned-state file (heli-learned/1; heli run "
+                  "--warm-start BAG|FILE writes one from a bag), its networks' shape checked; \"\": from zero",
+                  read_only=True),
+        ParamSpec("learned_period", 1.0, "publish the learned state (/heli/controller/learned: weights, estimates) "
+                  "this often, s of stamp time (a bag keeps it up to its last period)", lo=0.01, hi=3600.0),
         ParamSpec("excitation_amplitude", PD.excitation_amplitude, "pd: the identification signal's amplitude on "
                   "each rotor, V (0: none; heli run --excite; heli_control.loop_kernel.multisine)", lo=0.0,
                   hi=VOLTAGE_LIMIT),

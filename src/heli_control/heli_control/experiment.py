@@ -18,7 +18,7 @@ from heli_sim.presets import make_plant, sensor_model
 from heli_sim.sensor import ENCODER_COUNTS, Sensor
 
 from .controllers import internal_labels, make_controller
-from .irlc import IRLCParams
+from .irlc import ControllerConfigError, IRLCParams
 from .quantizer import DELTA, MODE, U_MIN, HysteresisQuantizer
 from .reference import SineReference
 
@@ -93,6 +93,8 @@ class Trajectory:
     params: object = None  # the controller's parameters (IRLCParams or PDParams), when known
     loop: str = ""  # how the batch loop ran: "compiled" or "python (why)" (heli_control.experiment.run)
     wall_s: float = math.nan  # the loop's wall time
+    learned: object = None  # what the controller ended with (heli_control.learned.Learned), batch runs of IRLC
+    warm_start: str | None = None  # where the controller's learned state came from, if not from zero
 
 
 #: How :func:`run` steps the loop: ``auto`` (compiled unless the scenario needs Python), ``compiled``, ``python``.
@@ -110,19 +112,30 @@ def python_only(scenario: Scenario) -> str | None:
     return None
 
 
-def run(controller: str, scenario: Scenario = Scenario(), loop: str = "auto", **overrides) -> Trajectory:
+def run(controller: str, scenario: Scenario = Scenario(), loop: str = "auto", warm_start=None,
+        **overrides) -> Trajectory:
     """Run ``controller`` (irlc | annc | rlc | pd) through ``scenario``: by the compiled loop
     (heli_control.batch_kernel) unless ``loop`` is ``python`` or the scenario needs Python (:func:`python_only`;
-    ``loop="compiled"`` then refuses); ``Trajectory.loop`` says which ran, and why."""
+    ``loop="compiled"`` then refuses); ``Trajectory.loop`` says which ran, and why.  ``warm_start``
+    (heli_control.learned.Learned): the IRLC family starts from it; ``Trajectory.learned`` is what it ends with."""
     if loop not in LOOPS:
         raise ValueError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
     why = python_only(scenario)
     if loop == "compiled" and why:
         raise ValueError(f"the compiled loop cannot run this scenario: {why}")
     parts = _parts(controller, scenario, overrides)
+    if warm_start is not None:
+        if controller == "pd":
+            raise ControllerConfigError("warm start: pd learns nothing (irlc, annc and rlc do)")
+        parts[1].warm_start(warm_start)
     if loop == "python" or why:
-        return _run_python(controller, scenario, *parts, why=why or "asked for")
-    return _run_compiled(controller, scenario, *parts)
+        tr = _run_python(controller, scenario, *parts, why=why or "asked for")
+    else:
+        tr = _run_compiled(controller, scenario, *parts)
+    if controller != "pd":
+        tr.learned = parts[1].learned(float(tr.t[-1]), f"batch {controller}")
+    tr.warm_start = None if warm_start is None else warm_start.source
+    return tr
 
 
 def _parts(controller: str, scenario: Scenario, overrides: dict):

@@ -101,6 +101,24 @@ class IRLCController:
         self._saved = (self.Wc.copy(), self.Wa.copy(), self._nu_prev.copy(), self._est.copy())  # irlc_step's scratch
         self.nonfinite = 0  # steps refused for a non-finite result (0 V returned, learning undone)
 
+    def learned(self, t: float = float("nan"), source: str = ""):
+        """What this controller has learned (heli_control.learned.Learned: weights, estimates, the networks'
+        shape), a copy."""
+        from .learned import SHAPE_FIELDS, Learned
+
+        return Learned({k: getattr(self.params, k) for k in SHAPE_FIELDS}, self.Wc.copy(), self.Wa.copy(),
+                       self.kappa, self.zeta, self.name, t, source)
+
+    def warm_start(self, learned) -> None:
+        """Start from ``learned`` (its shape checked against this controller's: ControllerConfigError, one line):
+        the weights and estimates replace this controller's, in place (the compiled loop's arrays are these);
+        the critic's previous basis is not known, so its first step does not learn (as after a reset)."""
+        learned.check(self.params)
+        self.reset()
+        self.Wc[:, :] = learned.Wc
+        self.Wa[:, :] = learned.Wa
+        self.kappa, self.zeta = learned.kappa, learned.zeta
+
     kappa = _estimate(EST_KAPPA, "kappa-hat, its adaptive law (38)")
     zeta = _estimate(EST_ZETA, "zeta-hat, its adaptive law (39)")
 

@@ -46,6 +46,7 @@ TOPICS = {
     "parameter_events": "/parameter_events",
     "recorder_progress": "/heli/recorder/progress",
     "parameters_applied": "/heli/controller/parameters_applied",
+    "controller_learned": "/heli/controller/learned",
 }
 
 #: The driver's attitude whatever its state -- disarmed (the body moved by hand), armed or tripped -- at
@@ -67,6 +68,7 @@ TOPIC_TYPES = {
     "parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "recorder_progress": "std_msgs/msg/Float64MultiArray",
     "parameters_applied": "std_msgs/msg/Float64MultiArray",
+    "controller_learned": "std_msgs/msg/Float64MultiArray",
 }
 #: The loop's topics: published once per step (the recorder waits for their publishers before
 #: it subscribes to the measurements, so no step goes unrecorded).

@@ -171,13 +171,14 @@ def ros_value(value) -> str:
 def checked_sets(opt: RunOptions, graph, sets: dict) -> dict[str, list[str]]:
     """Every value of the run checked against the nodes' specs and the limit rule before anything starts
     (ValueError, one line); returns each node's ``-p`` items of ``--set``, as the node will read them."""
-    from ..overrides import check_limits, resolve
+    from ..overrides import check_limits, check_warm_start, resolve
 
     for f in opt.params:
         if not Path(f).is_file():
             raise ValueError(f"--params: no such file {f}")
     values = resolve([*graph, RECORDER, LIVE], config_dir(), opt.params, sets)
     check_limits(values)
+    check_warm_start(values)
     return {node: [f"{name}:={ros_value(values[node][name])}" for name, _ in items] for node, items in sets.items()}
 
 

@@ -29,6 +29,9 @@ def add_arguments(b) -> None:
                         "software tachometer); default: the preset's (paper: ideal, aero2: aero2)")
     b.add_argument("--set", nargs="+", default=[], metavar="heli_controller.PARAM=VALUE", dest="sets",
                    help="IRLC/ANNC/RLC parameters, as for run --set, e.g. heli_controller.angle_filter_bandwidth=5.0")
+    b.add_argument("--warm-start", metavar="BAG|FILE", dest="warm_start",
+                   help="the IRLC family starts from the learned state of a bag (its last /heli/controller/learned) or "
+                        "a heli-learned/1 file, its networks' shape checked (PD runs as always)")
     b.add_argument("--loop", choices=LOOPS, default="auto",
                    help="the batch loop: compiled (heli_control.batch_kernel), python (the reference it is checked "
                         "against), auto: compiled unless the scenario needs Python (said in the output)")
@@ -51,18 +54,25 @@ def main(args) -> int:
     out = Path(args.out) if args.out else new_run_dir(f"batch-case{args.case}-")
     try:
         overrides = controller_overrides(args.sets)
+        learned = None
+        if args.warm_start:
+            from ...warm import warm_start
+
+            learned = warm_start(args.warm_start)
     except ValueError as e:
         print(f"heli batch: {e}", file=sys.stderr)
         return Exit.USAGE
     try:
-        rows, paths = run_batch(names, scenario, out, windows=args.windows, overrides=overrides, loop=args.loop)
+        rows, paths = run_batch(names, scenario, out, windows=args.windows, overrides=overrides, loop=args.loop,
+                                warm_start=learned)
     except ValueError as e:  # --loop compiled where the scenario needs Python
         print(f"heli batch: {e}", file=sys.stderr)
         return Exit.USAGE
     loops = sorted({r["loop"] for r in rows})
     print(f"case {args.case}, preset {args.preset}, sensor {scenario.sensor_model().name}, {args.duration:g} s, "
           f"voltage limit {limit_text(args.voltage_limit)}; loop {', '.join(loops)}, "
-          f"{sum(r['wall_s'] for r in rows):.2f} s for {len(rows)} run{'s' * (len(rows) != 1)}")
+          f"{sum(r['wall_s'] for r in rows):.2f} s for {len(rows)} run{'s' * (len(rows) != 1)}"
+          + (f"; warm start from {learned.source}" if learned is not None else ""))
     print(format_table(rows))
     case = args.case if args.preset == "paper" else None
     print("\n".join(verdict_lines(rows, [r["controller"].upper() for r in rows], case, period=scenario.period)))

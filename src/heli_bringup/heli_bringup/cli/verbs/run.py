@@ -44,6 +44,10 @@ def _common(p, nodes: str) -> None:
                    help="an identification run (for heli identify): the PD loop with a multisine of V volts added to "
                         "each rotor (heli_control.loop_kernel.multisine; 0.05-2 Hz; docs/algorithm.md "
                         "'Identification'); record it, e.g. --duration 60 --record DIR")
+    p.add_argument("--warm-start", metavar="BAG|FILE", dest="warm_start",
+                   help="the controller starts from the learned state of a bag (its last /heli/controller/learned) or "
+                        "a heli-learned/1 file (a bag's is written to runs/warm-start-<time>.json, which the run's "
+                        "parameters name), its networks' shape checked")
     p.add_argument("--params", nargs="+", default=[], metavar="FILE", help="extra ROS params files")
     p.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE", dest="sets",
                    help=f"parameter overrides, e.g. heli_controller.k1=[12.0,12.0] (nodes: {nodes})")
@@ -108,6 +112,10 @@ def options(args, record: str | None):
                 f"heli_controller.reference_ramp={load(args.preset).reference_ramp!r}", *sets]  # as batch --preset
     if args.excite:
         sets = [f"heli_controller.excitation_amplitude={args.excite!r}", *sets]
+    if args.warm_start:
+        from ...warm import warm_start_file
+
+        sets = [f"heli_controller.warm_start={warm_start_file(args.warm_start)}", *sets]
     if hardware and args.hold:  # the first arming on a new rig: before the user's own --set, which may override it
         sets = [*HOLD_SETS, *sets]
     return RunOptions(case=args.case, controller="pd" if args.excite else args.controller, duration=args.duration,
@@ -140,8 +148,8 @@ def _main(args, stops: list[int]) -> int:
         from ...paths import new_run_dir
 
         record = str(new_run_dir())
-    opt = options(args, record)
     try:
+        opt = options(args, record)  # a warm start's bag or file is read (and checked) here
         here, elsewhere = split(opt)
         plan(opt)  # a refused --set, --params or --record before the start-up lines say what would run
     except ValueError as e:
