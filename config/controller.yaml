@@ -12,6 +12,8 @@ heli_controller:
     resume_ramp: 2.0           # s: after a stall the reference rejoins its paused x_d from the body's state over this long
     warm_start: ""             # read-only: a learned-state file to start from (heli run --warm-start BAG|FILE); "": zero
     learned_period: 1.0        # s: how often the learned state goes to /heli/controller/learned (and so into a bag)
+    excitation_amplitude: 0.0  # V: pd only, the identification signal per rotor (heli run --excite V sets it); 0: none
+    excitation_band: [0.05, 2.0]   # Hz: its band
     max_measurement_age: 0.0   # s: real time only -- a backlog this much later than the stream's best is not answered
     watch_quantizer: false     # read-only: real time only -- no quantized answer for max_step_gap opens the loop
     measurement_limits: [3.141592653589793, 3.141592653589793, 50.0, 50.0]  # |pitch|, |yaw| rad; rates rad/s: beyond -> out_of_range
