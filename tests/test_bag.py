@@ -310,7 +310,8 @@ def test_realtime_500hz_records_every_message(tmp_path):
     # loaded machine)
     assert counts[TOPICS["joint_states"]][0] >= 2501
     assert all(got == sent for sent, got in counts.values()), counts
-    assert len(counts) == 8  # joint states, the four loop topics, /diagnostics of the three nodes
+    # joint states, the four loop topics, the learned state (every second), /diagnostics of the three nodes
+    assert len(counts) == 9 and counts[TOPICS["controller_learned"]][0] >= 5, counts
 
 
 def _bad_bags(root: Path, good: Path) -> dict[str, Path]:

@@ -300,7 +300,8 @@ def test_a_node_that_stops_answering_is_left_out_of_the_parameters_until_it_answ
         quant.proc.send_signal(signal.SIGSTOP)
         live.wait_for("heli_quantizer did not answer", timeout=30)
         # an answer the quantizer sent just before it stopped may still arrive once after the timeout (a loaded
-        # host: CI failed on it twice) and put it back until the next refresh times out: left out within 30 s
+        # host: three fresh-clone runs failed on it) and put it back until the next refresh times out: left out
+        # within 30 s
         end = time.monotonic() + 30
         while names(f"s{time.monotonic()}") != {"heli_controller"}:
             assert time.monotonic() < end
@@ -310,7 +311,11 @@ def test_a_node_that_stops_answering_is_left_out_of_the_parameters_until_it_answ
         assert c.reply("parameterValues", "set")["parameters"][0]["value"] == [5.0, 5.0]
         quant.proc.send_signal(signal.SIGCONT)
         live.wait_for("heli_quantizer answers again", timeout=30)
-        assert names("back") == {"heli_quantizer", "heli_controller"}
+        # the same on the way back: a refresh asked while it was stopped may time out once after it answered
+        end = time.monotonic() + 30
+        while names(f"b{time.monotonic()}") != {"heli_quantizer", "heli_controller"}:
+            assert time.monotonic() < end
+            time.sleep(0.2)
     finally:
         quant.proc.send_signal(signal.SIGCONT)
         if c is not None:
