@@ -11,13 +11,11 @@ import numpy as np
 
 __all__ = ["identify_bags", "preset_text", "table_lines", "figure", "on_encoder_grid"]
 
-#: Counts per revolution of the Aero 2's encoders (heli_sim.sensor.ENCODER_COUNTS) as floats.
-_CPR = (2880.0, 4096.0)
-
-
 def on_encoder_grid(angles: np.ndarray) -> bool:
     """Whether every angle is a whole number of the Aero 2's encoder counts (a rig's or an aero2 sensor's run)."""
-    counts = angles * np.array(_CPR) / (2.0 * math.pi)
+    from heli_sim.sensor import ENCODER_COUNTS
+
+    counts = angles * np.array(ENCODER_COUNTS, dtype=float) / (2.0 * math.pi)
     return bool(np.allclose(counts, np.round(counts), rtol=0.0, atol=1e-6))
 
 
@@ -42,9 +40,11 @@ def identify_bags(bags: list, base: str | None = None, name: str = "identified",
     h = np.concatenate([r[2] for r in runs])
     if len(runs) > 1:
         held_out = len(runs[-1][0]) / len(t)
+    from heli_sim.sensor import ENCODER_COUNTS
+
     encoder = on_encoder_grid(x[:, :2])
     fit = identify(t, x[:, :2], x[:, 2:], h, preset.params, held_out=held_out,
-                   encoder_counts=_CPR if encoder else None, name=name)
+                   encoder_counts=ENCODER_COUNTS if encoder else None, name=name)
     return fit, preset, encoder
 
 

@@ -67,8 +67,6 @@ SCENARIO_SPECS = {s.name: s for s in (
     ParamSpec("case", 2, "Section IV case (its uncertainty unless 'uncertainty' is swept)", choices=(1, 2)),
     ParamSpec("duration", Scenario().duration, "plant seconds", lo=1.0, hi=600.0),
 )}
-#: Wall-clock figures are the bench's, not a sweep's (they differ run to run: local pool against Dask).
-TIMING_METRICS = TIMINGS
 
 
 @dataclass(frozen=True)
@@ -227,7 +225,7 @@ def run_job(job: dict) -> dict:
         overrides = {k: (tuple(v) if isinstance(v, list) else v) for k, v in values.items() if k not in SCENARIO_SPECS}
         tr = run(job["controller"], sc, **overrides)
         m = metrics(tr)
-        for k in TIMING_METRICS:
+        for k in TIMINGS:  # wall-clock figures are the bench's, not a sweep's (they differ run to run)
             m.pop(k, None)
         m.pop("controller", None)
         m.pop("windows", None)

@@ -62,49 +62,43 @@ _SIGNATURE = types.Tuple((float64, float64, types.boolean))(
 
 
 @njit(fastmath=False, cache=True)
-def _gaussians4(x, P, n, inv_w2, out):
-    """nu_i = exp(-|x - c_i|^2 / w^2) of (13) for every centre c_i of a 4-dimensional grid (heli_control.rbf:
-    ``P[j, :n[j]]`` dimension j's points, the last fastest).  |x - c_i|^2 is summed over j in order, as for a
-    list of centres, but each partial sum is shared by the centres it belongs to."""
-    i = 0
-    for a in range(n[0]):
-        d = x[0] - P[0, a]
-        s0 = d * d
-        for b in range(n[1]):
-            d = x[1] - P[1, b]
+def _last4(x, P, n, j, s, inv_w2, out, i):
+    """The Gaussians (13) of the centres under the partial sum ``s`` of |x - c|^2 over the dimensions before
+    ``j``, walking the grid's dimensions j..j+3 (heli_control.rbf: ``P[k, :n[k]]`` dimension k's points, the last
+    fastest) into ``out`` from index ``i``; returns the next index.  |x - c|^2 is summed over the dimensions in
+    order, as for a list of centres, but each partial sum is shared by the centres it belongs to."""
+    for a in range(n[j]):
+        d = x[j] - P[j, a]
+        s0 = s + d * d
+        for b in range(n[j + 1]):
+            d = x[j + 1] - P[j + 1, b]
             s1 = s0 + d * d
-            for c in range(n[2]):
-                d = x[2] - P[2, c]
+            for c in range(n[j + 2]):
+                d = x[j + 2] - P[j + 2, c]
                 s2 = s1 + d * d
-                for e in range(n[3]):
-                    d = x[3] - P[3, e]
+                for e in range(n[j + 3]):
+                    d = x[j + 3] - P[j + 3, e]
                     out[i] = math.exp(-inv_w2 * (s2 + d * d))
                     i += 1
+    return i
+
+
+@njit(fastmath=False, cache=True)
+def _gaussians4(x, P, n, inv_w2, out):
+    """nu_i = exp(-|x - c_i|^2 / w^2) of (13) for every centre c_i of a 4-dimensional grid (:func:`_last4`)."""
+    _last4(x, P, n, 0, 0.0, inv_w2, out, 0)  # 0.0 + d * d is d * d: the sum starts as a list's would
 
 
 @njit(fastmath=False, cache=True)
 def _gaussians6(x, P, n, inv_w2, out):
-    """:func:`_gaussians4` for a 6-dimensional grid."""
+    """:func:`_gaussians4` for a 6-dimensional grid: its first two dimensions, then :func:`_last4`."""
     i = 0
     for a in range(n[0]):
         d = x[0] - P[0, a]
         s0 = d * d
         for b in range(n[1]):
             d = x[1] - P[1, b]
-            s1 = s0 + d * d
-            for c in range(n[2]):
-                d = x[2] - P[2, c]
-                s2 = s1 + d * d
-                for e in range(n[3]):
-                    d = x[3] - P[3, e]
-                    s3 = s2 + d * d
-                    for f in range(n[4]):
-                        d = x[4] - P[4, f]
-                        s4 = s3 + d * d
-                        for g in range(n[5]):
-                            d = x[5] - P[5, g]
-                            out[i] = math.exp(-inv_w2 * (s4 + d * d))
-                            i += 1
+            i = _last4(x, P, n, 2, s0 + d * d, inv_w2, out, i)
 
 
 @njit(fastmath=False, cache=True)
