@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import re
+import subprocess
 import sys
 import time
 
@@ -106,6 +107,14 @@ def test_the_split_hardware_graph_tracks_like_one_host_and_records_every_message
         assert m2[key] <= 1.5 * m1[key], (key, m1[key], m2[key], stale)
 
 
+def _ended(proc, timeout: float, who: str) -> int:
+    """``proc``'s exit code, or a failure that shows what it printed (a fresh-clone run once hung here unseen)."""
+    try:
+        return proc.proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{who} did not end within {timeout:g} s; it printed:\n{proc.output()[-3000:]}")
+
+
 def _split_run(hosts, one, two, out):
     """The emulated hardware graph 10 s on one host (``one``), then split across the two (``two``): the report, or
     None if a run tripped (exit 6)."""
@@ -123,7 +132,7 @@ def _split_run(hosts, one, two, out):
         ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", "--record", str(two), domain=BASE_DOMAIN)
         ctl.wait_for("waiting for the other side's heli_driver", timeout=60)
         drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "10", domain=BASE_DOMAIN)
-        code = drv.proc.wait(120)
+        code = _ended(drv, 120, "the driver's side")
         if code == Exit.TRIPPED_RUN:
             return None
         assert code == 0, drv.output()[-3000:]
