@@ -3,6 +3,8 @@
 # Floats are written as floats. See README, "Running on the Aero 2".
 heli_driver:
   ros__parameters:
+    initial_state: "inactive"  # read-only: the lifecycle at start (board open, disarmed); heli run starts it
+                               # "unconfigured" and configures / activates it through ros2 lifecycle's services
     board: "quanser"           # read-only; `scripts/heli run hardware --emulated` sets "emulated"
     board_identifier: "0"      # the first Aero 2 on this computer
     rate_hz: 500.0             # the board's sample clock paces the loop

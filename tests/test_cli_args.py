@@ -75,7 +75,8 @@ def test_a_live_value_is_sent_as_the_declared_type():
 
     assert check_live("heli_controller", "k1", "[12, 11]") == [12.0, 11.0]
     assert check_live("heli_quantizer", "delta", "0.3") == 0.3
-    assert check_live("heli_driver", "armed", "true") is True
+    with pytest.raises(ValueError, match="armed through its lifecycle, not a parameter: heli arm"):
+        check_live("heli_driver", "armed", "true")  # a parameter once: one way to arm now
     assert check_live("someone_elses_node", "k1", "12") is None  # not ours: its own services judge
 
 

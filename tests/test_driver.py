@@ -188,7 +188,7 @@ def test_real_board_without_the_sdk_exits_with_install_instructions():
 
 def test_hung_board_lets_the_hil_watchdog_turn_outputs_off(tmp_path):
     trace = tmp_path / "trace.jsonl"
-    n = NodeProc(DRIVER, *HW, "-p", "armed:=true", "-p", "emulated_fault:=hung_board", "-p",
+    n = NodeProc(DRIVER, *HW, "-p", "initial_state:=active", "-p", "emulated_fault:=hung_board", "-p",
                  "emulated_fault_after:=2.0", "-p", f"emulated_trace:={trace}", domain=BASE_DOMAIN)
     try:
         code = n.proc.wait(60)
@@ -371,7 +371,7 @@ def _composed_fault(mode: str, tmp_path, after: int = 1000, **driver) -> tuple[P
     trace = tmp_path / "trace.jsonl"
     overrides = tmp_path / "overrides.yaml"
     overrides.write_text(yaml.safe_dump({"heli_driver": {"ros__parameters": {
-        "board": "emulated", "armed": True, "emulated_trace": str(trace), "pitch_limit": 1.2, "yaw_limit": 3.2,
+        "board": "emulated", "initial_state": "active", "emulated_trace": str(trace), "pitch_limit": 1.2, "yaw_limit": 3.2,
         **driver}}}))
     files = [ROOT / "config" / f for f in ("controller.yaml", "quantizer.yaml", "hardware.yaml")] + [overrides]
     args = [a for f in files for a in ("--params-file", str(f))]
@@ -525,7 +525,7 @@ def test_the_board_loop_thread_never_writes_a_log_line_itself():
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=BASE_DOMAIN)
     drv = DriverNode(context=ctx, parameter_overrides=[Parameter("board", value="emulated"),
-                                                       Parameter("armed", value=True)])
+                                                       Parameter("initial_state", value="active")])
     logger = Logger()
     drv.get_logger = lambda: logger
     ex = SingleThreadedExecutor(context=ctx)
@@ -538,7 +538,7 @@ def test_the_board_loop_thread_never_writes_a_log_line_itself():
         while not any("a test's trip" in text for _t, text in logger.lines) and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
     finally:
-        drv.on_shutdown()
+        drv.on_exit()
         ex.shutdown()
         drv.destroy_node()
         rclpy.try_shutdown(context=ctx)

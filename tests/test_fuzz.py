@@ -165,7 +165,7 @@ def test_the_sim_and_the_driver_take_any_command_without_harm():
 
         feed()
     finally:
-        drv.on_shutdown()
+        drv.on_exit()
         sim.destroy_node()
         drv.destroy_node()
         rclpy.try_shutdown(context=ctx)

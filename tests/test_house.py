@@ -34,7 +34,7 @@ THIRD_PARTY = {
     "quanser": (None, None),  # Quanser's SDK: not installable by this project (imported lazily, README)
 }
 ROS = {"rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "std_msgs", "std_srvs", "diagnostic_msgs",
-       "rosgraph_msgs", "ament_index_python"}
+       "rosgraph_msgs", "ament_index_python", "lifecycle_msgs"}
 
 
 def _modules(pkg: str) -> dict[str, Path]:

@@ -429,7 +429,8 @@ def test_replay_with_live_serves_the_bag_s_topics(tmp_path):
 
 
 def test_the_live_view_never_arms_the_driver():
-    """``heli_driver.armed`` is shown in the panel but a set is refused with the reason, no service called."""
+    """``heli_driver.lifecycle_state`` is shown in the panel but a set is refused with the reason, no service
+    called (the node has no ChangeState client)."""
     import foxglove
     import rclpy
     from rclpy.parameter import Parameter
@@ -440,11 +441,13 @@ def test_the_live_view_never_arms_the_driver():
     rclpy.init(context=ctx, domain_id=BASE_DOMAIN + 1)
     node = LiveNode(context=ctx, parameter_overrides=[Parameter("port", value=0)])
     try:
-        node._params["heli_driver"] = {"armed": (False, Parameter.Type.BOOL)}
-        got = node.set_parameters([foxglove.Parameter("heli_driver.armed", value=True)])
-        assert [(p.name, p.get_value()) for p in got] == [("heli_driver.armed", False)]
+        node._params["heli_driver"] = {"lifecycle_state": ("inactive", Parameter.Type.STRING)}
+        got = node.set_parameters([foxglove.Parameter("heli_driver.lifecycle_state", value="active")])
+        assert [(p.name, p.get_value()) for p in got] == [("heli_driver.lifecycle_state", "inactive")]
         assert node.refused == 1 and node.sets == 1
+        assert not any("change_state" in name for name, _types in node.get_client_names_and_types_by_node(
+            node.get_name(), node.get_namespace()))
     finally:
-        node.on_shutdown()
+        node.on_exit()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)

@@ -7,6 +7,7 @@
   <maintainer email="heli-lab@example.org">heli_irlc maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>heli_msgs_py</exec_depend>

@@ -348,7 +348,7 @@ class RecorderNode(Node):
         else:
             self.health.publish(values)
 
-    def on_shutdown(self) -> None:
+    def on_exit(self) -> None:
         self._take()  # what arrived since the last tick
         if self.io_error:
             return  # abandoned: no summary to write (heli bag recover)

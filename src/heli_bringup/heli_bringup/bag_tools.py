@@ -92,7 +92,7 @@ def run_notes(bag: Path, end: float, requested, used) -> list[str]:
     held the previous one), live parameter changes (the metrics mix the settings), resumes after stalls,
     and windows clipped to the run or to the shortest of the runs compared (``requested``: the windows
     asked for, None: the defaults; ``used``: the windows the metrics are over; ``end``: the run's end, s)."""
-    from .from_messages import last_diagnostics
+    from .from_messages import last_diagnostics, lifecycle_events
     from heli_control.experiment import window_label
     from .verdict import STALE_FRACTION
 
@@ -105,6 +105,10 @@ def run_notes(bag: Path, end: float, requested, used) -> list[str]:
     warm = read_parameters(bag).get(CONTROLLER_NODE, {}).get("warm_start", "")
     if warm:
         out.append(f"warm start: the controller started from the learned state in {warm}")
+    events = lifecycle_events(bag)
+    if events:
+        out.append("the driver " + ", ".join(f"{what} at t = {t:.2f} s" for t, what in events)
+                   + " (its lifecycle, /heli_driver/transition_event)")
     resumes = int(diag.get(CONTROLLER_NODE, {}).get("resumes", "0") or 0)
     if resumes:
         out.append(f"{resumes} resume(s) after a stall (the controller's /diagnostics)")

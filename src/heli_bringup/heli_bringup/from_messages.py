@@ -261,3 +261,26 @@ def last_diagnostics(bag) -> dict[str, dict[str, str]]:
         for s in _decode([data], DiagnosticArray)[0].status:
             out[s.name] = {kv.key: kv.value for kv in s.values}
     return out
+
+
+#: A recorded lifecycle transition (the transition state it left -> the primary state it reached) in words.
+TRANSITION_WORDS = {("configuring", "inactive"): "configured", ("configuring", "unconfigured"): "configure failed",
+                    ("activating", "active"): "armed", ("activating", "inactive"): "activation refused",
+                    ("deactivating", "inactive"): "disarmed", ("cleaningup", "unconfigured"): "cleaned up",
+                    ("shuttingdown", "finalized"): "shut down",
+                    ("errorprocessing", "unconfigured"): "error processing (board closed)"}
+
+
+def lifecycle_events(bag) -> list[tuple[float, str]]:
+    """The driver's lifecycle as the bag holds it (/heli_driver/transition_event): ``(t, what)`` per primary
+    state reached, t in s of log time from the first measurement (the run's t = 0; before it: negative)."""
+    from lifecycle_msgs.msg import TransitionEvent
+
+    first = next((log for _t, log, _p, _d in iter_messages(bag, [TOPICS["joint_states"]])), None)
+    out = []
+    for _topic, log, _pub, data in iter_messages(bag, [TOPICS["driver_transitions"]]):
+        e = _decode([data], TransitionEvent)[0]
+        what = TRANSITION_WORDS.get((e.start_state.label, e.goal_state.label))
+        if what is not None:
+            out.append(((log - (first if first is not None else log)) * 1e-9, what))
+    return out

@@ -37,7 +37,7 @@ SIM_GRAPH = (
 #: The hardware graph: the driver replaces the sim; hardware.yaml overrides the others' defaults.
 HARDWARE_GRAPH = (
     NodeDef(NODE_NAMES["driver"], "heli_driver.driver_node", ("hardware.yaml",), ("joint_states",),
-            "heli_driver.driver_node:driver_specs"),
+            "heli_driver.driver_params:driver_specs"),
     NodeDef(NODE_NAMES["controller"], "heli_control.controller_node", ("controller.yaml", "hardware.yaml"),
             ("voltage_command",), "heli_control.controller_params:controller_specs"),
     NodeDef(NODE_NAMES["quantizer"], "heli_control.quantizer_node", ("quantizer.yaml", "hardware.yaml"),

@@ -20,8 +20,9 @@ from heli_nodekit.peers import VOLTAGE_LIMITS
 
 __all__ = ["parse_value", "resolve", "check_limits", "check_live", "node_specs", "EXTRA_PARAMETERS"]
 
-#: Parameters a node has besides its spec: rclpy's use_sim_time on all; the driver's armed.
-EXTRA_PARAMETERS = {"use_sim_time": False, "armed": False}
+#: Parameters a node has besides its spec: rclpy's use_sim_time on all (the driver is armed through its lifecycle,
+#: not a parameter: heli arm, ros2 lifecycle set heli_driver activate).
+EXTRA_PARAMETERS = {"use_sim_time": False}
 
 
 def node_specs(node_def) -> dict:
@@ -41,10 +42,13 @@ def parse_value(text: str):
 def _check(node: str, name: str, value, spec, where: str, known=()):
     """The value as the node will get it, or ValueError (one line); ``known``: the node's parameter names."""
     if spec is None:
-        if name in EXTRA_PARAMETERS and (name != "armed" or node == NODE_NAMES["driver"]):
+        if name in EXTRA_PARAMETERS:
             if not isinstance(value, bool):
                 raise ValueError(f"{where}: {node}.{name} must be true or false, got {value!r}")
             return value
+        if node == NODE_NAMES["driver"] and name == "armed":  # a parameter once; one way to arm now
+            raise ValueError(f"{where}: {node} is armed through its lifecycle, not a parameter: heli arm | disarm "
+                             f"(ros2 lifecycle set {node} activate | deactivate)")
         raise ValueError(f"{where}: {node} has no parameter {name!r}{_did_you_mean(name, known)}")
     try:
         value = spec.coerce(value)  # 12 for a double: what the user meant (ROS itself would refuse it)

@@ -18,13 +18,9 @@ __all__ = ["ServiceClient", "ServiceError", "call_with_resend", "SetResult", "DR
            "NodeStatus",
            "StatusWatcher"]
 
-#: ``heli <verb>`` -> (driver service, type, request data); the driver is heli_driver.driver_node.
-DRIVER_SERVICES = {
-    "arm": ("arm", "SetBool", True),
-    "disarm": ("arm", "SetBool", False),
-    "reset": ("reset", "Trigger", None),
-    "zero-encoders": ("zero_encoders", "Trigger", None),
-}
+#: ``heli <verb>`` -> the driver's service (std_srvs/Trigger) for the verbs that are not a lifecycle transition
+#: (arm and disarm are: heli_bringup.lifecycle_client); the driver is heli_driver.driver_node.
+DRIVER_SERVICES = {"reset": "reset", "zero-encoders": "zero_encoders"}
 
 
 #: At most this many clients kept (a long-lived ServiceClient: the relay; one per node and service).
@@ -234,15 +230,22 @@ class ServiceClient:
 
     # -- the driver ------------------------------------------------------------------------
     def driver(self, verb: str, node: str = "heli_driver") -> tuple[bool, str]:
-        """``heli arm|disarm|reset|zero-encoders``: (success, the driver's message)."""
-        from std_srvs.srv import SetBool, Trigger
+        """``heli arm|disarm|reset|zero-encoders``: (success, the driver's message).  Arm and disarm are the
+        lifecycle's transitions (configure first if the driver is unconfigured); a refusal brings the reason the
+        driver logged (/rosout)."""
+        from std_srvs.srv import Trigger
 
-        service, kind, data = DRIVER_SERVICES[verb]
-        if kind == "SetBool":
-            res = self.call(SetBool, f"/{node}/{service}", SetBool.Request(data=data))
-        else:
-            res = self.call(Trigger, f"/{node}/{service}", Trigger.Request())
-        return bool(res.success), res.message
+        from .lifecycle_client import GOALS, STATE_WORDS, LogTail, drive
+
+        if verb not in GOALS:
+            res = self.call(Trigger, f"/{node}/{DRIVER_SERVICES[verb]}", Trigger.Request())
+            return bool(res.success), res.message
+        tail, since = LogTail(self.node), time.time_ns() - 1_000_000_000
+        ok, state, refused = drive(self.call, node, verb)
+        if ok:
+            return True, STATE_WORDS[state]
+        why = tail.reason(node, since, lambda: self._ex.spin_once(timeout_sec=0.05))
+        return False, f"{refused}, {state}" + (f": {why}" if why else " (its log says why)")
 
 
 def graph_nodes(seconds: float, domain: int | None = None) -> list[tuple[str, str]]:

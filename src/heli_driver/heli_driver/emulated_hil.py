@@ -236,7 +236,7 @@ class EmulatedHIL:
         if self.record_calls:
             self.calls.append((name, args))
 
-    def _emit(self, event: str, board_s: float | None = None, reloaded_s: float | None = None) -> None:
+    def _emit(self, event: str, board_s: float | None = None, reloaded_s: float | None = None, **extra) -> None:
         """A trace line: ``t_ns`` when written (wall), ``board_ns`` when it happened on the emulated
         board's own clock (a watchdog expiry is placed at its deadline, however late the emulation got
         there), ``sample`` how many samples the driver had read by then."""
@@ -247,6 +247,7 @@ class EmulatedHIL:
                     "digital": self.digital_out.tolist(), "led": self.led.tolist()}
             if reloaded_s is not None:  # a watchdog expiry: when the watchdog was last reloaded
                 line["reloaded_ns"] = int(reloaded_s * 1e9)
+            line.update(extra)
             self._trace.write(json.dumps(line) + "\n")
 
     def _require_open(self, name: str = "") -> None:
@@ -617,6 +618,10 @@ class EmulatedHIL:
             self._require_open()
             self.wd_timeout = float(timeout)
             self.wd_deadline = self._clock() + self.wd_timeout
+            # what a killed driver leaves to the card: these states, wd_timeout after the last reload
+            self._emit("watchdog_start", timeout_s=self.wd_timeout,
+                       expiry_analog=None if self.wd_analog is None else self.wd_analog.tolist(),
+                       expiry_digital=None if self.wd_digital is None else self.wd_digital.tolist())
         threading.Thread(target=self._watch, daemon=True).start()
 
     def _watch(self) -> None:

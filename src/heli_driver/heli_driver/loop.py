@@ -48,8 +48,8 @@ class LoopHooks:
     publish: Callable[[int, np.ndarray, np.ndarray], None]  # (stamp ns, position, velocity)
     may_publish: Callable[[], bool]  # enough subscribers and a command publisher
     log: Callable[[str, str], None]  # (level: info | warning | error, text)
-    disarmed: Callable[[], None]  # the loop disarmed itself (a refusal or a trip): update ``armed``
     take_limits: Callable[[], safety.SafetyLimits | None]  # a new limits snapshot, once, or None
+    disarmed: Callable[[], None] = lambda: None  # the loop disarmed itself (a refusal or a trip)
     written: Callable[[], None] = lambda: None  # the step's output is on the board (the rest of its work may go)
     #: every ``rig_every``-th sample, armed or not: (position, velocity) for a person watching the rig
     rig_state: Callable[[np.ndarray, np.ndarray], None] = lambda position, velocity: None
@@ -108,12 +108,16 @@ class BoardLoop:
         self._applied = np.zeros(2)
         self._armed_time = 0.0
         self.last_sample = None
+        self._sampled = threading.Event()  # set at the first sample
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="aero2-loop", daemon=True)
 
     # -- from the node (any thread) ------------------------------------------------------------
     def start(self) -> None:
-        self._thread.start()
+        """Run the loop on its thread (once: a later call, or one after :meth:`stop`, does nothing)."""
+        with self._lock:
+            if self._thread.ident is None and not self._stop.is_set():
+                self._thread.start()
 
     def stop(self, timeout: float = 1.0) -> None:
         """End the loop: stop the board's task (a blocked read returns), join the loop's thread, which closes the
@@ -145,14 +149,35 @@ class BoardLoop:
             if ns == self._pub_ns:
                 self._answer.set()
 
-    def arm(self, on: bool) -> None:
-        """Arm or disarm (loop thread: through :meth:`request`)."""
+    def arm(self, on: bool) -> str:
+        """Arm or disarm (loop thread: through :meth:`request`); returns the refusal ("" if none)."""
         self.safety, refusal = safety.arm(self.safety, on)
         if refusal:
             self.hooks.log("warning", f"arming refused: {refusal}")
             self.hooks.disarmed()
         else:
             self.hooks.log("info", "armed" if on else "disarmed")
+        return refusal
+
+    def set_armed(self, on: bool, timeout: float) -> str:
+        """Arm or disarm from another thread and wait until the loop has done it (it does before its next step:
+        within a board period): the refusal, or why it did not happen ("" once done)."""
+        done, answer = threading.Event(), []
+        if not self.finished:
+            self.request(lambda: (answer.append(self.arm(on)), done.set()))
+        if not done.wait(timeout):
+            return ("the board loop has ended" if self.finished
+                    else f"the board loop did not take the request within {timeout:g} s")
+        return answer[0]
+
+    def wait_for_sample(self, timeout: float) -> bool:
+        """The loop has read a sample (at most ``timeout`` s from now): the board answers."""
+        return self._sampled.wait(timeout)
+
+    @property
+    def failed(self) -> bool:
+        """The loop ended on a board failure, a hung board or a crash (not a trip, not its duration)."""
+        return self.exit_code in (Exit.BOARD, Exit.LOOP_CRASH)
 
     def trip(self, reason: str) -> None:
         """Latch a trip from outside the board (loop thread: through :meth:`request`): 0 V, amplifiers off."""
@@ -220,6 +245,7 @@ class BoardLoop:
             self._last_iteration = now
             self.samples += 1
             self.last_sample = sample
+            self._sampled.set()
             while self._requests:
                 self._requests.popleft()()
             new = hooks.take_limits()

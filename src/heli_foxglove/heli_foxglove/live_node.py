@@ -14,8 +14,9 @@ so it never publishes on a loop topic (heli_nodekit.guard sees nothing foreign).
   stalled node never blocks the others' panel).  ``setParameters`` goes to the node's SetParameters
   service; a refused value keeps the old one, and the node's reason goes to the clients as a status
   message.  Values changed since the last refresh are published to subscribed clients.  The driver's
-  ``armed`` is shown, never set from here: arming a spinning machine is ``heli arm`` (or the driver's
-  arm service), a deliberate act at the rig, not a click in a browser tab (:data:`NOT_FROM_HERE`).
+  lifecycle state is offered as ``heli_driver.lifecycle_state`` (its GetState, asked with each refresh) and
+  never set from here: arming a spinning machine is ``heli arm`` (or ``ros2 lifecycle set``), a deliberate act
+  at the rig, not a click in a browser tab (:data:`NOT_FROM_HERE`; this node has no ChangeState client).
 - **Time**: in lockstep (``/clock`` published) the plant time is broadcast and is the log time of every
   forwarded message; in real time the log time is the receive time.
 - **Connection graph**: which node publishes and subscribes each graph topic, refreshed with the
@@ -36,6 +37,7 @@ import time
 
 import foxglove
 from foxglove.websocket import Capability, ConnectionGraph, StatusLevel
+from lifecycle_msgs.srv import GetState
 from rcl_interfaces.srv import SetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -52,8 +54,11 @@ __all__ = ["LiveNode", "live_specs", "main", "to_ros_value"]
 
 _GRAPH_NODES = ",".join(NODE_NAMES[k] for k in ("sim", "driver", "controller", "quantizer"))
 #: Parameters the live view shows but does not set, with the reason it gives.
-NOT_FROM_HERE = {(NODE_NAMES["driver"], "armed"): "the driver is armed with `heli arm` (or its arm service), "
-                                                   "not from the live view"}
+#: The driver's lifecycle state, as the panel shows it.
+STATE_PARAMETER = "lifecycle_state"
+NOT_FROM_HERE = {(NODE_NAMES["driver"], STATE_PARAMETER): "the driver is armed and disarmed at the rig (heli arm | "
+                                                          "disarm, ros2 lifecycle set heli_driver ...), not from the "
+                                                          "live view"}
 
 
 def live_specs() -> list[ParamSpec]:
@@ -145,6 +150,8 @@ class LiveNode(Node):
         self._asking: dict[str, float] = {}  # node -> when its refresh was asked
         self._param_services = {n: (*parameter_clients(self, n),
                                     self.create_client(SetParameters, f"/{n}/set_parameters")) for n in self._nodes}
+        self._state_client = self.create_client(GetState, f"/{NODE_NAMES['driver']}/get_state")  # read only
+        self.driver_state = ""  # the driver's lifecycle state, last answered
         self._lock = threading.Lock()
         self.left_out: set[str] = set()  # nodes that did not answer in time
         self.forwarded = 0
@@ -223,6 +230,8 @@ class LiveNode(Node):
     # -- parameters (refresh on the executor's thread; get and set on the SDK's) ------------------
     def _refresh(self) -> None:
         now = time.monotonic()
+        if self._state_client.service_is_ready():
+            self._state_client.call_async(GetState.Request()).add_done_callback(self._on_state)
         for node, (lister, getter, _setter) in self._param_services.items():
             asked = self._asking.get(node)
             if not lister.service_is_ready():  # not (or no longer) in the graph: nothing to offer, quietly
@@ -243,8 +252,20 @@ class LiveNode(Node):
             self._asking[node] = now
             fetch_parameters(lister, getter, lambda names, values, node=node: self._on_values(node, names, values))
 
+    def _on_state(self, future) -> None:
+        label = future.result().current_state.label
+        driver, changed = NODE_NAMES["driver"], label != self.driver_state
+        self.driver_state = label
+        with self._lock:
+            if driver in self._params:
+                self._params[driver][STATE_PARAMETER] = (label, Parameter.Type.STRING)
+        if changed:
+            self.server.publish_parameter_values([_foxglove_parameter(f"{driver}.{STATE_PARAMETER}", label)])
+
     def _on_values(self, node, names, values) -> None:
         table = {n: (parameter_value_to_python(v), Parameter.Type(v.type)) for n, v in zip(names, values)}
+        if node == NODE_NAMES["driver"] and self.driver_state:
+            table[STATE_PARAMETER] = (self.driver_state, Parameter.Type.STRING)
         with self._lock:
             old = self._params.get(node, {})
             self._params[node] = table
@@ -320,7 +341,7 @@ class LiveNode(Node):
                              "slow_client_events": self._sdk_log.slow_client_events,
                              "left_out": ",".join(sorted(self.left_out)) or "-"})
 
-    def on_shutdown(self) -> None:
+    def on_exit(self) -> None:
         self._diagnostics()
         self.server.stop()
 

@@ -47,6 +47,7 @@ TOPICS = {
     "recorder_progress": "/heli/recorder/progress",
     "parameters_applied": "/heli/controller/parameters_applied",
     "controller_learned": "/heli/controller/learned",
+    "driver_transitions": "/heli_driver/transition_event",  # the driver's lifecycle (rclpy.lifecycle names it)
 }
 
 #: The driver's attitude whatever its state -- disarmed (the body moved by hand), armed or tripped -- at
@@ -69,6 +70,7 @@ TOPIC_TYPES = {
     "recorder_progress": "std_msgs/msg/Float64MultiArray",
     "parameters_applied": "std_msgs/msg/Float64MultiArray",
     "controller_learned": "std_msgs/msg/Float64MultiArray",
+    "driver_transitions": "lifecycle_msgs/msg/TransitionEvent",
 }
 #: The loop's topics: published once per step (the recorder waits for their publishers before
 #: it subscribes to the measurements, so no step goes unrecorded).

@@ -97,5 +97,5 @@ class LoopNode(Node):
         guard = self.guard.diagnostics() if self.guard is not None else {}
         self.health.publish({**guard, "held_for_readers": self.match.held, **self.diagnostics()})
 
-    def on_shutdown(self) -> None:
+    def on_exit(self) -> None:
         self.report()  # a final report with the final counts

@@ -6,7 +6,7 @@ never fires and SIGINT does not stop it; docs/graph.md "The graph: running it"),
 ``spin_once`` works and holds 500 Hz; so the loop spins once at a time.
 
 SIGINT and SIGTERM end the loop with the context still valid, so every node
-can still act on the way out: ``on_shutdown()`` publishes a final report (the
+can still act on the way out: ``on_exit()`` publishes a final report (the
 driver writes 0 V there, every node's last /diagnostics is marked final); a node
 with ``drained()`` (the recorder) keeps receiving until it has everything, for at
 most its ``drain_seconds``.  Before the nodes are destroyed, every reliable publisher
@@ -120,9 +120,9 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
             if getattr(n, "health", None) is not None:
                 n.health.closing = True  # the reports from here on are the final ones
         for n in reversed(nodes):
-            on_shutdown = getattr(n, "on_shutdown", None)
-            if on_shutdown is not None:
-                on_shutdown()
+            on_exit = getattr(n, "on_exit", None)  # not a lifecycle's on_shutdown(state): the process's end
+            if on_exit is not None:
+                on_exit()
         if nodes and rclpy.ok():
             _wait_acked(nodes)  # the final reports (and the last loop messages) reach their readers
         for n in reversed(nodes):

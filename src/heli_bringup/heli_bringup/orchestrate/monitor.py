@@ -1,5 +1,5 @@
 """The orchestrator's own node: discovery, the nodes' /diagnostics for the status line, foreign nodes
-and publishers, arming the driver."""
+and publishers, the driver's lifecycle (configure, arm)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import os
 import threading
 import time
 
-from heli_msgs_py.interface import READER_NODE
+from heli_msgs_py.interface import NODE_NAMES, READER_NODE
 from heli_nodekit import dds
 
 from ..graphs import RECORDER
@@ -51,7 +51,7 @@ def start_relay(env: dict, timeout: float = 5.0):
 class Monitor:
     """The orchestrator's own node: discovery and /diagnostics for the status line."""
 
-    def __init__(self, arm_client: bool = False, env: dict | None = None, name: str = "heli_orchestrator"):
+    def __init__(self, driver: bool = False, env: dict | None = None, name: str = "heli_orchestrator"):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
@@ -67,11 +67,15 @@ class Monitor:
         self.heard: dict[str, float] = {}  # node -> when its last /diagnostics arrived (monotonic)
         self._acknowledged: tuple = ("", None)  # the last live change change_landed() said
         self.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], self._on_diag, DIAGNOSTICS_QOS)
-        self._arm = None
-        if arm_client:  # made before the executor spins: one added later from this thread was never answered
-            from std_srvs.srv import SetBool
+        self._clients, self._log = {}, None
+        if driver:  # made before the executor spins: one added later from this thread was never answered
+            from lifecycle_msgs.srv import ChangeState, GetState
 
-            self._arm = self.node.create_client(SetBool, "/heli_driver/arm")
+            from ..lifecycle_client import LogTail
+
+            for srv_type, service in ((GetState, "get_state"), (ChangeState, "change_state")):
+                self._clients[srv_type] = self.node.create_client(srv_type, f"/{NODE_NAMES['driver']}/{service}")
+            self._log = LogTail(self.node)
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self._stop = threading.Event()
@@ -91,19 +95,32 @@ class Monitor:
     def spin(self, seconds: float) -> None:
         time.sleep(seconds)  # callbacks run on the monitor's own thread
 
-    def arm_driver(self, timeout: float) -> str:
-        """Call /heli_driver/arm (std_srvs/SetBool, true), as a user would; returns the refusal or ""."""
-        from std_srvs.srv import SetBool
+    def drive_driver(self, verb: str, timeout: float) -> str:
+        """Take the driver's lifecycle where ``verb`` asks (configure | arm: heli_bringup.lifecycle_client), as a
+        user's ``ros2 lifecycle set`` would; returns the refusal with the driver's reason, or ""."""
+        from ..lifecycle_client import drive
 
-        end = time.monotonic() + timeout
-        while not self._arm.service_is_ready():
-            if time.monotonic() > end:
-                return "the driver's arm service did not appear"
-            time.sleep(0.02)
-        result = call_with_resend(self._arm, SetBool.Request(data=True), end, lambda: time.sleep(0.02))  # idempotent
-        if result is None:
-            return "no answer from the driver's arm service"
-        return "" if result.success else result.message
+        end, since = time.monotonic() + timeout, time.time_ns() - 1_000_000_000
+
+        def call(srv_type, name, request):
+            client = self._clients[srv_type]
+            while not client.service_is_ready():
+                if time.monotonic() > end:
+                    raise TimeoutError(f"the driver's {name} did not appear")
+                time.sleep(0.02)
+            result = call_with_resend(client, request, end, lambda: time.sleep(0.02))
+            if result is None:
+                raise TimeoutError(f"no answer from {name}")
+            return result
+
+        try:
+            ok, state, refused = drive(call, NODE_NAMES["driver"], verb)
+        except TimeoutError as e:
+            return str(e)
+        if ok:
+            return ""
+        why = self._log.reason(NODE_NAMES["driver"], since, lambda: time.sleep(0.05))
+        return f"{refused}, {state}" + (f": {why}" if why else " (the driver's log says why)")
 
     def wait_for_recorder(self, timeout: float) -> bool:
         """A recorder in the graph (on either side of a split graph) subscribes to the measurements last,
@@ -165,6 +182,8 @@ class Monitor:
                   if "period_ms_p99" in sim else "")
         rate = float(sim.get("steps_per_s", sim.get("loop_rate_hz", "0")))
         armed = "" if "armed" not in sim else ("armed  " if sim["armed"] == "True" else "DISARMED  ")
+        if "lifecycle_state" in sim:  # the driver: its lifecycle's state too
+            armed = f"{armed.rstrip()} ({sim['lifecycle_state']})  "
         trip = f"TRIPPED: {sim['trip']}  " if sim.get("trip", "-") != "-" else ""
         since = (f"  since {ctl['last_change']}: {ctl['rms_z1_since_change']} rad" if "last_change" in ctl else "")
         return (f"{trip}{armed}t = {float(sim.get('sim_time', '0')):7.2f} s  {rate:5.0f} steps/s  "

@@ -103,7 +103,9 @@ def _node_items(opt: RunOptions, graph, here, elsewhere, sets: dict[str, list[st
                      f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}"]
                     + (["wait_for_recorder:=true"] if opt.record and opt.lockstep and _records_measurements(opt)
                        else []),
-        "heli_driver": [f"duration:={float(opt.duration)!r}", f"wait_for_subscribers:={subscribers}",
+        # the orchestrator drives the driver's lifecycle (configure, then activate: the "arm" phase)
+        "heli_driver": ["initial_state:=unconfigured", f"duration:={float(opt.duration)!r}",
+                        f"wait_for_subscribers:={subscribers}",
                         f"emulated_case:={opt.case}"] + (["board:=emulated"] if opt.emulated else [])
                        + (["wait_for_reset:=true"] if opt.wait_for_reset else [])
                        + ([f"realtime_priority:={RT_PRIORITY}", "lock_memory:=true"] if opt.rt else []),

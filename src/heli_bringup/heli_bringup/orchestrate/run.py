@@ -64,7 +64,7 @@ class GraphRun:
             try:
                 if self.stop_requested:  # stopped while it planned: nothing starts
                     return self.exit_code(code)
-                self.monitor = Monitor(arm_client=self.opt.arm, env=self.env,
+                self.monitor = Monitor(driver=self.drives_driver, env=self.env,
                                        name=orchestrator_name(self.children, self.plan.elsewhere))
                 self.preflight()
                 for phase in (self.start_observers, self.start_consumers, self.wait_for_other_side, self.start_plant,
@@ -138,26 +138,38 @@ class GraphRun:
         self.expected = [n for c in self.children for n in c.nodes]
         return self._wait_for([*self.expected, *self.plan.elsewhere], self._discovery_expired)
 
+    @property
+    def drives_driver(self) -> bool:
+        """This side runs the hardware graph's plant, the driver: it takes the driver's lifecycle through
+        configure (and activate with --arm), as a lifecycle manager would."""
+        return self.opt.hardware and self.plant is not None
+
     def arm(self) -> int:
-        """Say the graph is up; arm the driver (run hardware --arm) once start-up load has settled."""
+        """Configure the driver (its board opens: the graph is up), say the graph is up, and activate it (run
+        hardware --arm) once start-up load has settled."""
         if any(c.exited() is not None for c in self.children):
             return Exit.OK  # supervise reports the node that ended
+        if self.drives_driver:
+            if not self.monitor.wait_for_recorder(self.opt.discovery_timeout):  # the bag holds every transition
+                print(f"heli: WARNING: {RECORDER.name} has not subscribed to the measurements after "
+                      f"{self.opt.discovery_timeout:g} s; going on (the bag misses the start)", file=sys.stderr)
+            refusal = self.monitor.drive_driver("configure", self.opt.discovery_timeout)
+            if refusal:
+                print(f"heli: the driver did not configure: {refusal}; stopping the graph", file=sys.stderr)
+                return Exit.USAGE
         print(f"heli: graph up ({', '.join([*self.expected, *self.plan.elsewhere])}) in "
               f"{time.monotonic() - self.t0:.1f} s", flush=True)
         for c in self.children:
             c.stats.sample(c.proc.pid)
             c.stats.mark_up()
-        if not self.opt.arm:
+        if not (self.opt.arm and self.drives_driver):
             return Exit.OK
         self.monitor.spin(ARM_SETTLE)  # a burst of late commands is worst at the start
-        if not self.monitor.wait_for_recorder(self.opt.discovery_timeout):
-            print(f"heli: WARNING: {RECORDER.name} has not subscribed to the measurements after "
-                  f"{self.opt.discovery_timeout:g} s; arming anyway (the bag misses the start)", file=sys.stderr)
-        refusal = self.monitor.arm_driver(self.opt.discovery_timeout)
+        refusal = self.monitor.drive_driver("arm", self.opt.discovery_timeout)
         if refusal:
             print(f"heli: arming refused: {refusal}", file=sys.stderr)
             return Exit.FAILED
-        print("heli: driver armed", flush=True)
+        print("heli: driver armed (active)", flush=True)
         return Exit.OK
 
     def serve_parameters(self) -> int:

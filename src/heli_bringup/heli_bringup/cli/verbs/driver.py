@@ -1,4 +1,5 @@
-"""``heli arm|disarm|reset|zero-encoders``: the driver's services (std_srvs), as a person at the rig calls them."""
+"""``heli arm|disarm|reset|zero-encoders``: the driver's lifecycle (arm = activate, disarm = deactivate, as
+``ros2 lifecycle set heli_driver ...``) and its services (std_srvs), as a person at the rig calls them."""
 
 from __future__ import annotations
 
@@ -8,9 +9,10 @@ from heli_nodekit.exit_codes import Exit
 
 from ..api import add_domain, add_timeout
 
-#: The verbs (heli_bringup.services.DRIVER_SERVICES has the service each calls).
-NAMES = {"arm": "arm the driver (amplifiers on, commands applied)",
-         "disarm": "disarm the driver (0 V, amplifiers off)",
+#: The verbs (heli_bringup.lifecycle_client.GOALS and services.DRIVER_SERVICES say what each calls).
+NAMES = {"arm": "arm the driver: its lifecycle to ACTIVE (configure first if unconfigured; amplifiers on, "
+                "commands applied)",
+         "disarm": "disarm the driver: its lifecycle to INACTIVE (0 V, amplifiers off, the board stays open)",
          "reset": "clear a latched trip (refused while its cause persists)",
          "zero-encoders": "take the current attitude as pitch = yaw = 0 (disarmed only)"}
 

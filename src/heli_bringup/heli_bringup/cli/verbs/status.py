@@ -11,12 +11,13 @@ from heli_nodekit.exit_codes import Exit
 from ..api import add_domain, add_timeout, seconds
 
 NAME = "status"
-HELP = ("each node's latest /diagnostics: the driver's board, watchdog, armed or tripped, attitude and limits "
+HELP = ("each node's latest /diagnostics: the driver's lifecycle state, board, watchdog, armed or tripped, attitude "
+        "and limits "
         "(no ros2 CLI needed)")
 
 #: What ``heli status`` shows of each node without --all (the rest: --all).
-STATUS_KEYS = {"heli_driver": ("board", "hil_watchdog", "armed", "trip", "pitch_rad", "yaw_rad", "voltage_limit_V",
-                               "current_A_0", "current_A_1"),
+STATUS_KEYS = {"heli_driver": ("lifecycle_state", "board", "hil_watchdog", "armed", "trip", "pitch_rad", "yaw_rad",
+                               "voltage_limit_V", "current_A_0", "current_A_1"),
                "heli_controller": ("controller", "voltage_limit", "steps", "rejected_total"),
                "heli_quantizer": ("limit", "rejected_total"), "heli_sim": ("sim_time", "steps"),
                "heli_recorder": ("recorded", "safe_until", "io_error")}
