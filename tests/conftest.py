@@ -48,7 +48,7 @@ TIERS = {
               "test_integrity",
               "test_live", "test_warm_start"),
     "install": ("test_install",),
-    "realtime": ("test_checklist", "test_driver", "test_live_graph", "test_rig_check", "test_stalls"),
+    "realtime": ("test_checklist", "test_driver", "test_lifecycle", "test_live_graph", "test_rig_check", "test_stalls"),
     "root": ("test_two_hosts",),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}

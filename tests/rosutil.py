@@ -111,3 +111,44 @@ class NodeProc(Proc):
 
     def __init__(self, module: str, *ros_args: str, domain: int | None = None, env: dict | None = None):
         super().__init__([sys.executable, "-m", module, "--ros-args", *ros_args], domain, env)
+
+
+#: A lifecycle transition's label -> the primary state it leads to when it succeeds.
+TRANSITION_GOALS = {"configure": "inactive", "activate": "active", "deactivate": "inactive", "cleanup": "unconfigured",
+                    "shutdown": "finalized"}
+
+
+class Lifecycle:
+    """A managed node's standard services (lifecycle_msgs ChangeState / GetState), called as ``ros2 lifecycle``
+    calls them, through ``probe``; a refusal's reason is the line the node logged (/rosout)."""
+
+    def __init__(self, probe: RosProbe, node: str = "heli_driver"):
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        from heli_bringup.lifecycle_client import LogTail
+
+        self.probe, self.node = probe, node
+        self._change = probe.node.create_client(ChangeState, f"/{node}/change_state")
+        self._get = probe.node.create_client(GetState, f"/{node}/get_state")
+        self.log = LogTail(probe.node)
+
+    def state(self) -> str:
+        from lifecycle_msgs.srv import GetState
+
+        return self.probe.call(self._get, GetState.Request(), timeout=30, resend=2.0).current_state.label
+
+    def set(self, label: str) -> tuple[bool, str]:
+        """(the transition happened, the reason the node logged if it did not).  Sent again while unanswered (a
+        request whose answer is lost to discovery was still carried out): the state afterwards says whether it
+        happened (a repeat is refused by the state it reached); a shutdown, whose node then ends, by its answer."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        since = time.time_ns()
+        r = self.probe.call(self._change, ChangeState.Request(transition=Transition(label=label)), timeout=30,
+                            resend=2.0)
+        if label == "shutdown" and r.success:  # finalized: the driver's process ends, nobody answers GetState
+            return True, ""
+        if self.state() == TRANSITION_GOALS[label]:
+            return True, ""
+        return False, self.log.reason(self.node, since, lambda: time.sleep(0.05))

@@ -67,13 +67,13 @@ def test_arm_disarm_zero_reset_through_the_drivers_services(capsys):
     n = NodeProc("heli_driver.driver_node", *HW, domain=BASE_DOMAIN)
     try:
         code, out, err = heli(capsys, "arm", "--timeout", "30")
-        assert code == 0 and "heli_driver: armed" in out, err
+        assert code == 0 and "heli_driver: armed (active" in out, err
         code, _, err = heli(capsys, "zero-encoders")
         assert code == 1 and "disarm before zeroing the encoders" in err
         code, out, _ = heli(capsys, "disarm")
-        assert code == 0 and "disarmed" in out
-        code, out, _ = heli(capsys, "param", "get", "heli_driver", "armed")
-        assert code == 0 and out.strip() == "False"
+        assert code == 0 and "heli_driver: disarmed (inactive" in out  # its lifecycle: ACTIVE -> INACTIVE
+        code, out, _ = heli(capsys, "disarm")
+        assert code == 0 and "heli_driver: disarmed (inactive" in out  # already: nothing to do
         code, out, _ = heli(capsys, "zero-encoders")
         assert code == 0 and "encoders zeroed" in out
         code, out, _ = heli(capsys, "reset")

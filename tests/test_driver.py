@@ -12,7 +12,7 @@ import time
 
 from conftest import BASE_DOMAIN, HELI, ROOT
 from heli_nodekit.exit_codes import Exit
-from rosutil import Graph, NodeProc, Proc, RosProbe
+from rosutil import Graph, Lifecycle, NodeProc, Proc, RosProbe
 
 DRIVER = "heli_driver.driver_node"
 HW = ["--params-file", str(ROOT / "config" / "hardware.yaml"), "-p", "board:=emulated"]
@@ -213,11 +213,14 @@ def test_hung_board_lets_the_hil_watchdog_turn_outputs_off(tmp_path):
 
 
 def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
+    """Arming is the lifecycle's activate, disarming its deactivate (lifecycle_msgs ChangeState, as ``ros2
+    lifecycle set`` calls it): a trip takes an ACTIVE driver to INACTIVE by itself, and activate is refused
+    (the reason in its log) until ~/reset."""
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    from std_srvs.srv import SetBool, Trigger
+    from std_srvs.srv import Trigger
 
     from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
 
@@ -235,21 +238,23 @@ def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
             pub.publish(QUANTIZED.fill(out, [8.0, 0.0], ns))
 
         probe.node.create_subscription(JointState, TOPICS["joint_states"], answer, CONTROL_QOS)
-        arm = probe.node.create_client(SetBool, "/heli_driver/arm")
+        lifecycle = Lifecycle(probe)
         reset = probe.node.create_client(Trigger, "/heli_driver/reset")
         setp = probe.node.create_client(SetParameters, "/heli_driver/set_parameters")
         _wait(lambda: any(e["event"] == "write_other" for e in _trace(trace)), 30, "the board open")
         time.sleep(1.0)
         assert _trace(trace)[-1]["digital"] == [0, 0] and not got  # disarmed at start: no output, no measurement
-        r = probe.call(arm, SetBool.Request(data=True))
-        assert r.success, r.message
+        assert lifecycle.state() == "inactive"  # initial_state: the board open, disarmed
+        ok, why = lifecycle.set("activate")
+        assert ok, why
         _wait(lambda: any(e["digital"] == [1, 1] for e in _trace(trace)), 10, "amplifiers on")
         _wait(lambda: any(e["led"] == [1.0, 0.0, 1.0] for e in _trace(trace)), 20, "the pitch trip")
         ev = _trace(trace)
         assert ev[-1]["digital"] == [0, 0] and ev[-1]["analog"] == [0.0, 0.0]
         assert max(got) > 0.03 * 0.9
-        r = probe.call(arm, SetBool.Request(data=True))
-        assert not r.success and "tripped" in r.message and "reset" in r.message  # latched
+        _wait(lambda: lifecycle.state() == "inactive", 10, "the lifecycle to follow the trip to inactive")
+        ok, why = lifecycle.set("activate")
+        assert not ok and "activation refused: tripped" in why and "reset" in why, why  # latched
         time.sleep(0.3)
         assert _trace(trace)[-1]["digital"] == [0, 0]
         r = probe.call(reset, Trigger.Request())
@@ -265,11 +270,10 @@ def test_arm_disarm_trip_latch_reset_through_services(tmp_path):
             assert r.success, r.message
         time.sleep(0.1)
         assert _trace(trace)[-1]["digital"] == [0, 0]  # reset leaves it disarmed
-        r = probe.call(arm, SetBool.Request(data=True))
-        assert r.success, r.message
+        ok, why = lifecycle.set("activate")
+        assert ok, why
         _wait(lambda: _trace(trace)[-1]["digital"] == [1, 1], 10, "re-armed")
-        r = probe.call(arm, SetBool.Request(data=False))
-        assert r.success
+        assert lifecycle.set("deactivate") == (True, "")
         _wait(lambda: _trace(trace)[-1]["digital"] == [0, 0] and _trace(trace)[-1]["analog"] == [0.0, 0.0], 10,
               "disarmed")
     finally:
@@ -289,7 +293,6 @@ def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
     (heli_nodekit/dds.py: none in 6 runs), and such a freeze fails this test."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    from std_srvs.srv import SetBool
 
     from heli_msgs_py.interface import CONTROL_QOS, QUANTIZED, TOPICS, read_joint_state
 
@@ -305,27 +308,28 @@ def test_a_foreign_publisher_blocks_arming_and_trips_an_armed_driver(tmp_path):
             lambda m: pub.publish(QUANTIZED.fill(out, [0.0, 0.0], read_joint_state(m)[0])), CONTROL_QOS)
         quantizer.node.create_subscription(Float64MultiArray, TOPICS["voltage_command"], lambda m: None,
                                            CONTROL_QOS)  # an observer: harmless
-        arm = quantizer.node.create_client(SetBool, "/heli_driver/arm")
+        lifecycle = Lifecycle(quantizer)
         _wait(lambda: any(e["event"] == "write_other" for e in _trace(trace)), 30, "the board open")
         rogue = RosProbe("student_sim", domain=BASE_DOMAIN)
         rogue_pub = rogue.node.create_publisher(JointState, TOPICS["joint_states"], CONTROL_QOS)
         _wait(lambda: rogue_pub.get_subscription_count() >= 1, 20, "the driver to see the rogue publisher")
         time.sleep(0.5)
-        r = quantizer.call(arm, SetBool.Request(data=True))
-        assert not r.success and "student_sim on /heli/joint_states" in r.message, r.message
+        ok, why = lifecycle.set("activate")
+        assert not ok and "student_sim on /heli/joint_states" in why, why
         rogue.close()
         rogue = None
         time.sleep(1.5)  # the rogue's endpoint leaves the graph
-        r = quantizer.call(arm, SetBool.Request(data=True))
-        assert r.success, r.message
+        ok, why = lifecycle.set("activate")
+        assert ok, why
         _wait(lambda: _trace(trace)[-1]["digital"] == [1, 1], 10, "armed")
         rogue = RosProbe("student_sim", domain=BASE_DOMAIN)
         rogue.node.create_publisher(Float64MultiArray, TOPICS["voltage_quantized"], CONTROL_QOS)
         _wait(lambda: _trace(trace)[-1]["digital"] == [0, 0] and _trace(trace)[-1]["led"] == [1.0, 0.0, 1.0], 20,
               "the trip")
         assert _trace(trace)[-1]["analog"] == [0.0, 0.0]
-        r = quantizer.call(arm, SetBool.Request(data=True))
-        assert not r.success and "tripped (foreign publisher: student_sim on /heli/voltage_quantized)" in r.message
+        _wait(lambda: lifecycle.state() == "inactive", 10, "the lifecycle to follow the trip to inactive")
+        ok, why = lifecycle.set("activate")
+        assert not ok and "tripped (foreign publisher: student_sim on /heli/voltage_quantized)" in why, why
     except (AssertionError, TimeoutError) as e:
         expired = [x for x in _trace(trace) if x["event"] == "watchdog_expired"]
         if expired:  # say so: the driver process froze (see above)
@@ -371,8 +375,8 @@ def _composed_fault(mode: str, tmp_path, after: int = 1000, **driver) -> tuple[P
     trace = tmp_path / "trace.jsonl"
     overrides = tmp_path / "overrides.yaml"
     overrides.write_text(yaml.safe_dump({"heli_driver": {"ros__parameters": {
-        "board": "emulated", "initial_state": "active", "emulated_trace": str(trace), "pitch_limit": 1.2, "yaw_limit": 3.2,
-        **driver}}}))
+        "board": "emulated", "initial_state": "active", "emulated_trace": str(trace), "pitch_limit": 1.2,
+        "yaw_limit": 3.2, **driver}}}))
     files = [ROOT / "config" / f for f in ("controller.yaml", "quantizer.yaml", "hardware.yaml")] + [overrides]
     args = [a for f in files for a in ("--params-file", str(f))]
     return Proc([sys.executable, str(ROOT / "tests" / "composed_fault.py"), mode, str(after), "--ros-args", *args],
