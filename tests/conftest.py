@@ -43,7 +43,7 @@ TIERS = {
              "test_pages", "test_presets", "test_quantizer", "test_rbf", "test_safety", "test_sensor", "test_stamps",
              "test_sweep",
              "test_two_hosts_plan", "test_verdict", "test_figures"),
-    "node": ("test_fuzz", "test_interface", "test_intra", "test_resume"),
+    "node": ("test_driver_node", "test_fuzz", "test_interface", "test_intra", "test_resume"),
     "graph": ("test_bag", "test_cli", "test_dds", "test_dds_ring", "test_demo", "test_graph", "test_identify_run",
               "test_integrity",
               "test_live", "test_warm_start"),

@@ -43,7 +43,7 @@ from std_srvs.srv import Trigger
 from heli_msgs_py.interface import (LOOP_READERS, LOOP_WRITER_QOS, QUANTIZED, RIG_STATE_HZ, RIG_STATE_TOPIC, TOPICS,
                                     fill_joint_state, make_joint_state)
 from heli_nodekit.loop_node import LoopNode
-from heli_nodekit.runner import StartupError, main_for
+from heli_nodekit.runner import StartupError, freeze_heap, main_for
 
 from . import safety
 from .board import BoardError, QuanserAero2Board
@@ -115,8 +115,8 @@ class DriverNode(LifecycleNodeMixin, LoopNode):
 
     # -- the lifecycle's transitions (executor thread) ----------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
-        """Open the board and start its loop (on the executor's next turn: the runner's start-up work holds the
-        GIL for up to ~100 ms under load, docs/aero2.md); 0 V, amplifiers off."""
+        """Open the board and start its loop; 0 V, amplifiers off.  Called after start (the executor spins): the
+        heap frozen again (heli_nodekit.runner.freeze_heap: the two-host link test failed 5 of 6 runs without)."""
         p = self.p
         make = EmulatedAero2Board if p["board"] == "emulated" else QuanserAero2Board
         emulation = {}
@@ -137,7 +137,8 @@ class DriverNode(LifecycleNodeMixin, LoopNode):
                 self.get_logger().error(f"configure failed: {self._failure}")
             return FAILURE
         hooks = LoopHooks(publish=self._publish, may_publish=self._may_publish, log=self._log,
-                          take_limits=self.live.take, written=self.bus.send_deferred if self.bus else (lambda: None),
+                          take_limits=self.live.take,
+                          written=self.bus.send_deferred if self.bus is not None else (lambda: None),
                           rig_state=self._publish_rig)
         loop = BoardLoop(board, self.live.snapshot, hooks, rate_hz=p["rate_hz"], command_wait=p["command_wait"],
                          duration=p["duration"], stall_timeout=p["hil_watchdog_timeout"],
@@ -147,10 +148,15 @@ class DriverNode(LifecycleNodeMixin, LoopNode):
                          command_source=command_source(p["remote_nodes"]),
                          rig_every=round(p["rate_hz"] / RIG_STATE_HZ))
         self.loop, self._closed_on_purpose = loop, False
+        if self.executor is not None:  # configured after start (heli run does): as the runner does at start
+            freeze_heap()
         for note in board.notes:
             self.get_logger().warning(note)
-        starter = []
-        starter.append(self.create_timer(0.0, lambda: self._start_loop(loop, starter[0]), clock=self._wall))
+        if self.executor is not None:
+            loop.start()
+        else:  # in the constructor: with the executor (the runner's start-up work holds the GIL until then)
+            starter = []
+            starter.append(self.create_timer(0.0, lambda: self._start_loop(loop, starter[0]), clock=self._wall))
         return OK
 
     def _start_loop(self, loop: BoardLoop, timer) -> None:
@@ -311,6 +317,7 @@ class DriverNode(LifecycleNodeMixin, LoopNode):
         failure."""
         loop = self.loop
         values = loop.diagnostics() if loop is not None else {"board": "closed", "armed": False, "trip": "-"}
+        values["armed"] = bool(values["armed"]) and self.lifecycle_state == "active"  # a closed loop's last is not
         level = DiagnosticStatus.ERROR if loop is not None and (loop.safety.trip or loop.exit_code) else None
         message = (loop.safety.trip or loop.board_status) if loop is not None else "unconfigured: no board open"
         self.health.publish({**values, "lifecycle_state": self.lifecycle_state, **self.guard.diagnostics(),

@@ -33,7 +33,7 @@ from . import dds
 from .exit_codes import Exit
 from .params import ParamError
 
-__all__ = ["run_nodes", "main_for", "StartupError"]
+__all__ = ["run_nodes", "main_for", "StartupError", "freeze_heap"]
 
 #: Exit code of a node that could not start (a bad start-up value, the board or its SDK missing).
 
@@ -62,6 +62,15 @@ class StartupError(RuntimeError):
     (``Exit.USAGE``)."""
 
 
+def freeze_heap() -> None:
+    """Start-up objects leave the collector's generations (gc.freeze): every later full collection walks only
+    what the loop makes, so its pauses stay short.  Called once the nodes are made, and by a node that makes its
+    big objects later (the driver's configure: the board, the plant model and numba's dispatchers it imports, 123k
+    objects whose full collection took 58-75 ms -- most of the HIL watchdog's 100 ms)."""
+    gc.collect()
+    gc.freeze()
+
+
 def _executor(kind: str):
     if kind == "events":
         from rclpy.experimental import EventsExecutor
@@ -85,8 +94,7 @@ def run_nodes(factories, args=None, executor: str = "events", bus=None) -> int:
     code = 0
     try:
         nodes = [f() for f in factories]
-        gc.collect()
-        gc.freeze()  # start-up objects leave the collector's generations: shorter pauses in the loop
+        freeze_heap()
         ex = _executor(executor)
         for n in nodes:
             ex.add_node(n)

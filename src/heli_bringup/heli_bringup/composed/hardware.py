@@ -25,7 +25,9 @@ from heli_nodekit.runner import run_nodes
 
 def main(args=None):
     bus = IntraProcessBus(threaded=True)  # drained by the driver's loop thread, never by the executor
-    # the driver last: its board loop starts in its constructor, and the others subscribe to the bus first
+    # the driver last: configured in its constructor (initial_state inactive | active), its board loop starts with
+    # the executor, and the others subscribe to the bus first; heli run starts it unconfigured and drives its
+    # lifecycle through the standard services, as it does a separate driver
     nodes = [partial(ControllerNode, bus=bus), partial(QuantizerNode, bus=bus), partial(DriverNode, bus=bus)]
     sys.exit(run_nodes(nodes, args=args))
 
