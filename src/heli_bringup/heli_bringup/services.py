@@ -1,9 +1,10 @@
 """Thin clients of the standard services, for users without the ``ros2`` CLI (the PyPI-wheel venv).
 
 ``heli param list|get|set|dump`` call ``/<node>/list_parameters``, ``get_parameters``,
-``set_parameters`` and ``describe_parameters`` exactly as ``ros2 param`` does; ``heli arm|disarm|
-reset|zero-encoders`` call the driver's ``~/arm`` (std_srvs/SetBool) and ``~/reset`` /
-``~/zero_encoders`` (std_srvs/Trigger).  The node's own refusal reasons come back unchanged.
+``set_parameters`` and ``describe_parameters`` exactly as ``ros2 param`` does; ``heli arm|disarm`` take the
+driver's lifecycle to active / inactive as ``ros2 lifecycle set`` does (heli_bringup.lifecycle_client), ``heli
+reset|zero-encoders`` call its ``~/reset`` / ``~/zero_encoders`` (std_srvs/Trigger).  The node's own refusal
+reasons come back unchanged.
 """
 
 from __future__ import annotations

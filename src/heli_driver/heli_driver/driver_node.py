@@ -148,15 +148,14 @@ class DriverNode(LifecycleNodeMixin, LoopNode):
                          command_source=command_source(p["remote_nodes"]),
                          rig_every=round(p["rate_hz"] / RIG_STATE_HZ))
         self.loop, self._closed_on_purpose = loop, False
-        if self.executor is not None:  # configured after start (heli run does): as the runner does at start
-            freeze_heap()
         for note in board.notes:
             self.get_logger().warning(note)
-        if self.executor is not None:
-            loop.start()
-        else:  # in the constructor: with the executor (the runner's start-up work holds the GIL until then)
-            starter = []
+        if self.executor is None:  # in the constructor: the loop starts with the executor (the runner's start-up
+            starter = []           # work holds the GIL until then, and freezes the heap)
             starter.append(self.create_timer(0.0, lambda: self._start_loop(loop, starter[0]), clock=self._wall))
+        else:  # after start (heli run configures it so): the heap frozen as the runner does at start
+            freeze_heap()
+            loop.start()
         return OK
 
     def _start_loop(self, loop: BoardLoop, timer) -> None:
@@ -306,7 +305,8 @@ class DriverNode(LifecycleNodeMixin, LoopNode):
         loop = self._open_loop()
         if loop is None or loop.safety.armed:
             response.success = False
-            response.message = "disarm before zeroing the encoders" if loop else "not configured: no board open"
+            response.message = ("disarm before zeroing the encoders" if loop is not None
+                                else "not configured: no board open")
             return response
         loop.request(loop.board.zero_encoders)
         response.success, response.message = True, "encoders zeroed: the current attitude is pitch = yaw = 0"
