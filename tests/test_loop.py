@@ -194,13 +194,15 @@ def test_stop_stops_the_task_and_joins_the_loop_before_the_task_is_deleted():
 
 
 def test_passing_over_samples_never_runs_past_the_armed_duration():
-    """A step late by 60 ms (30 samples) two samples before the end of a 0.2 s run: the loop passes over samples
+    """A step late by 60 ms (30 samples) within the last ten samples of a 0.2 s run: the loop passes over samples
     only up to the duration, so the run is exactly 100 samples (a fresh-clone run on a loaded machine counted
-    steps + skipped = 6003 for a 12 s run: skips at the end were never checked against the duration)."""
+    steps + skipped = 6003 for a 12 s run: skips at the end were never checked against the duration).  The late
+    step is the first answered from sample 90 on (from sample 97, a loaded fresh-clone run passed over 97-99 on
+    its own and never made one)."""
     late = []
 
     def answer(ns, q):
-        if not late and ns >= 97 * 2_000_000:
+        if not late and ns >= 90 * 2_000_000:
             late.append(ns)
             time.sleep(0.06)
         return np.zeros(2)
