@@ -89,3 +89,20 @@ def test_the_graph_pages_exit_code_table_is_the_modules():
     m = re.search(r"<!-- exit-codes:[^>]*-->\n(.*?)\n<!-- /exit-codes -->", text, re.S)
     assert m, "docs/graph.md has no generated exit-code table"
     assert m.group(1) == markdown_table()
+
+
+def test_the_status_line_says_the_drivers_state_as_the_stall_runner_reads_it():
+    """The status line names the driver's lifecycle state; heli_bringup.stalls times its SIGSTOP from the armed
+    time the line says (a stall runner that no longer recognised the line never stalled anything: a CI run
+    skipped three stall tests and failed the fourth)."""
+    from heli_bringup.orchestrate.monitor import Monitor
+    from heli_bringup.stalls import armed_time
+
+    monitor = Monitor.__new__(Monitor)  # its line, without its node
+    driver = {"armed": "True", "lifecycle_state": "active", "sim_time": "6.25", "trip": "-", "stale_fraction": "0"}
+    monitor.status = {"heli_driver": driver, "heli_controller": {}}
+    line = monitor.line()
+    assert line.startswith("armed (active)  t =    6.25 s") and armed_time(line) == 6.25, line
+    monitor.status["heli_driver"] = {**driver, "armed": "False", "lifecycle_state": "inactive"}
+    line = monitor.line()
+    assert line.startswith("DISARMED (inactive)  t =") and armed_time(line) is None, line

@@ -47,7 +47,10 @@ def test_a_stalled_controller_or_quantizer_does_not_trip_and_tracks_again(unstal
         tries.append({k: r.get(k) for k in ("tripped", "stalled", "stall_start_s", "rms_z1", "unstalled_rms_z1",
                                             "ratio", "stale_pct", "exit_code", "tail")})
         if not r["stalled"]:
-            continue  # the run ended before the stall (its start-up transient): no stall was tested
+            # a start-up trip ended the run before the stall: no stall was tested.  A run that went by without
+            # one is the stall runner's fault (it once no longer read the status line): never a skip
+            assert r["tripped"] or r["exit_code"], f"the run went by without its stall: {tries[-1]}"
+            continue
         if (r.get("stale_pct") or 0.0) > LOST_RUN_STALE_PCT:
             continue  # most commands late: the body drifts to a trip of its own, stall or none (measured again)
         assert not r["tripped"], f"tripped after the stall: {tries[-1]}"

@@ -28,8 +28,8 @@ import numpy as np
 from .graphs import HARDWARE_GRAPH
 from .procs import stop_process
 
-__all__ = ["STALLED", "STALLS", "WINDOW_AFTER", "WINDOW_S", "stall_run", "fault_rows", "fault_table", "window_rms",
-           "stall_start", "compare"]
+__all__ = ["STALLED", "STALLS", "armed_time", "WINDOW_AFTER", "WINDOW_S", "stall_run", "fault_rows", "fault_table",
+           "window_rms", "stall_start", "compare"]
 
 #: The loop processes a stall can hit, and the stall lengths of the bench's fault rows (s).
 STALLED = tuple(n.name for n in HARDWARE_GRAPH)
@@ -39,9 +39,16 @@ WINDOW_AFTER, WINDOW_S = 3.0, 2.0
 _MODULES = {n.name: n.module for n in HARDWARE_GRAPH}
 #: The loop topic each node publishes (keys of TOPICS): its silence is the stall.
 _OUTPUT = {n.name: n.publishes[0] for n in HARDWARE_GRAPH}
-_ARMED = re.compile(r"armed\s+t =\s+([0-9.]+) s")
+#: The status line of an armed driver (heli_bringup.orchestrate.monitor.Monitor.line): "armed (active)  t = 6.25 s".
+_ARMED = re.compile(r"(?<!DIS)armed \(active\)\s+t =\s+([0-9.]+) s")
 _TRIP = re.compile(r"tripped: (.*)$")
 _STALE = re.compile(r"stale ([0-9.]+) %")
+
+
+def armed_time(status_line: str) -> float | None:
+    """The armed time an orchestrator's status line says, or None (not armed, or not a status line)."""
+    m = _ARMED.search(status_line)
+    return float(m.group(1)) if m else None
 
 
 def _descendants(pid: int) -> list[int]:
@@ -127,9 +134,9 @@ def stall_run(node: str | None, stall_s: float, at: float = 6.0, duration: float
         def pump():
             for line in proc.stdout:
                 lines.append(line.rstrip("\n"))
-                m = _ARMED.search(line)
-                if m and "DISARMED" not in line:
-                    armed_at.append(time.monotonic() - float(m.group(1)))
+                t = armed_time(line)
+                if t is not None:
+                    armed_at.append(time.monotonic() - t)
 
         reader = threading.Thread(target=pump, daemon=True)
         reader.start()
