@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 
-__all__ = ["GOALS", "STATE_WORDS", "drive", "LogTail", "REFUSALS"]
+__all__ = ["GOALS", "STATE_WORDS", "drive", "drive_explained", "LogTail", "REFUSALS"]
 
 #: heli verb -> the primary state it asks for and the states that already answer it (disarmed: unconfigured is,
 #: with no board open).
@@ -26,6 +26,8 @@ STATE_WORDS = {"active": "armed (active: amplifiers on, commands applied)",
 #: (from, goal) -> the transition's label.
 STEPS = {("unconfigured", "inactive"): "configure", ("unconfigured", "active"): "configure",
          ("inactive", "active"): "activate", ("active", "inactive"): "deactivate"}
+#: ns a log line's stamp (the node's clock, maybe another host's) may precede the request and still be its answer.
+CLOCK_SLACK_NS = 1_000_000_000
 #: How the driver's log begins a refused transition's reason (heli_driver.driver_node).
 REFUSALS = ("activation refused: ", "configure failed: ")
 
@@ -52,6 +54,17 @@ def drive(call, node: str, verb: str) -> tuple[bool, str, str]:
             return False, now, f"{step} refused"
         now = after
     return True, now, ""
+
+
+def drive_explained(call, node: str, verb: str, tail: "LogTail", wait) -> tuple[bool, str]:
+    """:func:`drive`, and for a refused step the reason ``node`` logged (``tail``, waiting with ``wait()``):
+    (reached, the state reached or the refusal in words)."""
+    since = time.time_ns() - CLOCK_SLACK_NS
+    ok, state, refused = drive(call, node, verb)
+    if ok:
+        return True, state
+    why = tail.reason(node, since, wait)
+    return False, f"{refused}, {state}: {why}" if why else f"{refused}, {state} (the driver's log says why)"
 
 
 class LogTail:

@@ -236,17 +236,14 @@ class ServiceClient:
         driver logged (/rosout)."""
         from std_srvs.srv import Trigger
 
-        from .lifecycle_client import GOALS, STATE_WORDS, LogTail, drive
+        from .lifecycle_client import GOALS, STATE_WORDS, LogTail, drive_explained
 
         if verb not in GOALS:
             res = self.call(Trigger, f"/{node}/{DRIVER_SERVICES[verb]}", Trigger.Request())
             return bool(res.success), res.message
-        tail, since = LogTail(self.node), time.time_ns() - 1_000_000_000
-        ok, state, refused = drive(self.call, node, verb)
-        if ok:
-            return True, STATE_WORDS[state]
-        why = tail.reason(node, since, lambda: self._ex.spin_once(timeout_sec=0.05))
-        return False, f"{refused}, {state}" + (f": {why}" if why else " (its log says why)")
+        ok, said = drive_explained(self.call, node, verb, LogTail(self.node),
+                                   lambda: self._ex.spin_once(timeout_sec=0.05))
+        return ok, STATE_WORDS[said] if ok else said
 
 
 def graph_nodes(seconds: float, domain: int | None = None) -> list[tuple[str, str]]:

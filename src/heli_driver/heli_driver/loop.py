@@ -245,7 +245,8 @@ class BoardLoop:
             self._last_iteration = now
             self.samples += 1
             self.last_sample = sample
-            self._sampled.set()
+            if not self._sampled.is_set():  # a flag's read; set() takes a lock: once, not every step
+                self._sampled.set()
             while self._requests:
                 self._requests.popleft()()
             new = hooks.take_limits()

@@ -98,9 +98,9 @@ class Monitor:
     def drive_driver(self, verb: str, timeout: float) -> str:
         """Take the driver's lifecycle where ``verb`` asks (configure | arm: heli_bringup.lifecycle_client), as a
         user's ``ros2 lifecycle set`` would; returns the refusal with the driver's reason, or ""."""
-        from ..lifecycle_client import drive
+        from ..lifecycle_client import drive_explained
 
-        end, since = time.monotonic() + timeout, time.time_ns() - 1_000_000_000
+        end = time.monotonic() + timeout
 
         def call(srv_type, name, request):
             client = self._clients[srv_type]
@@ -114,13 +114,10 @@ class Monitor:
             return result
 
         try:
-            ok, state, refused = drive(call, NODE_NAMES["driver"], verb)
+            ok, said = drive_explained(call, NODE_NAMES["driver"], verb, self._log, lambda: time.sleep(0.05))
         except TimeoutError as e:
             return str(e)
-        if ok:
-            return ""
-        why = self._log.reason(NODE_NAMES["driver"], since, lambda: time.sleep(0.05))
-        return f"{refused}, {state}" + (f": {why}" if why else " (the driver's log says why)")
+        return "" if ok else said
 
     def wait_for_recorder(self, timeout: float) -> bool:
         """A recorder in the graph (on either side of a split graph) subscribes to the measurements last,
