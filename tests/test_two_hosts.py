@@ -152,7 +152,41 @@ def test_the_link_down_for_300_ms_gives_zero_volts_then_a_latched_trip_naming_it
     """Armed, the link between the hosts down for 300 ms: the emulated board's outputs are 0 V within the
     command timeout plus one period (its own trace, in board samples), the driver latches a trip naming the
     other host's link, and when the link is back nothing re-arms (arming is refused until a reset)."""
-    trace = tmp_path / "trace.jsonl"
+    # a run the machine does not keep up with (a CI run: 99 % stale commands, the body past its 1.2 rad) trips on
+    # its limits before or while the link is down: that run cannot show the link's trip and is measured again, up to
+    # three times; if the machine never keeps up, the test is skipped with what each run tripped on
+    lost = []
+    for attempt in (1, 2, 3):
+        run = _link_down_run(hosts, tmp_path / f"trace_{attempt}.jsonl")
+        if isinstance(run, str):
+            lost.append(run)
+            print(f"attempt {attempt}: {run}")
+            continue
+        break
+    else:
+        pytest.skip(f"the machine did not keep up with a separate real-time graph in three attempts: {lost}")
+    events, asked, down, up, drv = run
+    out = drv.output()  # after its stop: every line it printed
+    start = next(e for e in events if e["event"] == "task_start")["board_ns"]
+    k_down = (down - start) // 2_000_000
+    writes = [e for e in events if e["event"] == "write_analog"]
+    zero_from = next(i for i, e in enumerate(writes) if e["sample"] > k_down
+                     and all(x["analog"] == [0.0, 0.0] for x in writes[i:]))
+    samples = writes[zero_from]["sample"] - k_down
+    print(f"link down -> 0 V: {samples} board samples ({(writes[zero_from]['t_ns'] - down) * 1e-6:.1f} ms; "
+          f"`ip link set down` took {(down - asked) * 1e-6:.1f} ms)")
+    # command_timeout 20 ms = 10 samples, plus the period the output is held and the write's own (test_driver)
+    assert samples <= 12, samples
+    off = [e for e in events if e["event"] == "write_digital" and e["t_ns"] > down]
+    assert off and off[0]["digital"] == [0, 0], off  # amplifiers off: the trip
+    assert all(e.get("digital", [0, 0]) == [0, 0] for e in events if e["t_ns"] > up), "re-armed after the link is back"
+    assert "tripped: commands lost: none for 2" in out and "runs on the other host: the link to it is down" in out, \
+        out[-3000:]
+
+
+def _link_down_run(hosts, trace):
+    """One armed run with the link down 300 ms: (the board's trace, the link's times asked / down / up, the
+    driver's side, stopped), or, if the run tripped on something else first, what it tripped on."""
     ctl = drv = None
     try:
         ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", domain=BASE_DOMAIN)
@@ -170,38 +204,35 @@ def test_the_link_down_for_300_ms_gives_zero_volts_then_a_latched_trip_naming_it
         assert look.proc.wait(60) == 0, look.output()
         assert "the hardware graph: every node seen" in look.output(), look.output()
         assert re.search(r"heli_quantizer +on \S+", look.output()), look.output()
-        _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1000,
-              30, lambda: "2 s of commands\n" + drv.output()[-3000:])
+        _wait(lambda: sum(e["event"] == "write_analog" and e["analog"] != [0.0, 0.0] for e in _trace(trace)) > 1000
+              or "TRIPPED" in ctl.output(), 30, lambda: "2 s of commands\n" + drv.output()[-3000:])
         asked = time.monotonic_ns()
         hosts.link(False)
         down = time.monotonic_ns()  # the link is down by now (`ip` took down - asked)
         time.sleep(0.3)
         hosts.link(True)
         up = time.monotonic_ns()
-        _wait(lambda: "TRIPPED: commands lost" in ctl.output(), 30,
+        _wait(lambda: "TRIPPED: " in ctl.output(), 30,
               lambda: "the controller's side to see the trip\n" + ctl.output()[-3000:])
+        first = _first_trip(ctl.output())
+        if not first.startswith("commands lost"):
+            return f"tripped first on {first!r} ({_last_stale(ctl.output())})"
         time.sleep(1.0)
         again = Proc([*hosts.prefix("b"), sys.executable, "-m", "heli_bringup", "arm", "--domain", str(BASE_DOMAIN),
                       "--timeout", "20"], env=SUBNET_ENV)
         assert again.proc.wait(60) == 1 and "reset" in again.output(), again.output()
         second = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--preflight", "8", domain=BASE_DOMAIN)
         assert second.proc.wait(60) == 3 and "node heli_driver" in second.output(), second.output()
-        events = _trace(trace)
+        return _trace(trace), asked, down, up, drv
     finally:
         _stop(drv, ctl)
-    start = next(e for e in events if e["event"] == "task_start")["board_ns"]
-    k_down = (down - start) // 2_000_000
-    writes = [e for e in events if e["event"] == "write_analog"]
-    zero_from = next(i for i, e in enumerate(writes) if e["sample"] > k_down
-                     and all(x["analog"] == [0.0, 0.0] for x in writes[i:]))
-    samples = writes[zero_from]["sample"] - k_down
-    print(f"link down -> 0 V: {samples} board samples ({(writes[zero_from]['t_ns'] - down) * 1e-6:.1f} ms; "
-          f"`ip link set down` took {(down - asked) * 1e-6:.1f} ms)")
-    # command_timeout 20 ms = 10 samples, plus the period the output is held and the write's own (test_driver)
-    assert samples <= 12, samples
-    off = [e for e in events if e["event"] == "write_digital" and e["t_ns"] > down]
-    assert off and off[0]["digital"] == [0, 0], off  # amplifiers off: the trip
-    assert all(e.get("digital", [0, 0]) == [0, 0] for e in events if e["t_ns"] > up), "re-armed after the link is back"
-    out = drv.output()
-    assert "tripped: commands lost: none for 2" in out and "runs on the other host: the link to it is down" in out, \
-        out[-3000:]
+
+
+def _first_trip(status: str) -> str:
+    """The trip the first status line saying TRIPPED names (``heli: TRIPPED: <why>  DISARMED ...``)."""
+    return re.search(r"TRIPPED: (.*?)  ", status).group(1)
+
+
+def _last_stale(status: str) -> str:
+    found = re.findall(r"stale [\d.]+ %", status)
+    return found[-1] if found else "stale not shown"
