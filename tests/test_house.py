@@ -22,6 +22,7 @@ THIRD_PARTY = {
     "numpy": ("numpy", "python3-numpy"),
     "numba": ("numba", "python3-numba"),
     "matplotlib": ("matplotlib", "python3-matplotlib"),
+    "mpl_toolkits": ("matplotlib", "python3-matplotlib"),  # matplotlib's own 3D toolkit
     "yaml": ("PyYAML", "python3-yaml"),
     "mcap": ("mcap", "python3-mcap-pip"),
     "mcap_ros2": ("mcap-ros2-support", "python3-mcap-ros2-support-pip"),

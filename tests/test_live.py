@@ -384,7 +384,9 @@ def test_the_shipped_layout_is_the_one_built_from_the_graph_s_facts():
         assert m and m.group(1) in fields, path
         name, n = fields[m.group(1)]
         assert m.group(2) == name and int(m.group(3)) < n, path
-    assert {k.split("!")[0] for k in panels} == {"Plot", "DiagnosticSummary", "Parameters"}
+    assert {k.split("!")[0] for k in panels} == {"Plot", "DiagnosticSummary", "Parameters", "3D"}
+    three_d = panels["3D!aero2"]
+    assert three_d["followTf"] == "world" and set(three_d["topics"]) == {"/heli/3d/scene", "/heli/3d/transforms"}
 
 
 def test_replay_with_live_serves_the_bag_s_topics(tmp_path):

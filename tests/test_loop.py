@@ -56,7 +56,8 @@ def test_armed_loop_publishes_applies_and_closes_the_board_at_the_end():
 
 
 def test_a_late_loop_takes_the_newest_sample_instead_of_answering_the_backlog():
-    """A step that overruns by 60 ms (30 periods; the HIL watchdog's 100 ms not reached) costs those samples
+    """A step that overruns by 40 ms (20 periods; the HIL watchdog's 100 ms not reached, with 60 ms to spare for a
+    loaded machine's scheduling: at 60 ms a unit-tier run on two workers failed 1 in 10) costs those samples
     once: the next step takes the newest sample in the board's buffer.  Answering every buffered one instead
     (1 ms a step here), the loop stayed behind for ~60 steps, each stale."""
     overran = []
@@ -67,7 +68,7 @@ def test_a_late_loop_takes_the_newest_sample_instead_of_answering_the_backlog():
         late = not overran and ns >= 100 * 2_000_000
         if late:
             overran.append(ns)
-        time.sleep(0.06 if late else 0.001)
+        time.sleep(0.04 if late else 0.001)
         return np.array([1.0, 0.0])
 
     loop, board, log, published = _loop(answer, duration=1.0)
@@ -78,10 +79,10 @@ def test_a_late_loop_takes_the_newest_sample_instead_of_answering_the_backlog():
         time.sleep(0.01)
     assert loop.finished and loop.exit_code == 0, log
     gaps = np.diff(published) // 2_000_000
-    assert gaps.max() >= 25, gaps.max()  # the overrun's samples were passed over in one go
-    # ~31 samples missed by the overrun (the board's clock went on), each counted stale; more on a loaded machine
+    assert gaps.max() >= 18, gaps.max()  # the overrun's samples were passed over in one go
+    # ~21 samples missed by the overrun (the board's clock went on), each counted stale; more on a loaded machine
     # (a 1 ms sleep can take 2): how many is not this test's point (answering the backlog, nothing was skipped)
-    assert loop.skipped >= 25 and loop.fresh + loop.stale == 500 and loop.stale >= loop.skipped, (loop.fresh,
+    assert loop.skipped >= 18 and loop.fresh + loop.stale == 500 and loop.stale >= loop.skipped, (loop.fresh,
                                                                                                   loop.stale)
 
 

@@ -10,6 +10,8 @@
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>heli_msgs_py</exec_depend>
   <exec_depend>heli_nodekit</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>

@@ -132,6 +132,7 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
     gapped data (:class:`GapsError`) unless ``allow_gaps``."""
     from heli_control.experiment import WINDOW_STARTS, metrics
     from heli_control.figures import write_figures
+    from heli_control.pose_figure import write_pose_figure
 
     from .export import write_trajectory
     from .from_messages import read_run
@@ -171,6 +172,9 @@ def report(bags: list[Path], out: Path, allow_gaps: bool = False, windows=None, 
     events = disturbance_events(sims[0]) if sims and len({(s.case, s.preset) for s in sims}) == 1 else []
     window = tuple(rows[0]["windows"][-1]) if rows[0]["windows"] else None
     figures = write_figures(trs, out, title=title, labels=labels, events=events, window=window)
+    for label, tr in zip(labels, trs):  # the machine in 3D at chosen instants, per run (the live view's geometry)
+        name = "pose.png" if len(trs) == 1 else f"pose-{file_name(label)}.png"
+        figures.append(write_pose_figure(tr, out / name, title=label if len(trs) > 1 else title, events=events))
     return Report(labels, rows, gaps, {str(b): r.incomplete for b, r in zip(bags, runs) if r.incomplete},
                   {str(b): non_defaults(r.parameters) for b, r in zip(bags, runs)}, figures, exports,
                   [len(tr.t) for tr in trs], notes, paper_case([tr.scenario for tr in trs]))

@@ -4,8 +4,9 @@ fact (topics, the controller's internal labels, the constraint Kc), so the file 
 
 Panels (docs/live-view.md, "Live view"): pitch and yaw against x_d, each plot's y range ±Kc (the IBLF constraint: the
 trace must stay inside the plot); u and H(u) per axis; z1; the adaptive estimates κ̂, ζ̂; the critic and
-actor weight norms; the diagnostics; the parameter panel.  Every plot's x axis is the message's log time:
-plant time in lockstep (the live view broadcasts it), the receive time in real time.
+actor weight norms; the diagnostics; the parameter panel; and a 3D panel of the Aero 2 (heli_foxglove.scene: the
+machine, the reference's ghost, the bounds), following the world frame.  Every plot's x axis is the message's log
+time: plant time in lockstep (the live view broadcasts it), the receive time in real time.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from pathlib import Path
 
 from heli_control.controllers import internal_labels
 from heli_control.irlc import IRLCParams
+from heli_foxglove.scene import SCENE_TOPIC, TRANSFORMS_TOPIC
+from heli_msgs_py import aero2_geometry as geo
 from heli_msgs_py.interface import TOPICS
 
 __all__ = ["layout", "LAYOUT_FILE", "main"]
@@ -60,6 +63,7 @@ def layout() -> dict:
                                                "topicToRender": TOPICS["diagnostics"],
                                                "minLevel": 0, "pinnedIds": [], "hardwareIdFilter": ""}
     panels["Parameters!parameters"] = {"foxglovePanelTitle": "parameters (set them here)"}
+    panels["3D!aero2"] = _three_d()
 
     def split(direction: str, first, second, percent: float = 50.0) -> dict:
         return {"direction": direction, "first": first, "second": second, "splitPercentage": percent}
@@ -69,7 +73,22 @@ def layout() -> dict:
                      split("column", "Plot!weights", split("row", "DiagnosticSummary!diagnostics",
                                                             "Parameters!parameters")), 50.0)
     return {"configById": panels, "globalVariables": {}, "userNodes": {}, "playbackConfig": {"speed": 1.0},
-            "layout": split("row", tracking, learning, 60.0)}
+            "layout": split("row", "3D!aero2", split("row", tracking, learning, 60.0), 30.0)}
+
+
+def _three_d() -> dict:
+    """The 3D panel: the world frame fixed, the camera a little above the pivot, front-left of the machine."""
+    return {"foxglovePanelTitle": "Aero 2: measured (solid), reference (ghost), bounds ±Kc",
+            "followMode": "follow-pose", "followTf": "world",
+            "cameraState": {"perspective": True, "distance": 1.1, "phi": 65.0, "thetaOffset": 35.0,
+                            "target": [0.0, 0.0, geo.PIVOT_HEIGHT], "targetOffset": [0.0, 0.0, 0.0],
+                            "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0, "near": 0.01, "far": 100.0},
+            "scene": {"transforms": {"showLabel": True, "axisScale": 0.5}},
+            "topics": {SCENE_TOPIC: {"visible": True}, TRANSFORMS_TOPIC: {"visible": True}},
+            "layers": {"grid": {"layerId": "foxglove.Grid", "visible": True, "frameLocked": True, "label": "table",
+                                "instanceId": "grid", "size": 1.0, "divisions": 10, "lineWidth": 1.0,
+                                "color": "#9aa0a6", "position": [0.0, 0.0, 0.0], "rotation": [0.0, 0.0, 0.0],
+                                "order": 1}}}
 
 
 def text() -> str:

@@ -21,6 +21,12 @@ so it never publishes on a loop topic (heli_nodekit.guard sees nothing foreign).
   forwarded message; in real time the log time is the receive time.
 - **Connection graph**: which node publishes and subscribes each graph topic, refreshed with the
   parameters.
+- **3D** (``heli_foxglove.three_d``, ``heli_foxglove.scene``): the Aero 2 in Foxglove's 3D panel on two channels
+  of Foxglove's own schemas, ``/heli/3d/transforms`` (FrameTransforms) and ``/heli/3d/scene`` (SceneUpdate), from
+  the measurements, the reference and the quantized volts this node reads anyway (subscribed while a client
+  watches a 3D channel): at most ``pose_rate`` transforms and ``scene_rate`` scenes a second, the newest sample.
+  The bounds are heli_controller's ``kc`` (its parameters, as the panel shows them), else ``constraint_bounds``
+  (heli replay passes the bag's).
 
 Binds 127.0.0.1 unless ``host`` says otherwise (``heli run --live-host``).  A slow client is the SDK's:
 each client has a bounded queue (``backlog`` messages), beyond which its messages are dropped.  The SDK
@@ -50,6 +56,9 @@ from heli_nodekit.observer import RawReader, fetch_parameters, parameter_clients
 from heli_nodekit.params import ParamSpec, declare
 from heli_nodekit.runner import main_for
 
+from .three_d import INPUTS as THREE_D_INPUTS
+from .three_d import ThreeD
+
 __all__ = ["LiveNode", "live_specs", "main", "to_ros_value"]
 
 _GRAPH_NODES = ",".join(NODE_NAMES[k] for k in ("sim", "driver", "controller", "quantizer"))
@@ -75,6 +84,17 @@ def live_specs() -> list[ParamSpec]:
         ParamSpec("take_period", 0.02, "forward what the subscriptions hold every this many s", lo=0.001, hi=0.5,
                   read_only=True),
         ParamSpec("backlog", 1024, "messages queued per client before its oldest are dropped", lo=16, hi=1 << 20,
+                  read_only=True),
+        ParamSpec("pose_rate", 50.0, "3D: at most this many transforms a second (the newest sample), Hz", lo=1.0,
+                  hi=200.0, read_only=True),
+        ParamSpec("scene_rate", 5.0, "3D: at most this many scenes (colours, bounds) a second, Hz", lo=0.2,
+                  hi=50.0, read_only=True),
+        ParamSpec("bound_warning", 0.2, "3D: a bound turns red when the body is within this fraction of Kc of it",
+                  lo=0.0, hi=1.0, read_only=True),
+        ParamSpec("constraint_bounds", [0.0, 0.0], "3D: the +-Kc drawn while no heli_controller answers (heli "
+                  "replay passes the bag's), rad; 0: none", lo=0.0, hi=3.2, read_only=True),
+        ParamSpec("voltage_scale", 0.0, "3D: the volts of a fully coloured rotor while no heli_controller answers "
+                  "(heli replay passes the bag's voltage_limit); 0: the largest seen", lo=0.0, hi=100.0,
                   read_only=True),
     ]
 
@@ -163,6 +183,8 @@ class LiveNode(Node):
         self._subs = self._reader.subs  # topic -> subscription (/clock's from the start in lockstep)
         self._sim_ns: int | None = None
         self._sdk_log = _route_sdk_log(self)
+        self.three_d = ThreeD(p["pose_rate"], p["scene_rate"], p["bound_warning"])
+        self._fallback = {"kc": tuple(p["constraint_bounds"]), "voltage_limit": p["voltage_scale"]}
         self.server = foxglove.start_server(
             name="heli", host=p["host"], port=p["port"], server_listener=_Listener(self),
             capabilities=[Capability.Parameters, Capability.Time, Capability.ConnectionGraph],
@@ -190,8 +212,9 @@ class LiveNode(Node):
         clock = TOPICS["clock"]
         if clock not in self._subs and clock in self._channels:  # lockstep: the plant's time
             self._reader.subscribe(clock, "rosgraph_msgs/msg/Clock", RECORD_QOS)
+        three_d = self.three_d.watched()
         for topic, ch in self._channels.items():
-            watched = ch.has_sinks()
+            watched = ch.has_sinks() or (three_d and topic in THREE_D_INPUTS)
             if topic == clock:
                 continue
             if watched and topic not in self._subs:
@@ -210,10 +233,25 @@ class LiveNode(Node):
                 self._sim_ns = self._sim_ns if ns is None else ns
                 if not self._channels[clock].has_sinks():
                     continue
-            self._channels[topic].log(data, log_time=self._sim_ns if self._sim_ns is not None else received_ns)
-            self.forwarded += 1
+            log_time = self._sim_ns if self._sim_ns is not None else received_ns
+            self.three_d.offer(topic, data)
+            if self._channels[topic].has_sinks():  # (a 3D input is read while only the 3D channels are watched)
+                self._channels[topic].log(data, log_time=log_time)
+                self.forwarded += 1
         if clock in self._subs and self._sim_ns is not None:
             self.server.broadcast_time(self._sim_ns)
+        self.three_d.publish(time.monotonic(), self._sim_ns if self._sim_ns is not None else time.time_ns(),
+                             self._scene_facts)
+
+    def _scene_facts(self) -> tuple:
+        """(kc, voltage limit) for the 3D scene: heli_controller's as its parameters last answered, else this
+        node's fallbacks (None: not known)."""
+        with self._lock:
+            ctl = self._params.get(NODE_NAMES["controller"], {})
+            kc, limit = ctl.get("kc", (None,))[0], ctl.get("voltage_limit", (None,))[0]
+        kc = tuple(kc) if kc is not None else self._fallback["kc"]
+        limit = limit if limit is not None else self._fallback["voltage_limit"]
+        return (kc if kc and min(kc) > 0 else None), (limit or None)
 
     def _publish_graph(self, graph: dict) -> None:
         g = ConnectionGraph()
@@ -339,6 +377,8 @@ class LiveNode(Node):
                              "subscribed": len(self._subs), "forwarded": self.forwarded,
                              "parameter_sets": self.sets, "parameter_refusals": self.refused,
                              "slow_client_events": self._sdk_log.slow_client_events,
+                             "transforms_sent": self.three_d.sent, "scenes_sent": self.three_d.scenes,
+                             "rejected": self.three_d.rejected,
                              "left_out": ",".join(sorted(self.left_out)) or "-"})
 
     def on_exit(self) -> None:

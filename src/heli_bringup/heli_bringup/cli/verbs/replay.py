@@ -49,8 +49,9 @@ def main(args) -> int:
         print(live_line(args.live_host, args.live), flush=True)
         from ...procs import die_with_parent, stop_process
 
-        live = subprocess.Popen([sys.executable, "-m", LIVE.module, "--ros-args", "-p",
-                                 f"port:={args.live}", "-p", f"host:={args.live_host}"], preexec_fn=die_with_parent)
+        live = subprocess.Popen([sys.executable, "-m", LIVE.module, "--ros-args", "-p", f"port:={args.live}",
+                                 "-p", f"host:={args.live_host}", *scene_parameters(bag)],
+                                preexec_fn=die_with_parent)
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     dds.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -73,6 +74,20 @@ def main(args) -> int:
         for s, h in old.items():
             signal.signal(s, h)
     return Exit.OK
+
+
+def scene_parameters(bag) -> list[str]:
+    """The live view's 3D bounds and volts scale from the bag's heli_controller parameters (no controller answers
+    in a replay): ``-p constraint_bounds:=[...] -p voltage_scale:=...``, or nothing if the bag has none."""
+    from heli_bag.storage import read_parameters
+
+    ctl = read_parameters(bag).get("heli_controller", {})
+    out = []
+    if "kc" in ctl:
+        out += ["-p", "constraint_bounds:=[" + ", ".join(repr(float(k)) for k in ctl["kc"]) + "]"]
+    if "voltage_limit" in ctl:
+        out += ["-p", f"voltage_scale:={float(ctl['voltage_limit'])!r}"]
+    return out
 
 
 def start_line(bag, info, args) -> str:
