@@ -149,7 +149,7 @@ def test_the_pose_figure_draws_the_onset_the_largest_errors_and_the_closest_appr
     assert [k for k, _w in picks] == sorted({k for k, _w in picks})
     path = write_pose_figure(tr, tmp_path / "pose.png", "IRLC", [(10.0, "disturbance onset")])
     assert matplotlib.image.imread(path).shape[:2] == (round(FIGSIZE[1] * DPI), round(FIGSIZE[0] * DPI))
-    fig = draw(tr, "IRLC", [(10.0, "disturbance onset")])
+    fig = draw(tr, "IRLC, case 2, paper, limit 24 V", [(10.0, "disturbance onset")])  # the report's title
     fig.canvas.draw()
     box = fig.bbox
     texts = [t for t in [*fig.texts, fig._suptitle, *(x for ax in fig.axes for x in (ax.title, *ax.texts))]

@@ -126,9 +126,8 @@ def draw(tr: Trajectory, title: str = "", events=()):
     fig = plt.figure(figsize=FIGSIZE, layout="constrained")
     for j, (k, why) in enumerate(picks):
         _panel(fig.add_subplot(rows, cols, j + 1, projection="3d"), tr, k, why)
-    fig.suptitle(f"The Aero 2 at chosen instants{' — ' + title if title else ''}: measured (solid), x_d "
-                 f"(blue, dashed), ±Kc (arcs; a marker red within {WARN:.0%} of Kc); rotors red +V, blue -V",
-                 fontsize=10)
+    fig.suptitle(f"The Aero 2 at chosen instants{' — ' + title if title else ''}\nmeasured (solid), x_d (blue, "
+                 f"dashed), ±Kc (arcs; a marker red within {WARN:.0%} of Kc); rotors red +V, blue -V", fontsize=10)
     return fig
 
 
