@@ -5,13 +5,13 @@ the transforms of its recorded measurements."""
 
 from __future__ import annotations
 
-import base64
 import math
 import sys
 import time
 
 import pytest
 from test_live import Client, _port
+from three_d_client import decoder
 
 from conftest import BASE_DOMAIN
 from heli_msgs_py import aero2_geometry as geo
@@ -20,17 +20,6 @@ from rosutil import Graph, Proc, RosProbe
 DOMAIN = BASE_DOMAIN + 2  # this worker's domains are BASE_DOMAIN .. + 2 (conftest)
 TF, SCENE = "/heli/3d/transforms", "/heli/3d/scene"
 FRAMES = [("world", "yoke"), ("yoke", "body"), ("world", "reference_yoke"), ("reference_yoke", "reference_body")]
-
-
-def _decoder(channel: dict):
-    """The message class of a protobuf channel, built from the FileDescriptorSet its advertisement holds."""
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-
-    assert channel["schemaEncoding"] == "protobuf" and channel["encoding"] == "protobuf", channel
-    pool = descriptor_pool.DescriptorPool()
-    for f in descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel["schema"])).file:
-        pool.Add(f)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
 
 
 def _ns(ts) -> int:
@@ -44,7 +33,7 @@ def _watch(port: int, seconds: float) -> tuple[list, list, Client]:
         c.pump(lambda: TF in c.channels and SCENE in c.channels, timeout=60)
         assert c.channels[TF]["schemaName"] == "foxglove.FrameTransforms", c.channels[TF]
         assert c.channels[SCENE]["schemaName"] == "foxglove.SceneUpdate", c.channels[SCENE]
-        tf_cls, scene_cls = _decoder(c.channels[TF]), _decoder(c.channels[SCENE])
+        tf_cls, scene_cls = decoder(c.channels[TF]), decoder(c.channels[SCENE])
         c.send("subscribe", subscriptions=[{"id": 1, "channelId": c.channels[TF]["id"]},
                                            {"id": 2, "channelId": c.channels[SCENE]["id"]}])
         c.pump(lambda: any(sub == 1 for sub, _t, _p in c.data), timeout=60)

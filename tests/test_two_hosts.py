@@ -236,3 +236,49 @@ def _first_trip(status: str) -> str:
 def _last_stale(status: str) -> str:
     found = re.findall(r"stale [\d.]+ %", status)
     return found[-1] if found else "stale not shown"
+
+
+def test_the_controllers_side_live_view_draws_the_drivers_measurements_in_3d(hosts, tmp_path):
+    """The split graph with ``--live`` on the controller's host: a Foxglove client on the driver's host (across the
+    link) gets the 3D transforms, and each one's angles are the measurement the controller's side recorded with
+    that stamp (to 1e-9)."""
+    import json
+    from pathlib import Path
+
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from heli_bag.storage import iter_messages
+    from heli_msgs_py import aero2_geometry as geo
+    from heli_msgs_py.interface import TOPICS, read_joint_state
+    from heli_nodekit.exit_codes import Exit
+
+    bag, port = tmp_path / "bag", 28765  # a fresh namespace: no other server there
+    ctl = drv = client = None
+    try:
+        ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", "--record", str(bag), "--live", str(port),
+                    "--live-host", "0.0.0.0", domain=BASE_DOMAIN)
+        ctl.wait_for("waiting for the other side's heli_driver", timeout=60)
+        drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "8", domain=BASE_DOMAIN)
+        drv.wait_for("heli: driver armed", timeout=60)
+        client = Proc([*hosts.prefix("a"), sys.executable, str(Path(__file__).with_name("three_d_client.py")),
+                       f"ws://{hosts.addr['b']}:{port}", "3"], env=SUBNET_ENV)
+        assert client.proc.wait(90) == 0, client.output()[-3000:]
+        assert _ended(drv, 120, "the driver's side") in (Exit.OK, Exit.TRIPPED_RUN), drv.output()[-3000:]
+        assert ctl.proc.wait(60) == 0, ctl.output()[-3000:]
+    finally:
+        _stop(client, drv, ctl)
+    recorded = {}
+    for _topic, _log, _pub, data in iter_messages(bag, [TOPICS["joint_states"]]):
+        ns, pos, _vel = read_joint_state(deserialize_message(data, JointState))
+        recorded[ns] = pos
+    shown = [{child: row for _parent, child, *row in rows} for _t, rows in
+             (json.loads(line) for line in client.output().splitlines() if line.startswith("["))]
+    shown = [frames for frames in shown if "body" in frames]
+    assert len(shown) > 30, client.output()[-3000:]
+    for frames in shown:
+        (ns, *q_yaw), (ns_pitch, *q_pitch) = frames["yoke"], frames["body"]
+        assert ns == ns_pitch and ns in recorded, ns
+        assert geo.yaw_of(q_yaw) == pytest.approx(recorded[ns][1], abs=1e-9)
+        assert geo.pitch_of(q_pitch) == pytest.approx(recorded[ns][0], abs=1e-9)
+    print(f"{len(shown)} transforms across the link, each a recorded measurement")
