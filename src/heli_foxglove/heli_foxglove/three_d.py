@@ -52,7 +52,8 @@ class ThreeD:
             return
         if self._newest:
             self._decode()
-            # the cap: never twice within a period; a late tick does not bring the next one closer than that
+            # the cap: the due time advances a period per send (so at most pose_rate a second on average, never two
+            # in one tick); after a tick later than a period it restarts from now, so no burst follows a stall
             self._pose_due = max(self._pose_due + self._pose_period, now - self._pose_period)
             self.transforms_channel.log(transforms(self.shown), log_time=log_time)
             self.sent += 1
