@@ -259,13 +259,16 @@ def test_the_controllers_side_live_view_draws_the_drivers_measurements_in_3d(hos
         ctl = _side(hosts, "b", "--only", "heli_controller,heli_quantizer", "--record", str(bag), "--live", str(port),
                     "--live-host", "0.0.0.0", domain=BASE_DOMAIN)
         ctl.wait_for("waiting for the other side's heli_driver", timeout=60)
-        drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "8", domain=BASE_DOMAIN)
+        # the limits widened as in the link test: a host that does not keep up (a CI run: 96-100 % stale) trips on
+        # 0.5 rad within 3 s; the 3D check needs measurements, not tracking, so a trip still ends the run (exit 6)
+        drv = _side(hosts, "a", "--emulated", "--only", "heli_driver", "--duration", "8", "--set",
+                    "heli_driver.pitch_limit=1.2", "heli_driver.yaw_limit=3.2", domain=BASE_DOMAIN)
         drv.wait_for("heli: driver armed", timeout=60)
         client = Proc([*hosts.prefix("a"), sys.executable, str(Path(__file__).with_name("three_d_client.py")),
                        f"ws://{hosts.addr['b']}:{port}", "3"], env=SUBNET_ENV)
         assert client.proc.wait(90) == 0, client.output()[-3000:]
         assert _ended(drv, 120, "the driver's side") in (Exit.OK, Exit.TRIPPED_RUN), drv.output()[-3000:]
-        assert ctl.proc.wait(60) == 0, ctl.output()[-3000:]
+        assert ctl.proc.wait(60) in (Exit.OK, Exit.TRIPPED_RUN), ctl.output()[-3000:]  # a trip over there: 6 here
     finally:
         _stop(client, drv, ctl)
     recorded = {}
