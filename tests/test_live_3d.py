@@ -183,3 +183,34 @@ def test_a_malformed_or_non_finite_input_is_not_drawn_and_is_counted():
     three_d.offer("/heli/controller/state", good)  # not an input: ignored
     three_d._decode()
     assert three_d.shown.volts == (3.0, -2.0) and three_d.rejected == 3
+
+
+def test_no_transforms_go_out_before_a_pose_is_known():
+    """Volts alone (the quantizer's answer came first) send no transforms: an empty FrameTransforms reached a client
+    once; the first pose does."""
+    from rclpy.serialization import serialize_message
+
+    from heli_foxglove.three_d import ThreeD
+    from heli_msgs_py.interface import QUANTIZED, TOPICS, fill_joint_state, make_joint_state
+
+    class Sink:  # stands for a subscribed client: what the channel's log was given
+        def __init__(self):
+            self.logged = []
+
+        def has_sinks(self):
+            return True
+
+        def log(self, msg, log_time=None):
+            self.logged.append(msg)
+
+    three_d = ThreeD(50.0, 5.0, 0.2)
+    three_d.transforms_channel, three_d.scene_channel = Sink(), Sink()
+    three_d.offer(TOPICS["voltage_quantized"], serialize_message(QUANTIZED.fill(QUANTIZED.make(), (3.0, -2.0), 0)))
+    three_d.publish(1.0, 0, lambda: (None, None))
+    assert three_d.transforms_channel.logged == [] and three_d.sent == 0 and three_d.scenes == 1
+    three_d.offer(TOPICS["joint_states"],
+                  serialize_message(fill_joint_state(make_joint_state(), 2_000_000, (0.1, -0.2), (0.0, 0.0))))
+    three_d.publish(2.0, 0, lambda: (None, None))
+    assert len(three_d.transforms_channel.logged) == 1 and three_d.sent == 1
+    three_d.publish(3.0, 0, lambda: (None, None))  # nothing new: nothing sent
+    assert three_d.sent == 1

@@ -35,6 +35,7 @@ class ThreeD:
         self.shown = Shown()
         self.sent = self.scenes = self.rejected = 0
         self._largest_volts = 0.0
+        self._newest_sent = self._reference_sent = None  # the poses the last transforms showed
 
     def watched(self) -> bool:
         return self.transforms_channel.has_sinks() or self.scene_channel.has_sinks()
@@ -45,16 +46,19 @@ class ThreeD:
             self._newest[topic] = data
 
     def publish(self, now: float, log_time: int, facts) -> None:
-        """Send what is due at ``now`` (monotonic s): the transforms if a new input came, the scene on its
+        """Send what is due at ``now`` (monotonic s): the transforms if a new pose came, the scene on its
         period.  ``facts()``: (Kc, the voltage limit) when a scene is due (None: not known; the volts then scale
         to the largest seen)."""
         if now < self._pose_due or not self.watched():
             return
         if self._newest:
             self._decode()
-            # the cap: the due time advances a period per send (so at most pose_rate a second on average, never two
-            # in one tick); after a tick later than a period it restarts from now, so no burst follows a stall
+        if self._newest_sent is not self.shown.measured or self._reference_sent is not self.shown.reference:
+            # a pose came (not only the volts: never an empty message, a CI run got one). The cap: the due time
+            # advances a period per send (at most pose_rate a second on average, never two in one tick); after a
+            # tick later than a period it restarts from now, so no burst follows a stall
             self._pose_due = max(self._pose_due + self._pose_period, now - self._pose_period)
+            self._newest_sent, self._reference_sent = self.shown.measured, self.shown.reference
             self.transforms_channel.log(transforms(self.shown), log_time=log_time)
             self.sent += 1
         if now >= self._scene_due:
