@@ -32,7 +32,7 @@ from dataclasses import dataclass
 __all__ = ["DT", "PIVOT_HEIGHT", "ROTOR_DIAMETER", "FRAMES", "REFERENCE_FRAMES", "Part", "PARTS", "ROTORS",
            "yaw_rotation", "pitch_rotation", "yaw_of", "pitch_of", "rotation_between", "to_world", "rotate",
            "voltage_colour", "bound_margins", "bound_colour", "BOUND_RADIUS", "BOUND_FRAMES", "bound_arc",
-           "bound_ticks", "APPROXIMATE"]
+           "bound_ticks"]
 
 #: Pivot to rotor centre (thrust displacement), m: the user manual's Table 2 (Quanser's model gives 0.16743).
 DT = 0.168
@@ -41,10 +41,8 @@ DT = 0.168
 ROTOR_DIAMETER = 0.127
 #: The pivot's height above the table, m (approximate).
 PIVOT_HEIGHT = 0.30
-#: Which dimensions are approximate (the rest have a source, above).
-APPROXIMATE = ("PIVOT_HEIGHT", "base", "post", "yoke", "beam section", "motors", "rotor diameter (default props)")
 
-#: The frames, parent first: (frame, parent).
+#: The moving frames from the table out, each as (frame, its parent).
 FRAMES = (("yoke", "world"), ("body", "yoke"))
 REFERENCE_FRAMES = (("reference_yoke", "world"), ("reference_body", "reference_yoke"))
 
