@@ -20,9 +20,7 @@ __all__ = ["write_pose_figure", "draw", "instants"]
 
 FIGSIZE = (11.0, 9.0)
 DPI = 110
-#: A bound turns red within this fraction of Kc (the live view's bound_warning default).
-WARN = 0.2
-GHOST = (0.3, 0.6, 1.0)
+GHOST = geo.GHOST_COLOUR[:3]  # a dashed outline: the colour opaque
 
 
 def instants(tr: Trajectory, events=()) -> list[tuple[int, str]]:
@@ -94,7 +92,7 @@ def _bounds(ax, tr: Trajectory, k: int) -> None:
         frame, yaw = geo.BOUND_FRAMES[axis], float(tr.x[k, 1])
         ax.plot(*_world(frame, geo.bound_arc(axis, kc), 0.0, yaw).T, color="0.55", lw=1.0)
         for seg, margin in zip(geo.bound_ticks(axis, kc), geo.bound_margins(angle, kc)):
-            ax.plot(*_world(frame, seg, 0.0, yaw).T, color=geo.bound_colour(margin, WARN), lw=2.5)
+            ax.plot(*_world(frame, seg, 0.0, yaw).T, color=geo.bound_colour(margin, geo.BOUND_WARNING), lw=2.5)
 
 
 def _panel(ax, tr: Trajectory, k: int, why: str) -> None:
@@ -127,7 +125,8 @@ def draw(tr: Trajectory, title: str = "", events=()):
     for j, (k, why) in enumerate(picks):
         _panel(fig.add_subplot(rows, cols, j + 1, projection="3d"), tr, k, why)
     fig.suptitle(f"The Aero 2 at chosen instants{' — ' + title if title else ''}\nmeasured (solid), x_d (blue, "
-                 f"dashed), ±Kc (arcs; a marker red within {WARN:.0%} of Kc); rotors red +V, blue -V", fontsize=10)
+                 f"dashed), ±Kc (arcs; a marker red within {geo.BOUND_WARNING:.0%} of Kc); rotors red +V, blue -V",
+                 fontsize=10)
     return fig
 
 

@@ -49,6 +49,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from heli_msgs_py import aero2_geometry
 from heli_msgs_py.interface import LIVE_QOS, NODE_NAMES, RECORD_QOS, TOPICS, leading_stamp
 from heli_msgs_py.schema import message_definition
 from heli_nodekit.health import Health
@@ -89,8 +90,8 @@ def live_specs() -> list[ParamSpec]:
                   hi=200.0, read_only=True),
         ParamSpec("scene_rate", 5.0, "3D: at most this many scenes (colours, bounds) a second, Hz", lo=0.2,
                   hi=50.0, read_only=True),
-        ParamSpec("bound_warning", 0.2, "3D: a bound turns red when the body is within this fraction of Kc of it",
-                  lo=0.0, hi=1.0, read_only=True),
+        ParamSpec("bound_warning", aero2_geometry.BOUND_WARNING, "3D: a bound turns red when the body is within "
+                  "this fraction of Kc of it", lo=0.0, hi=1.0, read_only=True),
         ParamSpec("constraint_bounds", [0.0, 0.0], "3D: the +-Kc drawn while no heli_controller answers (heli "
                   "replay passes the bag's), rad; 0: none", lo=0.0, hi=3.2, read_only=True),
         ParamSpec("voltage_scale", 0.0, "3D: the volts of a fully coloured rotor while no heli_controller answers "

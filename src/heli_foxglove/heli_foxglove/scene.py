@@ -24,7 +24,6 @@ __all__ = ["transforms", "scene", "stamp", "Shown", "TRANSFORMS_TOPIC", "SCENE_T
 TRANSFORMS_TOPIC = "/heli/3d/transforms"
 SCENE_TOPIC = "/heli/3d/scene"
 
-GHOST_ALPHA = 0.3
 _ARC = (0.55, 0.55, 0.55, 0.8)
 
 
@@ -147,7 +146,7 @@ def scene(shown: Shown, warn: float, ns: int) -> fm.SceneUpdate:
                   else _GREY[part.name])
         frames.setdefault(part.frame, []).append(_solid(part, colour))
         if part.frame == "body":
-            ghost.append(_solid(part, (0.3, 0.6, 1.0, GHOST_ALPHA)))
+            ghost.append(_solid(part, geo.GHOST_COLOUR))
     entities = [_entity(f"aero2_{frame}", frame, ns, **_merged(*groups)) for frame, groups in frames.items()]
     entities.append(_entity("aero2_thrust", "body", ns, arrows=_thrust_arrows(volts, limit)))
     if shown.reference is not None:

@@ -35,7 +35,6 @@ class ThreeD:
         self.shown = Shown()
         self.sent = self.scenes = self.rejected = 0
         self._largest_volts = 0.0
-        self._newest_sent = self._reference_sent = None  # the poses the last transforms showed
 
     def watched(self) -> bool:
         return self.transforms_channel.has_sinks() or self.scene_channel.has_sinks()
@@ -51,14 +50,11 @@ class ThreeD:
         to the largest seen)."""
         if now < self._pose_due or not self.watched():
             return
-        if self._newest:
-            self._decode()
-        if self._newest_sent is not self.shown.measured or self._reference_sent is not self.shown.reference:
+        if self._newest and self._decode():
             # a pose came (not only the volts: never an empty message, a CI run got one). The cap: the due time
             # advances a period per send (at most pose_rate a second on average, never two in one tick); after a
             # tick later than a period it restarts from now, so no burst follows a stall
             self._pose_due = max(self._pose_due + self._pose_period, now - self._pose_period)
-            self._newest_sent, self._reference_sent = self.shown.measured, self.shown.reference
             self.transforms_channel.log(transforms(self.shown), log_time=log_time)
             self.sent += 1
         if now >= self._scene_due:
@@ -69,8 +65,9 @@ class ThreeD:
             self.scene_channel.log(scene(self.shown, self._warn, log_time), log_time=log_time)
             self.scenes += 1
 
-    def _decode(self) -> None:
-        newest, self._newest = self._newest, {}
+    def _decode(self) -> bool:
+        """Decode the newest inputs into ``shown``; True if a pose (measurement or reference) was among them."""
+        newest, self._newest, posed = self._newest, {}, False
         for topic, data in newest.items():
             try:
                 if topic == TOPICS["voltage_quantized"]:
@@ -86,3 +83,5 @@ class ThreeD:
                 self.shown.measured = (ns, pitch, yaw)
             else:
                 self.shown.reference = (ns, pitch, yaw)
+            posed = True
+        return posed

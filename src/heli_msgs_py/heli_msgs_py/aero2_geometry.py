@@ -32,7 +32,7 @@ from dataclasses import dataclass
 __all__ = ["DT", "PIVOT_HEIGHT", "ROTOR_DIAMETER", "FRAMES", "REFERENCE_FRAMES", "Part", "PARTS", "ROTORS",
            "yaw_rotation", "pitch_rotation", "yaw_of", "pitch_of", "rotation_between", "to_world", "rotate",
            "voltage_colour", "bound_margins", "bound_colour", "BOUND_RADIUS", "BOUND_FRAMES", "bound_arc",
-           "bound_ticks"]
+           "bound_ticks", "GHOST_COLOUR", "BOUND_WARNING"]
 
 #: Pivot to rotor centre (thrust displacement), m: the user manual's Table 2 (Quanser's model gives 0.16743).
 DT = 0.168
@@ -174,6 +174,13 @@ def voltage_colour(volts: float, limit: float) -> Colour:
 def bound_margins(angle: float, kc: float) -> tuple[float, float]:
     """How far ``angle`` is from -kc and from +kc, as fractions of kc (negative: beyond that bound)."""
     return ((angle + kc) / kc, (kc - angle) / kc)
+
+
+#: The reference's ghost: translucent blue.
+GHOST_COLOUR: Colour = (0.3, 0.6, 1.0, 0.3)
+#: A bound marker turns red when the body is within this fraction of Kc of it (the live view's ``bound_warning``
+#: default and the pose figure's).
+BOUND_WARNING = 0.2
 
 
 def bound_colour(margin: float, warn: float) -> Colour:
