@@ -2,6 +2,7 @@
 
 import gc
 import math
+import time
 
 import pytest
 import rclpy
@@ -89,3 +90,32 @@ def test_a_param_spec_coerces_a_yaml_or_json_value_to_its_declared_type():
         with pytest.raises(ParamError) as e:
             spec.coerce(value)
         assert str(e.value) == why
+
+
+def test_a_late_diagnostics_reader_gets_a_minute_of_reports():
+    """The recorder's /diagnostics reader can match a node's writer late (a loaded fresh-clone run: the graph up
+    after 27 s, 3 of a node's reports missing from the bag at keep-last 20): the writer keeps 60 for it."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+
+    from heli_msgs_py.interface import DIAGNOSTICS_QOS, TOPICS
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=BASE_DOMAIN)
+    node = rclpy.create_node("late_diagnostics", context=ctx)
+    try:
+        pub = node.create_publisher(DiagnosticArray, TOPICS["diagnostics"], DIAGNOSTICS_QOS)
+        for k in range(45):  # 45 s of a node's reports before anyone reads them
+            pub.publish(DiagnosticArray(status=[DiagnosticStatus(name="n", message=str(k))]))
+        got = []
+        node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], lambda m: got.append(m.status[0].message),
+                                 DIAGNOSTICS_QOS)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        end = time.monotonic() + 20
+        while len(got) < 45 and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+        assert got == [str(k) for k in range(45)], got
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

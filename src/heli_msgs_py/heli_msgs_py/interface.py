@@ -140,9 +140,11 @@ LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=Re
 #: Observers (tests, status line): reliable with a deep queue.
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-#: /diagnostics: transient local, so a recorder or monitor that comes late still gets the last 20
-#: reports (volatile subscribers such as rqt or Foxglove match it as well).
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.RELIABLE,
+#: /diagnostics: transient local, so a recorder or monitor that comes late still gets the last 60 reports -- a
+#: minute at one a second, past the orchestrator's 30 s wait for its nodes (at 20, a fresh-clone run whose graph
+#: took 27 s to come up recorded 3 of a node's 29 reports too few) -- and volatile subscribers such as rqt or
+#: Foxglove match it as well.
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=60, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
